@@ -1,0 +1,17 @@
+//! vehpose-data: everything about scenes that does not need a deep-learning framework —
+//! the scene model (SPEC §1), geometry, the native Parquet scene format, temporal
+//! resampling (SPEC §3) and synthetic pedestrian–vehicle interaction scenes.
+
+pub mod error;
+pub mod geometry;
+pub mod scene;
+pub mod skeleton;
+
+pub use error::{Error, Result};
+pub use geometry::{BOX_EDGES, CornerGrouping, VehicleBox};
+pub use scene::{PedestrianTrack, Scene, Split, VehicleTrack};
+pub use skeleton::{BONES, BodyPart, JOINT_NAMES, Joint, NUM_JOINTS, Pose};
+pub mod format;
+pub mod inspect;
+pub mod resample;
+pub mod synth;

@@ -1,0 +1,221 @@
+//! The scene model (SPEC §1): a time base, pedestrian tracks with 15-joint poses, vehicle
+//! tracks with 3D boxes, each with per-frame presence; world frame z up, metres.
+
+use crate::geometry::VehicleBox;
+use crate::skeleton::{Pose, ROOT};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Microseconds per second: timestamps are integer microseconds (Waymo's unit), so a
+/// round trip through the files is exact.
+pub const US_PER_S: f64 = 1e6;
+
+/// Which split a scene belongs to (assigned by scene, never by window).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
+#[serde(rename_all = "lowercase")]
+pub enum Split {
+    Train,
+    Validation,
+    Test,
+}
+
+impl Split {
+    /// The lowercase name used in files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Split::Train => "train",
+            Split::Validation => "validation",
+            Split::Test => "test",
+        }
+    }
+
+    /// Parses the lowercase name.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "train" => Some(Split::Train),
+            "validation" | "val" => Some(Split::Validation),
+            "test" => Some(Split::Test),
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for Split {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// A pedestrian: a stable id and one optional pose per scene frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PedestrianTrack {
+    pub id: String,
+    /// `poses[f]` is the pose at the scene's frame `f`, `None` where the pedestrian is absent.
+    pub poses: Vec<Option<Pose>>,
+}
+
+/// A vehicle: a stable id, an optional category from the source, one optional box per frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleTrack {
+    pub id: String,
+    /// Source category (e.g. `"car"`, `"BUS"`); informational.
+    pub category: Option<String>,
+    /// `boxes[f]` is the box at the scene's frame `f`, `None` where the vehicle is absent.
+    pub boxes: Vec<Option<VehicleBox>>,
+}
+
+/// A scene: one recording (or one synthetic episode) on a single time base.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// Unique id of the scene in its set (e.g. a Waymo segment name).
+    pub id: String,
+    /// Where it came from (`synthetic`, `waymo-v2`, `womd`, `av2`, ...).
+    pub source: String,
+    /// The split the scene is assigned to, if any.
+    pub split: Option<Split>,
+    /// Frame timestamps in microseconds, strictly increasing.
+    pub timestamps_us: Vec<i64>,
+    pub pedestrians: Vec<PedestrianTrack>,
+    pub vehicles: Vec<VehicleTrack>,
+}
+
+/// What is wrong with a scene that violates the model's invariants.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SceneDefect {
+    /// Timestamps are not strictly increasing at this frame.
+    NonMonotonicTime { frame: usize },
+    /// A track's frame count differs from the time base.
+    TrackLength { agent: String, len: usize, frames: usize },
+    /// A value is NaN or infinite.
+    NonFinite { agent: String, frame: usize },
+    /// Two tracks of one kind share an id.
+    DuplicateId { agent: String },
+}
+
+impl fmt::Display for SceneDefect {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SceneDefect::NonMonotonicTime { frame } => {
+                write!(f, "timestamps are not strictly increasing at frame {frame}")
+            }
+            SceneDefect::TrackLength { agent, len, frames } => write!(
+                f,
+                "track {agent:?} has {len} frames but the time base has {frames}"
+            ),
+            SceneDefect::NonFinite { agent, frame } => {
+                write!(f, "agent {agent:?} has a NaN or infinite value at frame {frame}")
+            }
+            SceneDefect::DuplicateId { agent } => write!(f, "agent id {agent:?} appears twice"),
+        }
+    }
+}
+
+impl Scene {
+    /// Number of frames of the time base.
+    pub fn num_frames(&self) -> usize {
+        self.timestamps_us.len()
+    }
+
+    /// Duration from first to last frame, in seconds.
+    pub fn duration_s(&self) -> f64 {
+        match (self.timestamps_us.first(), self.timestamps_us.last()) {
+            (Some(a), Some(b)) => (b - a) as f64 / US_PER_S,
+            _ => 0.0,
+        }
+    }
+
+    /// Mean frame rate in Hz from the time base (`None` with fewer than two frames).
+    pub fn frame_rate_hz(&self) -> Option<f64> {
+        let n = self.timestamps_us.len();
+        (n >= 2 && self.duration_s() > 0.0).then(|| (n - 1) as f64 / self.duration_s())
+    }
+
+    /// Root (pelvis) position of pedestrian `p` at frame `f`, if present.
+    pub fn root(&self, p: usize, f: usize) -> Option<[f64; 3]> {
+        self.pedestrians[p].poses[f].map(|pose| pose[ROOT])
+    }
+
+    /// Checks the invariants every reader and generator must guarantee.
+    pub fn validate(&self) -> Result<(), SceneDefect> {
+        let n = self.num_frames();
+        if let Some(f) = (1..n).find(|&f| self.timestamps_us[f] <= self.timestamps_us[f - 1]) {
+            return Err(SceneDefect::NonMonotonicTime { frame: f });
+        }
+        let mut seen = std::collections::HashSet::new();
+        for t in &self.pedestrians {
+            if !seen.insert(&t.id) {
+                return Err(SceneDefect::DuplicateId { agent: t.id.clone() });
+            }
+            if t.poses.len() != n {
+                return Err(SceneDefect::TrackLength {
+                    agent: t.id.clone(),
+                    len: t.poses.len(),
+                    frames: n,
+                });
+            }
+            for (f, p) in t.poses.iter().enumerate() {
+                if let Some(p) = p
+                    && !p.iter().flatten().all(|v| v.is_finite())
+                {
+                    return Err(SceneDefect::NonFinite { agent: t.id.clone(), frame: f });
+                }
+            }
+        }
+        seen.clear();
+        for t in &self.vehicles {
+            if !seen.insert(&t.id) {
+                return Err(SceneDefect::DuplicateId { agent: t.id.clone() });
+            }
+            if t.boxes.len() != n {
+                return Err(SceneDefect::TrackLength {
+                    agent: t.id.clone(),
+                    len: t.boxes.len(),
+                    frames: n,
+                });
+            }
+            for (f, b) in t.boxes.iter().enumerate() {
+                if let Some(b) = b
+                    && !b.is_valid()
+                {
+                    return Err(SceneDefect::NonFinite { agent: t.id.clone(), frame: f });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene() -> Scene {
+        Scene {
+            id: "s".into(),
+            source: "test".into(),
+            split: None,
+            timestamps_us: vec![0, 100_000, 200_000],
+            pedestrians: vec![PedestrianTrack {
+                id: "p".into(),
+                poses: vec![Some([[0.0; 3]; 15]), None, Some([[1.0; 3]; 15])],
+            }],
+            vehicles: vec![],
+        }
+    }
+
+    #[test]
+    fn validate_accepts_good_and_names_defects() {
+        let s = scene();
+        assert_eq!(s.validate(), Ok(()));
+        assert!((s.frame_rate_hz().unwrap() - 10.0).abs() < 1e-12);
+        let mut bad = s.clone();
+        bad.timestamps_us[2] = 100_000;
+        assert_eq!(bad.validate(), Err(SceneDefect::NonMonotonicTime { frame: 2 }));
+        let mut bad = s.clone();
+        bad.pedestrians[0].poses[0].as_mut().unwrap()[3][1] = f64::NAN;
+        assert!(matches!(bad.validate(), Err(SceneDefect::NonFinite { frame: 0, .. })));
+        let mut bad = s;
+        bad.pedestrians[0].poses.pop();
+        assert!(matches!(bad.validate(), Err(SceneDefect::TrackLength { .. })));
+    }
+}
