@@ -1,0 +1,1249 @@
+//! Reading a scene set, scene by scene, with every value checked on the way in: a bad row
+//! gives an error naming the file, the row (index, scene, agent, timestamp) and the problem.
+
+use super::manifest::{
+    Counts, FORMAT_NAME, FORMAT_VERSION, MANIFEST_FILE, Manifest, SceneEntry, ShardFiles,
+    content_hash,
+};
+use super::schema::{
+    AGENT_ID, BOX_COLUMNS, JOINT_COLUMNS, JOINTS_LIST, JointColumns, Layout, POSE_VALUES, SCENE_ID,
+    TIMESTAMP_US, Table, resolve,
+};
+use crate::error::{Error, Result};
+use crate::geometry::VehicleBox;
+use crate::scene::{PedestrianTrack, Scene, US_PER_S, VehicleTrack};
+use crate::skeleton::{NUM_JOINTS, Pose};
+use arrow::array::{Array, ArrayRef, AsArray, Float64Array, Int64Array, RecordBatch, StringArray};
+use arrow::compute::cast;
+use arrow::datatypes::{DataType, Float64Type, Int64Type};
+use parquet::arrow::ProjectionMask;
+use parquet::arrow::arrow_reader::{
+    ArrowReaderMetadata, ArrowReaderOptions, ParquetRecordBatchReaderBuilder,
+};
+use rayon::prelude::*;
+use std::collections::{BTreeSet, HashMap, HashSet};
+use std::fs::File;
+use std::io;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// Rows per decoded batch: large enough to amortise per-batch work, small enough that a
+/// batch of 48 columns stays a few megabytes.
+const BATCH_ROWS: usize = 8192;
+
+/// Options of [`SceneSet::open_with`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct OpenOptions {
+    /// Hash the data files and compare with the manifest's `content_hash` (default `true`;
+    /// one sequential read of every file). Turn off only where the files are known good.
+    pub verify_hash: bool,
+}
+
+impl Default for OpenOptions {
+    fn default() -> Self {
+        OpenOptions { verify_hash: true }
+    }
+}
+
+/// A data file of the set, its footer and layout loaded on first use.
+#[derive(Debug)]
+struct DataFile {
+    path: PathBuf,
+    table: Table,
+    /// Row groups the manifest expects (native sets only).
+    expected_row_groups: Option<usize>,
+    loaded: OnceLock<Loaded>,
+}
+
+#[derive(Debug, Clone)]
+struct Loaded {
+    meta: ArrowReaderMetadata,
+    layout: Layout,
+    /// Index of each row group's first row in the file.
+    row_offsets: Vec<u64>,
+}
+
+/// Where one scene's rows are.
+#[derive(Debug, Clone, Default)]
+struct Location {
+    /// `(file index, row group)` per table, in [`Table::ALL`] order.
+    parts: [Vec<(usize, usize)>; 3],
+    /// The time base, when it was computed at open (sets without a manifest).
+    time_base: Option<Vec<i64>>,
+}
+
+/// A scene set on disk, opened for reading scene by scene.
+///
+/// Native sets (with `manifest.json`) locate each scene by its row group. A folder without a
+/// manifest — as a user converting their own data would write — is scanned at open: see
+/// [`SceneSet::open`].
+#[derive(Debug)]
+pub struct SceneSet {
+    dir: PathBuf,
+    manifest: Manifest,
+    files: Vec<DataFile>,
+    locations: Vec<Location>,
+    /// Opened from a manifest (row groups hold exactly one scene each).
+    native: bool,
+}
+
+fn fmt_err(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::Format {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+fn not_found(path: &Path, what: &str) -> Error {
+    Error::io(
+        path,
+        io::Error::new(io::ErrorKind::NotFound, what.to_string()),
+    )
+}
+
+impl SceneSet {
+    /// Opens the scene set at `dir`, verifying the content hash (see [`OpenOptions`]).
+    ///
+    /// With `manifest.json`: reads it, checks the format, that every data file exists and
+    /// the content hash. Without one: looks for `pedestrians.parquet`, `vehicles.parquet`,
+    /// `frames.parquet` (single files) and/or the folders `pedestrians/`, `vehicles/`,
+    /// `frames/` (every `*.parquet` inside, by name), at least one pedestrians or vehicles
+    /// file; scans their key columns and builds the scene list: scenes grouped by
+    /// `scene_id` in order of first appearance (frames, then pedestrians, then vehicles
+    /// files), tracks in order of first appearance; the time base is the scene's rows of the
+    /// frames table when there is one, else the union of the scene's timestamps; source
+    /// `"native"`, split `None`; [`SceneEntry::shard`]/[`row_group`](SceneEntry::row_group)
+    /// point at the scene's first rows, and the hash is computed from the files found.
+    pub fn open(dir: &Path) -> Result<Self> {
+        Self::open_with(dir, &OpenOptions::default())
+    }
+
+    /// [`open`](Self::open) with options.
+    pub fn open_with(dir: &Path, opts: &OpenOptions) -> Result<Self> {
+        if !dir.is_dir() {
+            return Err(match std::fs::metadata(dir) {
+                Err(e) => Error::io(dir, e),
+                Ok(_) => not_found(dir, "not a folder (a scene set is a folder)"),
+            });
+        }
+        let mpath = dir.join(MANIFEST_FILE);
+        if mpath.exists() {
+            Self::open_native(dir, &mpath, opts)
+        } else {
+            Self::open_scan(dir)
+        }
+    }
+
+    fn open_native(dir: &Path, mpath: &Path, opts: &OpenOptions) -> Result<Self> {
+        let bytes = std::fs::read(mpath).map_err(|e| Error::io(mpath, e))?;
+        let manifest: Manifest = serde_json::from_slice(&bytes)
+            .map_err(|e| fmt_err(mpath, format!("not a valid manifest: {e}")))?;
+        if manifest.format != FORMAT_NAME {
+            return Err(fmt_err(
+                mpath,
+                format!("format is {:?}, expected {FORMAT_NAME:?}", manifest.format),
+            ));
+        }
+        if manifest.version != FORMAT_VERSION {
+            return Err(fmt_err(
+                mpath,
+                format!(
+                    "format version {} is not supported (this reader reads version {FORMAT_VERSION})",
+                    manifest.version
+                ),
+            ));
+        }
+        let mut per_shard = vec![0usize; manifest.shards.len()];
+        let mut ids = HashSet::new();
+        for s in &manifest.scenes {
+            if s.shard >= manifest.shards.len() {
+                return Err(fmt_err(
+                    mpath,
+                    format!(
+                        "scene {:?} is in shard {}, but there are {} shards",
+                        s.id,
+                        s.shard,
+                        manifest.shards.len()
+                    ),
+                ));
+            }
+            if !ids.insert(s.id.as_str()) {
+                return Err(fmt_err(mpath, format!("scene id {:?} appears twice", s.id)));
+            }
+            per_shard[s.shard] += 1;
+        }
+        let mut files = Vec::with_capacity(manifest.shards.len() * 3);
+        for (k, shard) in manifest.shards.iter().enumerate() {
+            for (table, rel) in Table::ALL.into_iter().zip(shard_files(shard)) {
+                let rel = rel.ok_or_else(|| {
+                    fmt_err(mpath, format!("shard {k} has no {} file", table.name()))
+                })?;
+                let path = dir.join(rel);
+                if !path.is_file() {
+                    return Err(not_found(
+                        &path,
+                        &format!("data file listed in {MANIFEST_FILE} is missing"),
+                    ));
+                }
+                files.push(DataFile {
+                    path,
+                    table,
+                    expected_row_groups: Some(per_shard[k]),
+                    loaded: OnceLock::new(),
+                });
+            }
+        }
+        if opts.verify_hash {
+            let actual = content_hash(dir, manifest.data_files())?;
+            if actual != manifest.content_hash {
+                let names: Vec<&str> = manifest.data_files().collect();
+                return Err(fmt_err(
+                    mpath,
+                    format!(
+                        "content hash mismatch: the manifest records {} but the data files \
+                         hash to {actual}; a data file changed since the set was written \
+                         (files: {})",
+                        manifest.content_hash,
+                        names.join(", ")
+                    ),
+                ));
+            }
+        }
+        let locations = manifest
+            .scenes
+            .iter()
+            .map(|s| Location {
+                parts: std::array::from_fn(|t| vec![(s.shard * 3 + t, s.row_group)]),
+                time_base: None,
+            })
+            .collect();
+        Ok(SceneSet {
+            dir: dir.to_path_buf(),
+            manifest,
+            files,
+            locations,
+            native: true,
+        })
+    }
+
+    fn open_scan(dir: &Path) -> Result<Self> {
+        let mut files = Vec::new();
+        let mut by_table: [Vec<(usize, String)>; 3] = Default::default();
+        for (t, table) in Table::ALL.into_iter().enumerate() {
+            let mut rels = Vec::new();
+            let single = format!("{}.parquet", table.name());
+            if dir.join(&single).is_file() {
+                rels.push(single);
+            }
+            let sub = dir.join(table.name());
+            if sub.is_dir() {
+                let mut names: Vec<String> = std::fs::read_dir(&sub)
+                    .map_err(|e| Error::io(&sub, e))?
+                    .filter_map(|e| e.ok())
+                    .filter(|e| e.path().is_file())
+                    .filter_map(|e| e.file_name().into_string().ok())
+                    .filter(|n| n.ends_with(".parquet") && !n.starts_with('.'))
+                    .collect();
+                names.sort();
+                rels.extend(names.into_iter().map(|n| format!("{}/{n}", table.name())));
+            }
+            for rel in rels {
+                by_table[t].push((files.len(), rel.clone()));
+                files.push(DataFile {
+                    path: dir.join(&rel),
+                    table,
+                    expected_row_groups: None,
+                    loaded: OnceLock::new(),
+                });
+            }
+        }
+        if by_table[0].is_empty() && by_table[1].is_empty() {
+            return Err(not_found(
+                &dir.join(MANIFEST_FILE),
+                "no manifest, and no pedestrians.parquet, vehicles.parquet or \
+                 pedestrians/ or vehicles/ folder of Parquet files",
+            ));
+        }
+        let has_frames = !by_table[2].is_empty();
+
+        // One pass over the key columns: scene order, locations, agents, time bases.
+        #[derive(Default)]
+        struct ScanScene {
+            loc: Location,
+            agents: [HashSet<String>; 2],
+            times: BTreeSet<i64>,
+            frames: Vec<i64>,
+        }
+        let mut order: Vec<String> = Vec::new();
+        let mut index: HashMap<String, usize> = HashMap::new();
+        let mut scenes: Vec<ScanScene> = Vec::new();
+        let mut counts = Counts::default();
+        let mut set = SceneSet {
+            dir: dir.to_path_buf(),
+            manifest: Manifest::new(vec![], vec![], Counts::default(), String::new()),
+            files,
+            locations: vec![],
+            native: false,
+        };
+        // Frames tables first, so that the scene order follows the time bases.
+        for t in [2usize, 0, 1] {
+            for &(fi, _) in &by_table[t] {
+                let loaded = set.load(fi)?.clone();
+                let path = set.files[fi].path.clone();
+                for rg in 0..loaded.row_offsets.len() {
+                    set.for_each_batch(fi, rg, true, |batch, first_row| {
+                        let keys = KeyColumns::of(&path, batch, t != 2)?;
+                        for r in 0..batch.num_rows() {
+                            let row = first_row + r as u64;
+                            let sid = keys.scene(&path, r, row)?;
+                            let k = match index.get(sid) {
+                                Some(&k) => k,
+                                None => {
+                                    index.insert(sid.to_string(), scenes.len());
+                                    order.push(sid.to_string());
+                                    scenes.push(ScanScene::default());
+                                    scenes.len() - 1
+                                }
+                            };
+                            let s = &mut scenes[k];
+                            let ts = keys.time(&path, r, row, sid)?;
+                            let parts = &mut s.loc.parts[t];
+                            if parts.last() != Some(&(fi, rg)) {
+                                parts.push((fi, rg));
+                            }
+                            if t == 2 {
+                                if let Some(&prev) = s.frames.last()
+                                    && ts <= prev
+                                {
+                                    return Err(Error::record(
+                                        &path,
+                                        format!("row {row} (scene {sid:?}, timestamp_us {ts})"),
+                                        format!(
+                                            "frame timestamps of a scene must be strictly \
+                                             increasing, but {ts} follows {prev}{}",
+                                            if ts == prev { " (duplicate)" } else { "" }
+                                        ),
+                                    ));
+                                }
+                                s.frames.push(ts);
+                            } else {
+                                let agent = keys.agent(&path, r, row, sid)?;
+                                if !s.agents[t].contains(agent) {
+                                    s.agents[t].insert(agent.to_string());
+                                }
+                                if !has_frames {
+                                    s.times.insert(ts);
+                                }
+                            }
+                        }
+                        match t {
+                            0 => counts.pedestrian_rows += batch.num_rows() as u64,
+                            1 => counts.vehicle_rows += batch.num_rows() as u64,
+                            _ => {}
+                        }
+                        Ok(())
+                    })?;
+                }
+            }
+        }
+        let position = |fi: usize| -> (usize, usize) {
+            for list in &by_table {
+                if let Some(p) = list.iter().position(|&(f, _)| f == fi) {
+                    return (p, 0);
+                }
+            }
+            (0, 0)
+        };
+        let mut entries = Vec::with_capacity(scenes.len());
+        let mut locations = Vec::with_capacity(scenes.len());
+        for (id, s) in order.into_iter().zip(scenes) {
+            let time_base: Vec<i64> = if has_frames {
+                s.frames
+            } else {
+                s.times.into_iter().collect()
+            };
+            let (shard, row_group) = s
+                .loc
+                .parts
+                .iter()
+                .find_map(|p| p.first())
+                .map(|&(fi, rg)| (position(fi).0, rg))
+                .unwrap_or((0, 0));
+            counts.pedestrian_tracks += s.agents[0].len() as u64;
+            counts.vehicle_tracks += s.agents[1].len() as u64;
+            counts.frames += time_base.len() as u64;
+            entries.push(SceneEntry {
+                id,
+                source: "native".into(),
+                split: None,
+                shard,
+                row_group,
+                frames: time_base.len(),
+                start_us: time_base.first().copied(),
+                end_us: time_base.last().copied(),
+                frame_rate_hz: frame_rate(&time_base),
+                pedestrians: s.agents[0].len(),
+                vehicles: s.agents[1].len(),
+            });
+            locations.push(Location {
+                parts: s.loc.parts,
+                time_base: Some(time_base),
+            });
+        }
+        let n = by_table.iter().map(Vec::len).max().unwrap_or(0);
+        let shards: Vec<ShardFiles> = (0..n)
+            .map(|i| ShardFiles {
+                pedestrians: by_table[0].get(i).map(|f| f.1.clone()),
+                vehicles: by_table[1].get(i).map(|f| f.1.clone()),
+                frames: by_table[2].get(i).map(|f| f.1.clone()),
+            })
+            .collect();
+        let hash = content_hash(dir, shards.iter().flat_map(ShardFiles::iter))?;
+        set.manifest = Manifest::new(shards, entries, counts, hash);
+        set.locations = locations;
+        Ok(set)
+    }
+
+    /// The manifest (read from `manifest.json`, or built by the scan).
+    pub fn manifest(&self) -> &Manifest {
+        &self.manifest
+    }
+
+    /// The set's folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Number of scenes.
+    pub fn len(&self) -> usize {
+        self.manifest.scenes.len()
+    }
+
+    /// Whether the set has no scene.
+    pub fn is_empty(&self) -> bool {
+        self.manifest.scenes.is_empty()
+    }
+
+    /// Scene ids in set order.
+    pub fn scene_ids(&self) -> impl Iterator<Item = &str> {
+        self.manifest.scenes.iter().map(|s| s.id.as_str())
+    }
+
+    /// Reads scene `i` alone (its row groups only: memory bounded by the scene), checking
+    /// every row.
+    pub fn read_scene(&self, i: usize) -> Result<Scene> {
+        let entry = self.manifest.scenes.get(i).ok_or_else(|| {
+            Error::Invalid(format!(
+                "scene index {i} out of range ({} scenes)",
+                self.len()
+            ))
+        })?;
+        let loc = &self.locations[i];
+        let time_base = match &loc.time_base {
+            Some(tb) => tb.clone(),
+            None => self.read_frames(entry, loc)?,
+        };
+        let mut accs = vec![SceneAcc::new(time_base)];
+        let router = Router {
+            ids: HashMap::from([(entry.id.as_str(), 0)]),
+            strict: self.native,
+        };
+        for t in 0..2 {
+            for &(fi, rg) in &loc.parts[t] {
+                self.decode_row_group(fi, rg, &router, &mut accs)?;
+            }
+        }
+        let acc = accs.pop().expect("one accumulator");
+        self.finish_scene(entry, loc, acc)
+    }
+
+    /// Reads every scene, in set order (scenes in parallel for a native set; one pass over
+    /// the files for a scanned one).
+    pub fn read_all(&self) -> Result<Vec<Scene>> {
+        if self.native {
+            return (0..self.len())
+                .into_par_iter()
+                .map(|i| self.read_scene(i))
+                .collect();
+        }
+        let mut accs: Vec<SceneAcc> = self
+            .locations
+            .iter()
+            .map(|l| SceneAcc::new(l.time_base.clone().unwrap_or_default()))
+            .collect();
+        let router = Router {
+            ids: self
+                .manifest
+                .scenes
+                .iter()
+                .enumerate()
+                .map(|(k, s)| (s.id.as_str(), k))
+                .collect(),
+            strict: false,
+        };
+        for fi in 0..self.files.len() {
+            if self.files[fi].table == Table::Frames {
+                continue;
+            }
+            let groups = self.load(fi)?.row_offsets.len();
+            for rg in 0..groups {
+                self.decode_row_group(fi, rg, &router, &mut accs)?;
+            }
+        }
+        accs.into_iter()
+            .enumerate()
+            .map(|(i, acc)| self.finish_scene(&self.manifest.scenes[i], &self.locations[i], acc))
+            .collect()
+    }
+
+    /// The footer and checked layout of file `fi`, loaded once.
+    fn load(&self, fi: usize) -> Result<&Loaded> {
+        let f = &self.files[fi];
+        if let Some(l) = f.loaded.get() {
+            return Ok(l);
+        }
+        let file = File::open(&f.path).map_err(|e| Error::io(&f.path, e))?;
+        let meta = ArrowReaderMetadata::load(&file, ArrowReaderOptions::new())
+            .map_err(|e| fmt_err(&f.path, format!("not a readable Parquet file: {e}")))?;
+        let layout = resolve(&f.path, f.table, meta.schema())?;
+        let groups = meta.metadata().row_groups();
+        if let Some(n) = f.expected_row_groups
+            && groups.len() != n
+        {
+            return Err(fmt_err(
+                &f.path,
+                format!(
+                    "has {} row groups, but {MANIFEST_FILE} places {n} scenes in this shard",
+                    groups.len()
+                ),
+            ));
+        }
+        let mut row_offsets = Vec::with_capacity(groups.len());
+        let mut total = 0u64;
+        for g in groups {
+            row_offsets.push(total);
+            total += g.num_rows() as u64;
+        }
+        let _ = f.loaded.set(Loaded {
+            meta,
+            layout,
+            row_offsets,
+        });
+        Ok(f.loaded.get().expect("just set"))
+    }
+
+    /// Calls `f(batch, index of the batch's first row in the file)` for each batch of row
+    /// group `rg` of file `fi`; `keys_only` reads just the key columns.
+    fn for_each_batch(
+        &self,
+        fi: usize,
+        rg: usize,
+        keys_only: bool,
+        mut f: impl FnMut(&RecordBatch, u64) -> Result<()>,
+    ) -> Result<()> {
+        let loaded = self.load(fi)?;
+        let path = &self.files[fi].path;
+        if rg >= loaded.row_offsets.len() {
+            return Err(fmt_err(
+                path,
+                format!(
+                    "row group {rg} does not exist ({} row groups)",
+                    loaded.row_offsets.len()
+                ),
+            ));
+        }
+        let file = File::open(path).map_err(|e| Error::io(path, e))?;
+        let mut builder =
+            ParquetRecordBatchReaderBuilder::new_with_metadata(file, loaded.meta.clone())
+                .with_row_groups(vec![rg])
+                .with_batch_size(BATCH_ROWS);
+        if keys_only {
+            let mask =
+                ProjectionMask::roots(loaded.meta.parquet_schema(), loaded.layout.key_columns());
+            builder = builder.with_projection(mask);
+        }
+        let reader = builder.build().map_err(|e| fmt_err(path, e))?;
+        let mut row = loaded.row_offsets[rg];
+        for batch in reader {
+            let batch = batch.map_err(|e| fmt_err(path, format!("row group {rg}: {e}")))?;
+            f(&batch, row)?;
+            row += batch.num_rows() as u64;
+        }
+        Ok(())
+    }
+
+    /// The time base of a native scene from its frames row group.
+    fn read_frames(&self, entry: &SceneEntry, loc: &Location) -> Result<Vec<i64>> {
+        let mut out = Vec::with_capacity(entry.frames);
+        for &(fi, rg) in &loc.parts[2] {
+            let path = &self.files[fi].path;
+            self.for_each_batch(fi, rg, false, |batch, first_row| {
+                let keys = KeyColumns::of(path, batch, false)?;
+                for r in 0..batch.num_rows() {
+                    let row = first_row + r as u64;
+                    let sid = keys.scene(path, r, row)?;
+                    if sid != entry.id {
+                        return Err(misplaced(path, row, sid, &entry.id));
+                    }
+                    let ts = keys.time(path, r, row, sid)?;
+                    if let Some(&prev) = out.last()
+                        && ts <= prev
+                    {
+                        return Err(Error::record(
+                            path,
+                            format!("row {row} (scene {sid:?}, timestamp_us {ts})"),
+                            format!(
+                                "frame timestamps must be strictly increasing, but {ts} follows \
+                                 {prev}{}",
+                                if ts == prev { " (duplicate)" } else { "" }
+                            ),
+                        ));
+                    }
+                    out.push(ts);
+                }
+                Ok(())
+            })?;
+        }
+        Ok(out)
+    }
+
+    /// Decodes row group `rg` of pedestrians/vehicles file `fi` into the accumulators.
+    fn decode_row_group(
+        &self,
+        fi: usize,
+        rg: usize,
+        router: &Router<'_>,
+        accs: &mut [SceneAcc],
+    ) -> Result<()> {
+        let table = self.files[fi].table;
+        let path = &self.files[fi].path;
+        let layout = self.load(fi)?.layout.clone();
+        let frames_path = self.frames_hint(fi);
+        self.for_each_batch(fi, rg, false, |batch, first_row| match table {
+            Table::Pedestrians => {
+                decode_pedestrians(path, &frames_path, &layout, batch, first_row, router, accs)
+            }
+            Table::Vehicles => {
+                decode_vehicles(path, &frames_path, &layout, batch, first_row, router, accs)
+            }
+            Table::Frames => Ok(()),
+        })
+    }
+
+    /// What to call the time base in errors about file `fi`.
+    fn frames_hint(&self, fi: usize) -> String {
+        if self.native {
+            let frames = &self.files[fi - fi % 3 + 2].path;
+            format!("the frames table ({}) of the scene", frames.display())
+        } else if self.files.iter().any(|f| f.table == Table::Frames) {
+            "the frames table of the scene".to_string()
+        } else {
+            "the scene's time base".to_string()
+        }
+    }
+
+    /// Turns an accumulator into the scene, checking it against the manifest entry.
+    fn finish_scene(&self, entry: &SceneEntry, loc: &Location, acc: SceneAcc) -> Result<Scene> {
+        let scene = Scene {
+            id: entry.id.clone(),
+            source: entry.source.clone(),
+            split: entry.split,
+            timestamps_us: acc.time_base,
+            pedestrians: acc
+                .peds
+                .list
+                .into_iter()
+                .map(|a| PedestrianTrack {
+                    id: a.id,
+                    poses: a.slots,
+                })
+                .collect(),
+            vehicles: acc
+                .vehs
+                .list
+                .into_iter()
+                .map(|a| VehicleTrack {
+                    id: a.id,
+                    category: a.category,
+                    boxes: a.slots,
+                })
+                .collect(),
+        };
+        if self.native {
+            let file = |t: usize| {
+                loc.parts[t]
+                    .first()
+                    .map(|&(fi, rg)| format!("{} row group {rg}", self.files[fi].path.display()))
+                    .unwrap_or_default()
+            };
+            let checks = [
+                ("frames", entry.frames, scene.num_frames(), 2),
+                (
+                    "pedestrian tracks",
+                    entry.pedestrians,
+                    scene.pedestrians.len(),
+                    0,
+                ),
+                ("vehicle tracks", entry.vehicles, scene.vehicles.len(), 1),
+            ];
+            for (what, expected, found, t) in checks {
+                if expected != found {
+                    return Err(fmt_err(
+                        &self.dir.join(MANIFEST_FILE),
+                        format!(
+                            "scene {:?} should have {expected} {what}, but {} holds {found}",
+                            entry.id,
+                            file(t)
+                        ),
+                    ));
+                }
+            }
+        }
+        scene.validate().map_err(|d| {
+            fmt_err(
+                &self.dir,
+                format!("scene {:?} read back invalid: {d}", entry.id),
+            )
+        })?;
+        Ok(scene)
+    }
+}
+
+fn shard_files(s: &ShardFiles) -> [Option<&String>; 3] {
+    [
+        s.pedestrians.as_ref(),
+        s.vehicles.as_ref(),
+        s.frames.as_ref(),
+    ]
+}
+
+fn misplaced(path: &Path, row: u64, found: &str, expected: &str) -> Error {
+    Error::record(
+        path,
+        format!("row {row} (scene {found:?})"),
+        format!(
+            "the row belongs to scene {found:?}, but {MANIFEST_FILE} places scene {expected:?} \
+             in this row group"
+        ),
+    )
+}
+
+/// Mean frame rate of a time base, as [`Scene::frame_rate_hz`].
+fn frame_rate(tb: &[i64]) -> Option<f64> {
+    let n = tb.len();
+    if n < 2 {
+        return None;
+    }
+    let d = (tb[n - 1] - tb[0]) as f64 / US_PER_S;
+    (d > 0.0).then(|| (n - 1) as f64 / d)
+}
+
+/// Which accumulator a row's scene goes to. `strict`: a row of another scene is an error
+/// (native sets); otherwise it is skipped.
+struct Router<'a> {
+    ids: HashMap<&'a str, usize>,
+    strict: bool,
+}
+
+impl Router<'_> {
+    fn route(&self, path: &Path, row: u64, sid: &str) -> Result<Option<usize>> {
+        match self.ids.get(sid) {
+            Some(&k) => Ok(Some(k)),
+            None if self.strict => {
+                let expected = self.ids.keys().next().copied().unwrap_or_default();
+                Err(misplaced(path, row, sid, expected))
+            }
+            None => Ok(None),
+        }
+    }
+}
+
+/// One agent being read: its slots on the time base and its last row (for the order check).
+struct AgentAcc<T> {
+    id: String,
+    category: Option<String>,
+    slots: Vec<Option<T>>,
+    /// Timestamp, row index and frame of the agent's previous row.
+    last: Option<(i64, u64, usize)>,
+}
+
+/// The agents of one kind in a scene being read, in order of first appearance.
+struct Agents<T> {
+    list: Vec<AgentAcc<T>>,
+    index: HashMap<String, usize>,
+    /// The agent of the previous row (rows usually come agent by agent).
+    recent: Option<usize>,
+}
+
+impl<T: Clone> Agents<T> {
+    fn new() -> Self {
+        Agents {
+            list: Vec::new(),
+            index: HashMap::new(),
+            recent: None,
+        }
+    }
+
+    /// The agent `id` (created on first sight), after checking that `ts` follows the
+    /// agent's previous row and is on the time base; returns the agent and the frame index.
+    #[allow(clippy::too_many_arguments)]
+    fn place(
+        &mut self,
+        time_base: &[i64],
+        id: &str,
+        ts: i64,
+        row: u64,
+        path: &Path,
+        record: &dyn Fn() -> String,
+        frames_hint: &str,
+    ) -> Result<(&mut AgentAcc<T>, usize)> {
+        let k = match self.recent {
+            Some(k) if self.list[k].id == id => k,
+            _ => match self.index.get(id) {
+                Some(&k) => k,
+                None => {
+                    self.index.insert(id.to_string(), self.list.len());
+                    self.list.push(AgentAcc {
+                        id: id.to_string(),
+                        category: None,
+                        slots: vec![None; time_base.len()],
+                        last: None,
+                    });
+                    self.list.len() - 1
+                }
+            },
+        };
+        self.recent = Some(k);
+        let a = &mut self.list[k];
+        if let Some((prev, prev_row, _)) = a.last
+            && ts <= prev
+        {
+            return Err(Error::record(
+                path,
+                record(),
+                format!(
+                    "timestamp_us {ts} does not follow this agent's previous row {prev_row} \
+                     (timestamp_us {prev}){}: the rows of one (scene, agent) must be strictly \
+                     increasing in time",
+                    if ts == prev {
+                        ", a duplicate timestamp"
+                    } else {
+                        ""
+                    }
+                ),
+            ));
+        }
+        // Usually the next frame; else search the rest of the time base (times increase).
+        let from = a.last.map_or(0, |(_, _, f)| f + 1).min(time_base.len());
+        let frame = match time_base.get(from) {
+            Some(&t) if t == ts => Ok(from),
+            _ => time_base[from..].binary_search(&ts).map(|i| i + from),
+        }
+        .map_err(|_| {
+            Error::record(
+                path,
+                record(),
+                format!("timestamp_us {ts} is not in {frames_hint}"),
+            )
+        })?;
+        a.last = Some((ts, row, frame));
+        Ok((a, frame))
+    }
+}
+
+/// One scene being read.
+struct SceneAcc {
+    time_base: Vec<i64>,
+    peds: Agents<Pose>,
+    vehs: Agents<VehicleBox>,
+}
+
+impl SceneAcc {
+    fn new(time_base: Vec<i64>) -> Self {
+        SceneAcc {
+            time_base,
+            peds: Agents::new(),
+            vehs: Agents::new(),
+        }
+    }
+}
+
+/// The key columns of a batch, as canonical arrays (ids as Utf8, time as Int64).
+struct KeyColumns {
+    scene: StringArray,
+    time: Int64Array,
+    agent: Option<StringArray>,
+}
+
+impl KeyColumns {
+    fn of(path: &Path, batch: &RecordBatch, agent: bool) -> Result<Self> {
+        let col = |name: &str| {
+            batch
+                .column_by_name(name)
+                .ok_or_else(|| Error::schema(path, format!("missing column `{name}`")))
+        };
+        Ok(KeyColumns {
+            scene: strings(path, SCENE_ID, col(SCENE_ID)?)?,
+            time: int64s(path, TIMESTAMP_US, col(TIMESTAMP_US)?)?,
+            agent: if agent {
+                Some(strings(path, AGENT_ID, col(AGENT_ID)?)?)
+            } else {
+                None
+            },
+        })
+    }
+
+    fn scene(&self, path: &Path, r: usize, row: u64) -> Result<&str> {
+        if self.scene.is_null(r) {
+            return Err(Error::record(
+                path,
+                format!("row {row}"),
+                "scene_id is null",
+            ));
+        }
+        Ok(self.scene.value(r))
+    }
+
+    fn time(&self, path: &Path, r: usize, row: u64, sid: &str) -> Result<i64> {
+        if self.time.is_null(r) {
+            return Err(Error::record(
+                path,
+                format!("row {row} (scene {sid:?})"),
+                "timestamp_us is null",
+            ));
+        }
+        Ok(self.time.value(r))
+    }
+
+    fn agent(&self, path: &Path, r: usize, row: u64, sid: &str) -> Result<&str> {
+        let a = self.agent.as_ref().expect("agent column");
+        if a.is_null(r) {
+            return Err(Error::record(
+                path,
+                format!("row {row} (scene {sid:?})"),
+                "agent_id is null",
+            ));
+        }
+        Ok(a.value(r))
+    }
+}
+
+fn strings(path: &Path, name: &str, a: &ArrayRef) -> Result<StringArray> {
+    if a.data_type() == &DataType::Utf8 {
+        return Ok(a.as_string::<i32>().clone());
+    }
+    let c = cast(a, &DataType::Utf8).map_err(|e| fmt_err(path, format!("column `{name}`: {e}")))?;
+    Ok(c.as_string::<i32>().clone())
+}
+
+fn int64s(path: &Path, name: &str, a: &ArrayRef) -> Result<Int64Array> {
+    if a.data_type() == &DataType::Int64 {
+        return Ok(a.as_primitive::<Int64Type>().clone());
+    }
+    let c =
+        cast(a, &DataType::Int64).map_err(|e| fmt_err(path, format!("column `{name}`: {e}")))?;
+    Ok(c.as_primitive::<Int64Type>().clone())
+}
+
+fn float64s(path: &Path, name: &str, a: &ArrayRef) -> Result<Float64Array> {
+    if a.data_type() == &DataType::Float64 {
+        return Ok(a.as_primitive::<Float64Type>().clone());
+    }
+    let c =
+        cast(a, &DataType::Float64).map_err(|e| fmt_err(path, format!("column `{name}`: {e}")))?;
+    Ok(c.as_primitive::<Float64Type>().clone())
+}
+
+/// Checks one row's values (named by `name(k)`): all null → `None` (absent), some null →
+/// error naming the first, any NaN/infinite → error naming it.
+fn complete_row<const N: usize>(
+    get: impl Fn(usize) -> Option<f64>,
+    name: &dyn Fn(usize) -> String,
+    path: &Path,
+    record: &dyn Fn() -> String,
+    what: &str,
+) -> Result<Option<[f64; N]>> {
+    let mut out = [0.0; N];
+    let mut first_null = None;
+    let mut nulls = 0;
+    for (k, slot) in out.iter_mut().enumerate() {
+        match get(k) {
+            Some(v) => *slot = v,
+            None => {
+                nulls += 1;
+                first_null.get_or_insert(k);
+            }
+        }
+    }
+    if nulls == N {
+        return Ok(None);
+    }
+    if let Some(k) = first_null {
+        return Err(Error::record(
+            path,
+            record(),
+            format!(
+                "{} is null but {} other value{} of the row {} set: a {what} is either complete \
+                 or absent (all values null)",
+                name(k),
+                N - nulls,
+                if N - nulls == 1 { "" } else { "s" },
+                if N - nulls == 1 { "is" } else { "are" },
+            ),
+        ));
+    }
+    if let Some(k) = out.iter().position(|v| !v.is_finite()) {
+        return Err(non_finite(path, record, &name(k), out[k]));
+    }
+    Ok(Some(out))
+}
+
+fn non_finite(path: &Path, record: &dyn Fn() -> String, name: &str, v: f64) -> Error {
+    Error::record(
+        path,
+        record(),
+        format!("{name} is {}", if v.is_nan() { "NaN" } else { "infinite" }),
+    )
+}
+
+/// The joint values of a batch, in either layout.
+enum JointData {
+    Flat(Vec<Float64Array>),
+    /// Values and, per row, the start and length in them (`None` for a null row).
+    List {
+        values: Float64Array,
+        spans: Vec<Option<(usize, usize)>>,
+    },
+}
+
+fn joint_data(path: &Path, batch: &RecordBatch, cols: &JointColumns) -> Result<JointData> {
+    match cols {
+        JointColumns::Flat(idx) => Ok(JointData::Flat(
+            idx.iter()
+                .zip(JOINT_COLUMNS.iter())
+                .map(|(&i, name)| float64s(path, name, batch.column(i)))
+                .collect::<Result<_>>()?,
+        )),
+        JointColumns::List(i) => {
+            let a = batch.column(*i);
+            let n = a.len();
+            let (values, spans) = match a.data_type() {
+                DataType::FixedSizeList(_, size) => {
+                    let l = a.as_fixed_size_list();
+                    let spans = (0..n)
+                        .map(|r| (!l.is_null(r)).then(|| (l.value_offset_at(r), *size as usize)))
+                        .collect();
+                    (l.values().clone(), spans)
+                }
+                DataType::List(_) => {
+                    let l = a.as_list::<i32>();
+                    let o = l.value_offsets();
+                    let spans = (0..n)
+                        .map(|r| {
+                            (!l.is_null(r)).then(|| (o[r] as usize, (o[r + 1] - o[r]) as usize))
+                        })
+                        .collect();
+                    (l.values().clone(), spans)
+                }
+                DataType::LargeList(_) => {
+                    let l = a.as_list::<i64>();
+                    let o = l.value_offsets();
+                    let spans = (0..n)
+                        .map(|r| {
+                            (!l.is_null(r)).then(|| (o[r] as usize, (o[r + 1] - o[r]) as usize))
+                        })
+                        .collect();
+                    (l.values().clone(), spans)
+                }
+                other => {
+                    return Err(Error::schema(
+                        path,
+                        format!("column `{JOINTS_LIST}`: expected a list, found {other}"),
+                    ));
+                }
+            };
+            Ok(JointData::List {
+                values: float64s(path, JOINTS_LIST, &values)?,
+                spans,
+            })
+        }
+    }
+}
+
+fn get(a: &Float64Array, i: usize) -> Option<f64> {
+    (!a.is_null(i)).then(|| a.value(i))
+}
+
+fn record_of(row: u64, sid: &str, agent: &str, ts: i64) -> String {
+    format!("row {row} (scene {sid:?}, agent {agent:?}, timestamp_us {ts})")
+}
+
+#[allow(clippy::too_many_arguments)]
+fn decode_pedestrians(
+    path: &Path,
+    frames_hint: &str,
+    layout: &Layout,
+    batch: &RecordBatch,
+    first_row: u64,
+    router: &Router<'_>,
+    accs: &mut [SceneAcc],
+) -> Result<()> {
+    let keys = KeyColumns::of(path, batch, true)?;
+    let joints = joint_data(
+        path,
+        batch,
+        layout.joints.as_ref().expect("pedestrian layout"),
+    )?;
+    // No null anywhere in the batch's joint columns: skip the per-value null checks.
+    let flat_nulls = match &joints {
+        JointData::Flat(cols) => cols.iter().any(|c| c.null_count() > 0),
+        JointData::List { .. } => true,
+    };
+    for r in 0..batch.num_rows() {
+        let row = first_row + r as u64;
+        let sid = keys.scene(path, r, row)?;
+        let Some(k) = router.route(path, row, sid)? else {
+            continue;
+        };
+        let agent = keys.agent(path, r, row, sid)?;
+        let ts = keys.time(path, r, row, sid)?;
+        let record = || record_of(row, sid, agent, ts);
+        let values: Option<[f64; POSE_VALUES]> = match &joints {
+            JointData::Flat(cols) if !flat_nulls => {
+                let v: [f64; POSE_VALUES] = std::array::from_fn(|c| cols[c].values()[r]);
+                if let Some(c) = v.iter().position(|x| !x.is_finite()) {
+                    return Err(non_finite(
+                        path,
+                        &record,
+                        &format!("column `{}`", JOINT_COLUMNS[c]),
+                        v[c],
+                    ));
+                }
+                Some(v)
+            }
+            JointData::Flat(cols) => complete_row(
+                |c| get(&cols[c], r),
+                &|c| format!("column `{}`", JOINT_COLUMNS[c]),
+                path,
+                &record,
+                "pose",
+            )?,
+            JointData::List { values, spans } => match spans[r] {
+                None => None,
+                Some((start, len)) => {
+                    if len != POSE_VALUES {
+                        return Err(Error::record(
+                            path,
+                            record(),
+                            format!(
+                                "column `{JOINTS_LIST}` holds {len} values, expected {POSE_VALUES} \
+                                 ({NUM_JOINTS} joints × x, y, z)"
+                            ),
+                        ));
+                    }
+                    complete_row(
+                        |c| get(values, start + c),
+                        &|c| format!("column `{JOINTS_LIST}` value {c} ({})", JOINT_COLUMNS[c]),
+                        path,
+                        &record,
+                        "pose",
+                    )?
+                }
+            },
+        };
+        let acc = &mut accs[k];
+        let (a, frame) =
+            acc.peds
+                .place(&acc.time_base, agent, ts, row, path, &record, frames_hint)?;
+        if let Some(v) = values {
+            let mut pose: Pose = [[0.0; 3]; NUM_JOINTS];
+            for (j, p) in pose.iter_mut().enumerate() {
+                p.copy_from_slice(&v[j * 3..j * 3 + 3]);
+            }
+            a.slots[frame] = Some(pose);
+        }
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn decode_vehicles(
+    path: &Path,
+    frames_hint: &str,
+    layout: &Layout,
+    batch: &RecordBatch,
+    first_row: u64,
+    router: &Router<'_>,
+    accs: &mut [SceneAcc],
+) -> Result<()> {
+    let keys = KeyColumns::of(path, batch, true)?;
+    let category = layout
+        .category
+        .map(|i| strings(path, super::schema::CATEGORY, batch.column(i)))
+        .transpose()?;
+    let boxes = layout.boxes.expect("vehicle layout");
+    let cols: Vec<Float64Array> = boxes
+        .iter()
+        .zip(BOX_COLUMNS)
+        .map(|(&i, name)| float64s(path, name, batch.column(i)))
+        .collect::<Result<_>>()?;
+    for r in 0..batch.num_rows() {
+        let row = first_row + r as u64;
+        let sid = keys.scene(path, r, row)?;
+        let Some(k) = router.route(path, row, sid)? else {
+            continue;
+        };
+        let agent = keys.agent(path, r, row, sid)?;
+        let ts = keys.time(path, r, row, sid)?;
+        let record = || record_of(row, sid, agent, ts);
+        let values: Option<[f64; 7]> = complete_row(
+            |c| get(&cols[c], r),
+            &|c| format!("column `{}`", BOX_COLUMNS[c]),
+            path,
+            &record,
+            "box",
+        )?;
+        if let Some(v) = &values
+            && let Some(c) = (3..6).find(|&c| v[c] < 0.0)
+        {
+            return Err(Error::record(
+                path,
+                record(),
+                format!("column `{}` is negative ({})", BOX_COLUMNS[c], v[c]),
+            ));
+        }
+        let cat = category
+            .as_ref()
+            .and_then(|c| (!c.is_null(r)).then(|| c.value(r)));
+        let acc = &mut accs[k];
+        let (a, frame) =
+            acc.vehs
+                .place(&acc.time_base, agent, ts, row, path, &record, frames_hint)?;
+        if let Some(cat) = cat {
+            match &a.category {
+                None => a.category = Some(cat.to_string()),
+                Some(prev) if prev != cat => {
+                    return Err(Error::record(
+                        path,
+                        record(),
+                        format!(
+                            "category {cat:?} differs from this agent's earlier rows ({prev:?}); \
+                             a vehicle has one category"
+                        ),
+                    ));
+                }
+                Some(_) => {}
+            }
+        }
+        if let Some(v) = values {
+            a.slots[frame] = Some(VehicleBox {
+                center: [v[0], v[1], v[2]],
+                length: v[3],
+                width: v[4],
+                height: v[5],
+                heading: v[6],
+            });
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,156 @@
+//! Output folders that appear whole or not at all: everything is written into a hidden
+//! staging folder beside the target, then published by one rename. Dropping an unpublished
+//! [`StagedDir`] removes what it wrote, so a failed command never leaves a partial output.
+
+use crate::error::{Error, Result};
+use std::fs::File;
+use std::io;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+static STAGING_COUNTER: AtomicUsize = AtomicUsize::new(0);
+
+/// A staging folder for the output folder `target`.
+#[derive(Debug)]
+pub struct StagedDir {
+    target: PathBuf,
+    staging: PathBuf,
+    overwrite: bool,
+    /// A file whose presence marks `target` as a replaceable output of this kind.
+    marker: &'static str,
+    published: bool,
+}
+
+impl StagedDir {
+    /// Checks `target` (absent, empty, or — with `overwrite` — an earlier output that holds
+    /// `marker`) and creates the staging folder `.<name>.staging-<pid>-<n>` beside it.
+    /// A non-empty folder without `marker` is never replaced, so a wrong path cannot delete
+    /// unrelated files.
+    pub fn create(target: &Path, overwrite: bool, marker: &'static str) -> Result<Self> {
+        if target.exists() && !target.is_dir() {
+            return Err(Error::io(
+                target,
+                io::Error::new(io::ErrorKind::AlreadyExists, "exists and is not a folder"),
+            ));
+        }
+        check_replaceable(target, overwrite, marker)?;
+        let parent = parent_of(target);
+        std::fs::create_dir_all(&parent).map_err(|e| Error::io(&parent, e))?;
+        let staging = hidden_sibling(target, "staging")?;
+        std::fs::create_dir_all(&staging).map_err(|e| Error::io(&staging, e))?;
+        Ok(Self {
+            target: target.to_path_buf(),
+            staging,
+            overwrite,
+            marker,
+            published: false,
+        })
+    }
+
+    /// The folder to write into.
+    pub fn path(&self) -> &Path {
+        &self.staging
+    }
+
+    /// The final folder.
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
+    /// Renames the staging folder to the target. With `overwrite`, an existing output is
+    /// first renamed aside, then removed once the new one is in place.
+    pub fn publish(mut self) -> Result<()> {
+        let dir = &self.target;
+        let mut old = None;
+        if dir.exists() {
+            if check_replaceable(dir, self.overwrite, self.marker)? {
+                let aside = hidden_sibling(dir, "old")?;
+                std::fs::rename(dir, &aside).map_err(|e| Error::io(dir, e))?;
+                old = Some(aside);
+            } else {
+                std::fs::remove_dir(dir).map_err(|e| Error::io(dir, e))?;
+            }
+        }
+        if let Err(e) = std::fs::rename(&self.staging, dir) {
+            if let Some(aside) = &old {
+                let _ = std::fs::rename(aside, dir);
+            }
+            return Err(Error::io(dir, e));
+        }
+        self.published = true;
+        if let Ok(p) = File::open(parent_of(dir)) {
+            let _ = p.sync_all();
+        }
+        if let Some(aside) = old
+            && let Err(e) = std::fs::remove_dir_all(&aside)
+        {
+            tracing::warn!("could not remove the replaced output {}: {e}", aside.display());
+        }
+        Ok(())
+    }
+}
+
+impl Drop for StagedDir {
+    fn drop(&mut self) {
+        if !self.published {
+            let _ = std::fs::remove_dir_all(&self.staging);
+        }
+    }
+}
+
+fn hidden_sibling(dir: &Path, tag: &str) -> Result<PathBuf> {
+    let name = dir.file_name().ok_or_else(|| {
+        Error::Invalid(format!("{}: not a folder name to write to", dir.display()))
+    })?;
+    let n = STAGING_COUNTER.fetch_add(1, Ordering::Relaxed);
+    Ok(parent_of(dir).join(format!(
+        ".{}.{tag}-{}-{n}",
+        name.to_string_lossy(),
+        std::process::id()
+    )))
+}
+
+fn parent_of(dir: &Path) -> PathBuf {
+    match dir.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// Whether `dir` exists and holds anything (an error if it is not a folder).
+fn non_empty_dir(dir: &Path) -> Result<bool> {
+    match std::fs::read_dir(dir) {
+        Ok(mut it) => Ok(it.next().is_some()),
+        Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(false),
+        Err(e) => Err(Error::io(dir, e)),
+    }
+}
+
+/// Whether `dir` is an existing output to replace (`Ok(false)`: absent or empty).
+fn check_replaceable(dir: &Path, overwrite: bool, marker: &str) -> Result<bool> {
+    if !non_empty_dir(dir)? {
+        return Ok(false);
+    }
+    if !overwrite {
+        return Err(Error::io(
+            dir,
+            io::Error::new(
+                io::ErrorKind::AlreadyExists,
+                "folder exists and is not empty (pass --overwrite to replace it)",
+            ),
+        ));
+    }
+    if !dir.join(marker).is_file() {
+        return Err(Error::io(
+            dir,
+            io::Error::new(
+                io::ErrorKind::AlreadyExists,
+                format!(
+                    "folder is not empty and is not a vehpose output (no {marker}): not \
+                     replaced even with overwrite"
+                ),
+            ),
+        ));
+    }
+    Ok(true)
+}
