@@ -6,6 +6,7 @@ pub mod error;
 pub mod geometry;
 pub mod scene;
 pub mod skeleton;
+pub mod staging;
 
 pub use error::{Error, Result};
 pub use geometry::{BOX_EDGES, CornerGrouping, VehicleBox};
@@ -14,4 +15,6 @@ pub use skeleton::{BONES, BodyPart, JOINT_NAMES, Joint, NUM_JOINTS, Pose};
 pub mod format;
 pub mod inspect;
 pub mod resample;
+pub mod samples;
+pub mod segment;
 pub mod synth;

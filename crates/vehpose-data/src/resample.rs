@@ -174,6 +174,34 @@ pub fn resample_scene(scene: &Scene, opts: &ResampleOptions) -> Result<Scene> {
     })
 }
 
+/// Resamples every scene of `set` and writes the result as a new scene set at `out`,
+/// shard by shard in parallel (memory bounded by one shard per worker). Tracks with no
+/// present frame after resampling are dropped.
+pub fn resample_set(
+    set: &crate::format::SceneSet,
+    opts: &ResampleOptions,
+    out: &std::path::Path,
+    write: crate::format::WriteOptions,
+) -> Result<crate::format::Manifest> {
+    use rayon::prelude::*;
+    opts.validate()?;
+    let per_shard = write.scenes_per_shard.max(1);
+    let writer = crate::format::SceneSetWriter::create(out, write)?;
+    let shards = set.len().div_ceil(per_shard);
+    (0..shards).into_par_iter().try_for_each(|k| {
+        let scenes = (k * per_shard..((k + 1) * per_shard).min(set.len()))
+            .map(|i| {
+                let mut s = resample_scene(&set.read_scene(i)?, opts)?;
+                s.pedestrians.retain(|p| p.poses.iter().any(Option::is_some));
+                s.vehicles.retain(|v| v.boxes.iter().any(Option::is_some));
+                Ok(s)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        writer.write_shard(k, &scenes)
+    })?;
+    writer.finish()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

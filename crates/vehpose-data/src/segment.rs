@@ -1,0 +1,947 @@
+//! Scene segmentation (paper §2.2, SPEC §4): sliding windows, pedestrian groups found with a
+//! KD-tree over mean root positions, the group-radius test R < 18 m (paper Eq. 1), and the
+//! selection of the vehicles near a group (mean distance to the nearest group pedestrian ≤ th).
+//!
+//! The per-window work is done once for all group sizes; each group keeps the mean distance
+//! of every vehicle, so counts for any threshold `th` (Figure 3) need no second pass.
+
+use crate::error::{Error, Result};
+use crate::scene::Scene;
+use crate::skeleton::ROOT;
+use kiddo::{KdTree, SquaredEuclidean};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeSet;
+
+/// Frame rate and lengths of a forecasting protocol (SPEC §3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Protocol {
+    /// Short name (`paper`, `native10hz`).
+    pub name: String,
+    /// Frame rate in Hz.
+    pub fps: f64,
+    /// Observed frames T_in.
+    pub t_in: usize,
+    /// Predicted frames T_out.
+    pub t_out: usize,
+    /// Evaluation horizons as 1-based future frame numbers (frame 5 = 0.2 s at 25 fps).
+    pub horizons: Vec<usize>,
+}
+
+impl Protocol {
+    /// The paper's protocol: 25 fps, 50 frames (2 s) in, 25 frames (1 s) out, horizons
+    /// 0.2 / 0.6 / 1.0 s = frames 5 / 15 / 25.
+    pub fn paper() -> Self {
+        Self {
+            name: "paper".into(),
+            fps: 25.0,
+            t_in: 50,
+            t_out: 25,
+            horizons: vec![5, 15, 25],
+        }
+    }
+
+    /// Waymo's native rate: 10 Hz, 20 in, 10 out, horizons frames 2 / 6 / 10.
+    pub fn native10hz() -> Self {
+        Self {
+            name: "native10hz".into(),
+            fps: 10.0,
+            t_in: 20,
+            t_out: 10,
+            horizons: vec![2, 6, 10],
+        }
+    }
+
+    /// A protocol by name.
+    pub fn by_name(name: &str) -> Option<Self> {
+        match name {
+            "paper" => Some(Self::paper()),
+            "native10hz" => Some(Self::native10hz()),
+            _ => None,
+        }
+    }
+
+    /// Frames of one window, T_in + T_out.
+    pub fn window(&self) -> usize {
+        self.t_in + self.t_out
+    }
+}
+
+/// Parameters of the segmentation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SegmentConfig {
+    pub protocol: Protocol,
+    /// Frames between window starts; default: the window length (non-overlapping windows).
+    pub stride: usize,
+    /// Group radius: keep a group when R < this, metres (paper: 18 m, from UMPM).
+    pub group_radius: f64,
+    /// Vehicle selection threshold th, metres (paper: 15 m).
+    pub vehicle_radius: f64,
+    /// Largest group size N_p (4 for the statistics).
+    pub max_peds: usize,
+    /// Largest vehicle count K.
+    pub max_vehicles: usize,
+}
+
+impl SegmentConfig {
+    /// The paper's settings for `protocol`.
+    pub fn new(protocol: Protocol) -> Self {
+        let stride = protocol.window();
+        Self {
+            protocol,
+            stride,
+            group_radius: 18.0,
+            vehicle_radius: 15.0,
+            max_peds: 4,
+            max_vehicles: 4,
+        }
+    }
+
+    /// Checks that every parameter is usable.
+    pub fn validate(&self) -> Result<()> {
+        let p = &self.protocol;
+        let bad = |m: String| Err(Error::Invalid(m));
+        if !(p.fps.is_finite() && p.fps > 0.0) {
+            return bad(format!("protocol frame rate must be positive, got {}", p.fps));
+        }
+        if p.t_in < 2 || p.t_out < 1 {
+            return bad(format!(
+                "protocol needs at least 2 observed and 1 future frame, got {} and {}",
+                p.t_in, p.t_out
+            ));
+        }
+        if let Some(h) = p.horizons.iter().find(|&&h| h == 0 || h > p.t_out) {
+            return bad(format!("horizon frame {h} is outside 1..={}", p.t_out));
+        }
+        if self.stride == 0 {
+            return bad("stride must be at least 1 frame".into());
+        }
+        if !(self.group_radius > 0.0 && self.vehicle_radius >= 0.0) {
+            return bad("group and vehicle radii must be positive".into());
+        }
+        if self.max_peds == 0 {
+            return bad("max-peds must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// A pedestrian group in one window with the distances of all vehicles to it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Group {
+    /// First frame of the window in the scene.
+    pub start: usize,
+    /// Pedestrian track indices, ascending (deduplicated as sets).
+    pub pedestrians: Vec<usize>,
+    /// R of paper Eq. 1 (0 for a single pedestrian), metres.
+    pub radius: f64,
+    /// Every vehicle present over the whole window, with its mean distance to the nearest
+    /// group pedestrian, nearest first.
+    pub vehicles: Vec<(usize, f64)>,
+}
+
+impl Group {
+    /// Vehicles selected at threshold `th`, nearest first.
+    pub fn selected(&self, th: f64) -> impl Iterator<Item = usize> + '_ {
+        self.vehicles.iter().take_while(move |v| v.1 <= th).map(|v| v.0)
+    }
+
+    /// Number of vehicles selected at `th`.
+    pub fn selected_count(&self, th: f64) -> usize {
+        self.vehicles.iter().take_while(|v| v.1 <= th).count()
+    }
+}
+
+/// All groups of sizes 1..=max_peds found in a scene, with R below the group radius.
+///
+/// The scene must already be at the protocol's frame rate (see `resample`). A pedestrian or
+/// vehicle counts in a window only when present at every frame of it.
+pub fn scene_groups(scene: &Scene, cfg: &SegmentConfig) -> Vec<Group> {
+    let w = cfg.protocol.window();
+    let n = scene.num_frames();
+    let mut out = Vec::new();
+    if n < w {
+        return out;
+    }
+    let mut roots: Vec<[f64; 3]> = Vec::new(); // [ped][t] flattened, present peds only
+    let mut centers: Vec<[f64; 3]> = Vec::new();
+    let mut start = 0;
+    while start + w <= n {
+        let window = start..start + w;
+        // Pedestrians present throughout, with their root trajectories.
+        roots.clear();
+        let mut peds = Vec::new();
+        for (p, track) in scene.pedestrians.iter().enumerate() {
+            if track.poses[window.clone()].iter().all(Option::is_some) {
+                peds.push(p);
+                roots.extend(track.poses[window.clone()].iter().map(|x| x.unwrap()[ROOT]));
+            }
+        }
+        centers.clear();
+        let mut vehs = Vec::new();
+        for (v, track) in scene.vehicles.iter().enumerate() {
+            if track.boxes[window.clone()].iter().all(Option::is_some) {
+                vehs.push(v);
+                centers.extend(track.boxes[window.clone()].iter().map(|b| b.unwrap().center));
+            }
+        }
+        if !peds.is_empty() {
+            window_groups(start, w, &peds, &roots, &vehs, &centers, cfg, &mut out);
+        }
+        start += cfg.stride;
+    }
+    out
+}
+
+#[allow(clippy::too_many_arguments)]
+fn window_groups(
+    start: usize,
+    w: usize,
+    peds: &[usize],
+    roots: &[[f64; 3]],
+    vehs: &[usize],
+    centers: &[[f64; 3]],
+    cfg: &SegmentConfig,
+    out: &mut Vec<Group>,
+) {
+    let traj = |i: usize| &roots[i * w..(i + 1) * w];
+    let means: Vec<[f64; 3]> = (0..peds.len()).map(|i| mean(traj(i))).collect();
+    let mut tree: KdTree<f64, 3> = KdTree::with_capacity(peds.len());
+    for (i, m) in means.iter().enumerate() {
+        tree.add(m, i as u64);
+    }
+    for np in 1..=cfg.max_peds.min(peds.len()) {
+        let mut seen: BTreeSet<Vec<usize>> = BTreeSet::new();
+        for (i, m) in means.iter().enumerate() {
+            // The pedestrian itself and its np − 1 nearest neighbours; ties broken by index.
+            let mut nn: Vec<(f64, usize)> = tree
+                .nearest_n::<SquaredEuclidean>(m, np)
+                .into_iter()
+                .map(|x| (x.distance, x.item as usize))
+                .collect();
+            if !nn.iter().any(|&(_, j)| j == i) {
+                nn.pop();
+                nn.push((0.0, i));
+            }
+            let mut members: Vec<usize> = nn.into_iter().map(|x| x.1).collect();
+            members.sort_unstable();
+            if !seen.insert(members.clone()) {
+                continue;
+            }
+            let radius = group_radius(&members, w, &traj);
+            if radius >= cfg.group_radius {
+                continue;
+            }
+            let mut vd: Vec<(usize, f64)> = vehs
+                .iter()
+                .enumerate()
+                .map(|(k, &v)| {
+                    let c = &centers[k * w..(k + 1) * w];
+                    let mut sum = 0.0;
+                    for t in 0..w {
+                        let d = members
+                            .iter()
+                            .map(|&p| dist(traj(p)[t], c[t]))
+                            .fold(f64::INFINITY, f64::min);
+                        sum += d;
+                    }
+                    (v, sum / w as f64)
+                })
+                .collect();
+            vd.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+            out.push(Group {
+                start,
+                pedestrians: members.iter().map(|&i| peds[i]).collect(),
+                radius,
+                vehicles: vd,
+            });
+        }
+    }
+}
+
+/// R = min over t of the max pairwise root distance (paper Eq. 1); 0 for one pedestrian.
+fn group_radius<'a>(members: &[usize], w: usize, traj: &impl Fn(usize) -> &'a [[f64; 3]]) -> f64 {
+    if members.len() < 2 {
+        return 0.0;
+    }
+    let mut r = f64::INFINITY;
+    for t in 0..w {
+        let mut m: f64 = 0.0;
+        for (a, &i) in members.iter().enumerate() {
+            for &j in &members[a + 1..] {
+                m = m.max(dist(traj(i)[t], traj(j)[t]));
+            }
+        }
+        r = r.min(m);
+    }
+    r
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    crate::geometry::dist3(a, b)
+}
+
+fn mean(xs: &[[f64; 3]]) -> [f64; 3] {
+    let mut m = [0.0; 3];
+    for x in xs {
+        for k in 0..3 {
+            m[k] += x[k];
+        }
+    }
+    m.map(|v| v / xs.len() as f64)
+}
+
+/// One normalised sample of condition (N_p, K): the group's poses and the K nearest
+/// selected vehicles' corners over the window, translated so that the group's mean root at
+/// the last observed frame is the origin (SPEC §4); vehicles move by the same offset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    pub scene_id: String,
+    /// First frame of the window in the (resampled) scene.
+    pub start: usize,
+    /// Pedestrian ids, in group order.
+    pub pedestrians: Vec<String>,
+    /// Vehicle ids, nearest first.
+    pub vehicles: Vec<String>,
+    /// `[N_p][T][15][3]` flattened, metres, normalised.
+    pub poses: Vec<f32>,
+    /// `[K][T][8][3]` flattened box corners (Waymo order), normalised.
+    pub corners: Vec<f32>,
+    /// The translation that was subtracted (world frame), to map predictions back.
+    pub offset: [f64; 3],
+}
+
+/// Builds the normalised sample of `group` with its `k` nearest vehicles selected at `th`.
+/// Returns `None` when fewer than `k` vehicles are selected.
+pub fn build_sample(
+    scene: &Scene,
+    group: &Group,
+    k: usize,
+    th: f64,
+    protocol: &Protocol,
+) -> Option<Sample> {
+    let vehicles: Vec<usize> = group.selected(th).take(k).collect();
+    if vehicles.len() < k {
+        return None;
+    }
+    let w = protocol.window();
+    let frames = group.start..group.start + w;
+    let last_obs = group.start + protocol.t_in - 1;
+    let mut offset = [0.0; 3];
+    for &p in &group.pedestrians {
+        let r = scene.pedestrians[p].poses[last_obs].expect("present in window")[ROOT];
+        for a in 0..3 {
+            offset[a] += r[a] / group.pedestrians.len() as f64;
+        }
+    }
+    let mut poses = Vec::with_capacity(group.pedestrians.len() * w * 45);
+    for &p in &group.pedestrians {
+        for f in frames.clone() {
+            let pose = scene.pedestrians[p].poses[f].expect("present in window");
+            for j in pose {
+                for a in 0..3 {
+                    poses.push((j[a] - offset[a]) as f32);
+                }
+            }
+        }
+    }
+    let mut corners = Vec::with_capacity(k * w * 24);
+    for &v in &vehicles {
+        for f in frames.clone() {
+            let b = scene.vehicles[v].boxes[f].expect("present in window");
+            for c in b.corners() {
+                for a in 0..3 {
+                    corners.push((c[a] - offset[a]) as f32);
+                }
+            }
+        }
+    }
+    Some(Sample {
+        scene_id: scene.id.clone(),
+        start: group.start,
+        pedestrians: group.pedestrians.iter().map(|&p| scene.pedestrians[p].id.clone()).collect(),
+        vehicles: vehicles.iter().map(|&v| scene.vehicles[v].id.clone()).collect(),
+        poses,
+        corners,
+        offset,
+    })
+}
+
+/// Assigns every scene id to a split, by scene (never by window), with a seeded shuffle:
+/// the first `fractions[0]` of the shuffled ids go to train, the next `fractions[1]` to
+/// validation, the rest to test. The same ids and seed always give the same assignment,
+/// whatever their input order.
+pub fn assign_splits(
+    ids: &[String],
+    seed: u64,
+    fractions: [f64; 2],
+) -> std::collections::BTreeMap<String, crate::scene::Split> {
+    use crate::scene::Split;
+    use rand::SeedableRng;
+    use rand::seq::SliceRandom;
+    let mut sorted: Vec<&String> = ids.iter().collect();
+    sorted.sort();
+    sorted.dedup();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    sorted.shuffle(&mut rng);
+    let n = sorted.len();
+    let n_train = (fractions[0] * n as f64).round() as usize;
+    let n_val = ((fractions[1] * n as f64).round() as usize).min(n - n_train.min(n));
+    sorted
+        .into_iter()
+        .enumerate()
+        .map(|(i, id)| {
+            let s = if i < n_train {
+                Split::Train
+            } else if i < n_train + n_val {
+                Split::Validation
+            } else {
+                Split::Test
+            };
+            (id.clone(), s)
+        })
+        .collect()
+}
+
+/// The file in a sample folder that describes the segmentation.
+pub const REPORT_FILE: &str = "segmentation.json";
+
+/// The thresholds th of the paper's Figure 3, metres.
+pub const FIGURE3_THRESHOLDS: [f64; 6] = [5.0, 10.0, 15.0, 20.0, 25.0, 30.0];
+
+/// Number of samples of one condition in one split at one vehicle threshold.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CountRow {
+    pub np: usize,
+    pub k: usize,
+    pub split: crate::scene::Split,
+    pub threshold: f64,
+    pub count: usize,
+}
+
+/// What `segment_set` did: written next to the samples as `segmentation.json`, read back by
+/// `vehpose stats`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SegmentationReport {
+    pub format: String,
+    pub version: u32,
+    pub config: SegmentConfig,
+    pub split_seed: u64,
+    pub split_fractions: [f64; 2],
+    pub source_manifest_hash: String,
+    pub scenes_per_split: std::collections::BTreeMap<String, usize>,
+    /// Counts at the configured threshold (the written samples) and at every Figure 3
+    /// threshold, per condition and split.
+    pub counts: Vec<CountRow>,
+    /// Notes for the user (scenes too short, scenes without pedestrians, ...).
+    pub notes: Vec<String>,
+}
+
+impl SegmentationReport {
+    /// Samples of (np, k) in `split` at threshold `th` (0 when not counted).
+    pub fn count(&self, np: usize, k: usize, split: crate::scene::Split, th: f64) -> usize {
+        self.counts
+            .iter()
+            .find(|r| r.np == np && r.k == k && r.split == split && r.threshold == th)
+            .map_or(0, |r| r.count)
+    }
+}
+
+/// Options of `segment_set` that are not part of the algorithm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SegmentSetOptions {
+    pub split_seed: u64,
+    /// Fractions of scenes in train and validation; the rest is test.
+    pub split_fractions: [f64; 2],
+    /// Replace an existing output folder.
+    pub overwrite: bool,
+    /// Buffered bytes per (condition, split) before a shard is written.
+    pub shard_bytes: usize,
+}
+
+impl Default for SegmentSetOptions {
+    fn default() -> Self {
+        Self {
+            split_seed: 0,
+            split_fractions: [0.7, 0.15],
+            overwrite: false,
+            shard_bytes: 16 << 20,
+        }
+    }
+}
+
+/// Segments every scene of `set` into the sample sets of all conditions (N_p 1..=max_peds,
+/// K 0..=max_vehicles) and splits, writing them under `out` (atomically: staged, then
+/// renamed). Scenes are processed in parallel, a bounded chunk at a time, and appended in
+/// scene order, so the output does not depend on the thread count.
+pub fn segment_set(
+    set: &crate::format::SceneSet,
+    cfg: &SegmentConfig,
+    out: &std::path::Path,
+    opts: &SegmentSetOptions,
+) -> Result<SegmentationReport> {
+    use crate::samples::{Condition, SampleIndex, ShardWriter};
+    use crate::scene::Split;
+    use rayon::prelude::*;
+    use std::collections::BTreeMap;
+    cfg.validate()?;
+    if set.is_empty() {
+        return Err(Error::Invalid(format!(
+            "{}: the scene set has no scenes",
+            set.dir().display()
+        )));
+    }
+    let staging = crate::staging::StagedDir::create(out, opts.overwrite, REPORT_FILE)?;
+    let ids: Vec<String> = set.scene_ids().map(str::to_owned).collect();
+    let assigned = assign_splits(&ids, opts.split_seed, opts.split_fractions);
+    let p = &cfg.protocol;
+    let frames = p.window();
+    let mut writers: BTreeMap<(Condition, Split), ShardWriter> = BTreeMap::new();
+    for np in 1..=cfg.max_peds {
+        for k in 0..=cfg.max_vehicles {
+            for split in [Split::Train, Split::Validation, Split::Test] {
+                let c = Condition { np, k };
+                let dir = staging.path().join(c.dir_name()).join(split.as_str());
+                let index = SampleIndex {
+                    format: "vehpose-samples".into(),
+                    version: 1,
+                    condition: c,
+                    split,
+                    count: 0,
+                    frames,
+                    protocol: p.clone(),
+                    group_radius: cfg.group_radius,
+                    vehicle_radius: cfg.vehicle_radius,
+                    stride: cfg.stride,
+                    source_manifest_hash: set.manifest().content_hash.clone(),
+                    shards: Vec::new(),
+                };
+                let per_shard = (opts.shard_bytes / ((np * 45 + k * 24) * frames * 4)).max(1);
+                writers.insert((c, split), ShardWriter::new(dir, index, per_shard)?);
+            }
+        }
+    }
+    let mut thresholds: Vec<f64> = FIGURE3_THRESHOLDS.to_vec();
+    if !thresholds.contains(&cfg.vehicle_radius) {
+        thresholds.push(cfg.vehicle_radius);
+    }
+    let mut counts: BTreeMap<(usize, usize, Split, u64), usize> = BTreeMap::new();
+    let mut scenes_per_split: BTreeMap<String, usize> = BTreeMap::new();
+    let (mut too_short, mut no_peds, mut longest) = (0usize, 0usize, 0usize);
+    let resample = crate::resample::ResampleOptions::new(p.fps);
+    let chunk = (rayon::current_num_threads() * 2).max(2);
+    for first in (0..set.len()).step_by(chunk) {
+        let last = (first + chunk).min(set.len());
+        type SceneOut = (Split, usize, usize, Vec<Group>, Vec<(Condition, Sample)>);
+        let results: Vec<Result<SceneOut>> = (first..last)
+            .into_par_iter()
+            .map(|i| {
+                let scene = set.read_scene(i)?;
+                let split = scene
+                    .split
+                    .unwrap_or_else(|| assigned.get(&scene.id).copied().unwrap_or(Split::Train));
+                let scene = if needs_resampling(&scene, p.fps) {
+                    crate::resample::resample_scene(&scene, &resample)?
+                } else {
+                    scene
+                };
+                let groups = scene_groups(&scene, cfg);
+                let mut samples = Vec::new();
+                for g in &groups {
+                    for k in 0..=cfg.max_vehicles {
+                        match build_sample(&scene, g, k, cfg.vehicle_radius, p) {
+                            Some(s) => samples.push((Condition { np: g.pedestrians.len(), k }, s)),
+                            None => break,
+                        }
+                    }
+                }
+                Ok((split, scene.num_frames(), scene.pedestrians.len(), groups, samples))
+            })
+            .collect();
+        for r in results {
+            let (split, n_frames, n_peds, groups, samples) = r?;
+            *scenes_per_split.entry(split.as_str().to_owned()).or_default() += 1;
+            longest = longest.max(n_frames);
+            if n_frames < frames {
+                too_short += 1;
+            }
+            if n_peds == 0 {
+                no_peds += 1;
+            }
+            for g in &groups {
+                for &th in &thresholds {
+                    let sel = g.selected_count(th);
+                    for k in 0..=cfg.max_vehicles.min(sel) {
+                        *counts
+                            .entry((g.pedestrians.len(), k, split, th.to_bits()))
+                            .or_default() += 1;
+                    }
+                }
+            }
+            for (c, s) in &samples {
+                writers.get_mut(&(*c, split)).expect("writer per condition").push(s)?;
+            }
+        }
+    }
+    for (_, w) in std::mem::take(&mut writers) {
+        w.finish()?;
+    }
+    let mut notes = Vec::new();
+    if too_short == set.len() {
+        notes.push(format!(
+            "no scene is long enough for the protocol: it needs {frames} frames at {} Hz ({:.1} s), the longest scene has {longest}",
+            p.fps,
+            (frames - 1) as f64 / p.fps
+        ));
+    } else if too_short > 0 {
+        notes.push(format!("{too_short} scenes are shorter than one window and gave no sample"));
+    }
+    if no_peds > 0 {
+        notes.push(format!("{no_peds} scenes have no pedestrian"));
+    }
+    let mut rows = Vec::new();
+    for np in 1..=cfg.max_peds {
+        for k in 0..=cfg.max_vehicles {
+            for split in [Split::Train, Split::Validation, Split::Test] {
+                for &th in &thresholds {
+                    rows.push(CountRow {
+                        np,
+                        k,
+                        split,
+                        threshold: th,
+                        count: counts.get(&(np, k, split, th.to_bits())).copied().unwrap_or(0),
+                    });
+                }
+            }
+        }
+    }
+    let report = SegmentationReport {
+        format: "vehpose-segmentation".into(),
+        version: 1,
+        config: cfg.clone(),
+        split_seed: opts.split_seed,
+        split_fractions: opts.split_fractions,
+        source_manifest_hash: set.manifest().content_hash.clone(),
+        scenes_per_split,
+        counts: rows,
+        notes,
+    };
+    let path = staging.path().join(REPORT_FILE);
+    std::fs::write(&path, serde_json::to_vec_pretty(&report).expect("report serialises"))
+        .map_err(|e| Error::io(&path, e))?;
+    staging.publish()?;
+    Ok(report)
+}
+
+/// Whether a scene's time base differs from a regular grid at `fps` (then it is resampled).
+fn needs_resampling(scene: &Scene, fps: f64) -> bool {
+    let step = 1e6 / fps;
+    scene.timestamps_us.windows(2).any(|w| ((w[1] - w[0]) as f64 - step).abs() > 1.0)
+}
+
+/// Reads `segmentation.json` of a sample folder.
+pub fn read_report(dir: &std::path::Path) -> Result<SegmentationReport> {
+    let path = dir.join(REPORT_FILE);
+    let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+    serde_json::from_slice(&bytes).map_err(|e| Error::Format { path, message: e.to_string() })
+}
+
+/// The paper's Table 1 as Markdown: samples per K (rows) × N_p (columns), each cell
+/// "train + validation", at the configured vehicle threshold.
+pub fn table1_markdown(report: &SegmentationReport) -> String {
+    use crate::scene::Split;
+    use std::fmt::Write;
+    let c = &report.config;
+    let th = c.vehicle_radius;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "Number of segmented samples (train + validation) with N_p pedestrians and K vehicles \
+         within {th} m ({} protocol: {} fps, {} + {} frames, stride {}, group radius {} m).\n",
+        c.protocol.name, c.protocol.fps, c.protocol.t_in, c.protocol.t_out, c.stride, c.group_radius
+    );
+    let _ = write!(s, "| K \\ N_p |");
+    for np in 1..=c.max_peds {
+        let _ = write!(s, " {np} |");
+    }
+    let _ = write!(s, "\n|---|");
+    for _ in 1..=c.max_peds {
+        let _ = write!(s, "---|");
+    }
+    s.push('\n');
+    for k in 0..=c.max_vehicles {
+        let _ = write!(s, "| {k} |");
+        for np in 1..=c.max_peds {
+            let _ = write!(
+                s,
+                " {} + {} |",
+                report.count(np, k, Split::Train, th),
+                report.count(np, k, Split::Validation, th)
+            );
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Table 1 as CSV: one row per (N_p, K) with train, validation and test counts at the
+/// configured threshold.
+pub fn table1_csv(report: &SegmentationReport) -> String {
+    use crate::scene::Split;
+    let c = &report.config;
+    let th = c.vehicle_radius;
+    let mut s = String::from("n_pedestrians,n_vehicles,threshold_m,train,validation,test\n");
+    for np in 1..=c.max_peds {
+        for k in 0..=c.max_vehicles {
+            s.push_str(&format!(
+                "{np},{k},{th},{},{},{}\n",
+                report.count(np, k, Split::Train, th),
+                report.count(np, k, Split::Validation, th),
+                report.count(np, k, Split::Test, th)
+            ));
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::VehicleBox;
+    use crate::scene::{PedestrianTrack, VehicleTrack};
+    use crate::skeleton::Pose;
+
+    fn proto() -> Protocol {
+        Protocol {
+            name: "tiny".into(),
+            fps: 10.0,
+            t_in: 3,
+            t_out: 2,
+            horizons: vec![1, 2],
+        }
+    }
+
+    fn pose(x: f64, y: f64) -> Pose {
+        let mut p = [[0.0; 3]; 15];
+        for (j, q) in p.iter_mut().enumerate() {
+            *q = [x, y, 0.9 + 0.05 * j as f64];
+        }
+        p
+    }
+
+    fn ped(id: &str, f: impl Fn(usize) -> Option<(f64, f64)>, n: usize) -> PedestrianTrack {
+        PedestrianTrack {
+            id: id.into(),
+            poses: (0..n).map(|t| f(t).map(|(x, y)| pose(x, y))).collect(),
+        }
+    }
+
+    fn veh(id: &str, x: f64, y: f64, n: usize) -> VehicleTrack {
+        VehicleTrack {
+            id: id.into(),
+            category: None,
+            boxes: vec![
+                Some(VehicleBox {
+                    center: [x, y, 0.9],
+                    length: 4.0,
+                    width: 2.0,
+                    height: 1.8,
+                    heading: 0.3,
+                });
+                n
+            ],
+        }
+    }
+
+    fn scene(peds: Vec<PedestrianTrack>, vehs: Vec<VehicleTrack>, n: usize) -> Scene {
+        Scene {
+            id: "hand".into(),
+            source: "test".into(),
+            split: None,
+            timestamps_us: (0..n as i64).map(|t| t * 100_000).collect(),
+            pedestrians: peds,
+            vehicles: vehs,
+        }
+    }
+
+    fn cfg() -> SegmentConfig {
+        SegmentConfig { max_peds: 3, ..SegmentConfig::new(proto()) }
+    }
+
+    #[test]
+    fn radius_of_three_pedestrians_by_hand() {
+        // a at the origin, b walks from 20 m to 4 m away along x, c fixed at (0, 3).
+        // max pairwise distance at t: max(|b|, |b - c|, 3); min over t at t = 4 (b at 4):
+        // |b - c| = 5.
+        let n = 5;
+        let s = scene(
+            vec![
+                ped("a", |_| Some((0.0, 0.0)), n),
+                ped("b", |t| Some((20.0 - 4.0 * t as f64, 0.0)), n),
+                ped("c", |_| Some((0.0, 3.0)), n),
+            ],
+            vec![],
+            n,
+        );
+        let groups = scene_groups(&s, &cfg());
+        let g3: Vec<&Group> = groups.iter().filter(|g| g.pedestrians.len() == 3).collect();
+        assert_eq!(g3.len(), 1, "deduplicated to one 3-group");
+        assert!((g3[0].radius - 5.0).abs() < 1e-12, "{}", g3[0].radius);
+        // With an 18 m radius the a–b pair (R = 4) and a–c (R = 3) pass; b–c (R = 5) too.
+        let g2: Vec<Vec<usize>> = groups
+            .iter()
+            .filter(|g| g.pedestrians.len() == 2)
+            .map(|g| g.pedestrians.clone())
+            .collect();
+        for g in &g2 {
+            assert!(g.windows(2).all(|w| w[0] < w[1]));
+        }
+        let tight = SegmentConfig { group_radius: 4.5, ..cfg() };
+        let groups = scene_groups(&s, &tight);
+        assert!(groups.iter().all(|g| g.pedestrians.len() < 3), "R = 5 ≥ 4.5 drops the triple");
+        assert_eq!(groups.iter().filter(|g| g.pedestrians.len() == 1).count(), 3);
+    }
+
+    #[test]
+    fn groups_are_deduplicated() {
+        // Two far-apart pairs: each member's nearest neighbour is its partner, so 2 pairs,
+        // not 4.
+        let n = 5;
+        let s = scene(
+            vec![
+                ped("a", |_| Some((0.0, 0.0)), n),
+                ped("b", |_| Some((1.0, 0.0)), n),
+                ped("c", |_| Some((100.0, 0.0)), n),
+                ped("d", |_| Some((101.5, 0.0)), n),
+            ],
+            vec![],
+            n,
+        );
+        let groups = scene_groups(&s, &cfg());
+        let pairs: Vec<Vec<usize>> = groups
+            .iter()
+            .filter(|g| g.pedestrians.len() == 2)
+            .map(|g| g.pedestrians.clone())
+            .collect();
+        assert_eq!(pairs, vec![vec![0, 1], vec![2, 3]]);
+        // Triples span the two pairs: R ≥ 99 m fails the 18 m test.
+        assert!(groups.iter().all(|g| g.pedestrians.len() != 3));
+    }
+
+    #[test]
+    fn a_pedestrian_leaving_mid_window_is_not_used() {
+        let n = 5;
+        let s = scene(
+            vec![
+                ped("stays", |_| Some((0.0, 0.0)), n),
+                ped("leaves", |t| (t < 3).then_some((1.0, 0.0)), n),
+            ],
+            vec![veh("v", 3.0, 0.0, n)],
+            n,
+        );
+        let groups = scene_groups(&s, &cfg());
+        assert_eq!(groups.len(), 1);
+        assert_eq!(groups[0].pedestrians, vec![0]);
+    }
+
+    #[test]
+    fn vehicle_just_inside_and_just_outside_the_threshold() {
+        let n = 5;
+        let th = 15.0;
+        let s = scene(
+            vec![ped("p", |_| Some((0.0, 0.0)), n), ped("q", |_| Some((0.0, 1.0)), n)],
+            vec![
+                // Mean distance to the nearest pedestrian (root at z = 0.9, center z = 0.9).
+                veh("inside", 14.999, 0.0, n),
+                veh("outside", -15.001, 0.0, n),
+                veh("near", 0.0, 6.0, n),
+            ],
+            n,
+        );
+        let groups = scene_groups(&s, &cfg());
+        let g = groups.iter().find(|g| g.pedestrians == vec![0, 1]).unwrap();
+        let sel: Vec<usize> = g.selected(th).collect();
+        assert_eq!(sel, vec![2, 0], "nearest first: 'near' (5 m from q), then 'inside'");
+        assert_eq!(g.selected_count(th), 2);
+        // K nearest: K = 1 takes only 'near', K = 3 is not possible.
+        let p = proto();
+        let s1 = build_sample(&s, g, 1, th, &p).unwrap();
+        assert_eq!(s1.vehicles, vec!["near".to_string()]);
+        assert!(build_sample(&s, g, 3, th, &p).is_none());
+        let s2 = build_sample(&s, g, 2, th, &p).unwrap();
+        assert_eq!(s2.vehicles, vec!["near".to_string(), "inside".to_string()]);
+    }
+
+    #[test]
+    fn normalisation_centres_the_group_and_moves_vehicles_alike() {
+        let n = 5;
+        let s = scene(
+            vec![
+                ped("p", |t| Some((100.0 + t as f64, 50.0)), n),
+                ped("q", |t| Some((102.0 + t as f64, 54.0)), n),
+            ],
+            vec![veh("v", 110.0, 50.0, n)],
+            n,
+        );
+        let p = proto();
+        let groups = scene_groups(&s, &cfg());
+        let g = groups.iter().find(|g| g.pedestrians.len() == 2).unwrap();
+        let smp = build_sample(&s, g, 1, 15.0, &p).unwrap();
+        // Last observed frame is t = 2: roots at (102, 50) and (104, 54) → mean (103, 52, 0.9).
+        assert_eq!(smp.offset, [103.0, 52.0, 0.9]);
+        let root = |person: usize, t: usize| {
+            let i = (person * p.window() + t) * 45;
+            [smp.poses[i], smp.poses[i + 1], smp.poses[i + 2]]
+        };
+        let m = [
+            (root(0, 2)[0] + root(1, 2)[0]) / 2.0,
+            (root(0, 2)[1] + root(1, 2)[1]) / 2.0,
+            (root(0, 2)[2] + root(1, 2)[2]) / 2.0,
+        ];
+        assert!(m.iter().all(|v| v.abs() < 1e-6), "{m:?}");
+        let world = VehicleBox {
+            center: [110.0, 50.0, 0.9],
+            length: 4.0,
+            width: 2.0,
+            height: 1.8,
+            heading: 0.3,
+        }
+        .corners();
+        for c in 0..8 {
+            for a in 0..3 {
+                let got = smp.corners[c * 3 + a] as f64;
+                assert!((got - (world[c][a] - smp.offset[a])).abs() < 1e-5);
+            }
+        }
+        assert_eq!(smp.poses.len(), 2 * 5 * 45);
+        assert_eq!(smp.corners.len(), 5 * 24);
+    }
+
+    #[test]
+    fn splits_are_by_scene_disjoint_and_seeded() {
+        let ids: Vec<String> = (0..100).map(|i| format!("scene-{i:03}")).collect();
+        let a = assign_splits(&ids, 1, [0.7, 0.15]);
+        let mut rev = ids.clone();
+        rev.reverse();
+        assert_eq!(a, assign_splits(&rev, 1, [0.7, 0.15]), "order does not matter");
+        assert_ne!(a, assign_splits(&ids, 2, [0.7, 0.15]));
+        assert_eq!(a.len(), 100, "each scene in exactly one split");
+        let count = |s| a.values().filter(|&&x| x == s).count();
+        use crate::scene::Split;
+        assert_eq!(
+            (count(Split::Train), count(Split::Validation), count(Split::Test)),
+            (70, 15, 15)
+        );
+    }
+
+    #[test]
+    fn too_short_scenes_and_bad_configs() {
+        let s = scene(vec![ped("p", |_| Some((0.0, 0.0)), 3)], vec![], 3);
+        assert!(scene_groups(&s, &cfg()).is_empty());
+        assert!(SegmentConfig { stride: 0, ..cfg() }.validate().is_err());
+        let mut c = cfg();
+        c.protocol.horizons = vec![9];
+        assert!(c.validate().is_err());
+        assert!(SegmentConfig::new(Protocol::paper()).validate().is_ok());
+        assert_eq!(Protocol::by_name("native10hz").unwrap().window(), 30);
+    }
+}

@@ -1,0 +1,211 @@
+//! The segmentation pipeline end to end on hand-built scenes: samples written per condition
+//! and split, read back through the memory-mapped loader, counts that match the groups, and
+//! the empty-input cases.
+
+use vehpose_data::format::{SceneSet, WriteOptions, write_scenes};
+use vehpose_data::geometry::VehicleBox;
+use vehpose_data::samples::{Condition, SampleSet};
+use vehpose_data::scene::{PedestrianTrack, Scene, Split, VehicleTrack};
+use vehpose_data::segment::{
+    Protocol, SegmentConfig, SegmentSetOptions, read_report, segment_set, table1_csv,
+    table1_markdown,
+};
+use vehpose_data::skeleton::Pose;
+
+fn tiny() -> Protocol {
+    Protocol {
+        name: "tiny".into(),
+        fps: 10.0,
+        t_in: 4,
+        t_out: 2,
+        horizons: vec![1, 2],
+    }
+}
+
+fn pose(x: f64, y: f64) -> Pose {
+    let mut p = [[0.0; 3]; 15];
+    for (j, q) in p.iter_mut().enumerate() {
+        *q = [x + 0.01 * j as f64, y, 0.9 + 0.05 * j as f64];
+    }
+    p
+}
+
+/// A scene of `n` frames at 10 Hz: pedestrians walking along x at different y, vehicles
+/// parked at the given x positions.
+fn scene(id: &str, n: usize, peds: &[f64], vehs: &[f64]) -> Scene {
+    Scene {
+        id: id.into(),
+        source: "test".into(),
+        split: None,
+        timestamps_us: (0..n as i64).map(|t| t * 100_000).collect(),
+        pedestrians: peds
+            .iter()
+            .enumerate()
+            .map(|(i, &y)| PedestrianTrack {
+                id: format!("p{i}"),
+                poses: (0..n).map(|t| Some(pose(0.1 * t as f64, y))).collect(),
+            })
+            .collect(),
+        vehicles: vehs
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| VehicleTrack {
+                id: format!("v{i}"),
+                category: Some("car".into()),
+                boxes: vec![
+                    Some(VehicleBox {
+                        center: [x, 5.0, 0.8],
+                        length: 4.5,
+                        width: 1.9,
+                        height: 1.6,
+                        heading: 0.0,
+                    });
+                    n
+                ],
+            })
+            .collect(),
+    }
+}
+
+fn cfg() -> SegmentConfig {
+    SegmentConfig {
+        max_peds: 3,
+        max_vehicles: 2,
+        ..SegmentConfig::new(tiny())
+    }
+}
+
+#[test]
+fn samples_are_written_read_back_and_counted() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenes: Vec<Scene> = (0..6)
+        .map(|i| scene(&format!("s{i}"), 12, &[0.0, 1.0, 2.5], &[3.0, 40.0]))
+        .collect();
+    let dir = tmp.path().join("scenes");
+    write_scenes(&dir, &scenes, WriteOptions::default()).unwrap();
+    let set = SceneSet::open(&dir).unwrap();
+    let out = tmp.path().join("samples");
+    let opts = SegmentSetOptions {
+        split_fractions: [0.5, 0.25],
+        ..SegmentSetOptions::default()
+    };
+    let report = segment_set(&set, &cfg(), &out, &opts).unwrap();
+    // 12 frames, windows of 6 with stride 6 → 2 windows per scene; 3 pedestrians give
+    // 3 singles, the pairs {0,1}, {1,2} (2's nearest is 1) and one triple per window.
+    // One vehicle (x = 3, ~5 m away) is within 15 m, the other (x = 40) is not.
+    let total = |np: usize, k: usize| {
+        [Split::Train, Split::Validation, Split::Test]
+            .iter()
+            .map(|&s| report.count(np, k, s, 15.0))
+            .sum::<usize>()
+    };
+    assert_eq!(total(1, 0), 6 * 2 * 3);
+    assert_eq!(total(2, 0), 6 * 2 * 2);
+    assert_eq!(total(3, 0), 6 * 2);
+    assert_eq!(total(1, 1), 6 * 2 * 3);
+    assert_eq!(total(1, 2), 0, "the far vehicle is not selected at 15 m");
+    // ... but it is at 30 m (Figure 3's largest threshold: 40 m is still too far).
+    assert_eq!(report.count(1, 2, Split::Train, 30.0), 0);
+    let scenes_in = |s: &str| report.scenes_per_split.get(s).copied().unwrap_or(0);
+    assert_eq!(scenes_in("train") + scenes_in("validation") + scenes_in("test"), 6);
+    assert_eq!(read_report(&out).unwrap(), report);
+
+    // The written sets agree with the counts and hold normalised samples.
+    for np in 1..=3 {
+        for k in 0..=2 {
+            let mut n = 0;
+            for split in [Split::Train, Split::Validation, Split::Test] {
+                let s = SampleSet::open(&out, Condition { np, k }, split).unwrap();
+                assert_eq!(s.len(), report.count(np, k, split, 15.0));
+                assert_eq!(s.index().source_manifest_hash, set.manifest().content_hash);
+                n += s.len();
+                for i in 0..s.len() {
+                    let d = s.get(i).unwrap();
+                    assert_eq!(d.poses.len(), np * 6 * 45);
+                    assert_eq!(d.corners.len(), k * 6 * 24);
+                    // Mean root at the last observed frame (3) is the origin.
+                    let mut m = [0.0f32; 3];
+                    for p in 0..np {
+                        let o = (p * 6 + 3) * 45;
+                        for a in 0..3 {
+                            m[a] += d.poses[o + a] / np as f32;
+                        }
+                    }
+                    assert!(m.iter().all(|v| v.abs() < 1e-5), "{m:?}");
+                    let key = s.key(i).unwrap();
+                    assert_eq!(key.pedestrians.len(), np);
+                    assert_eq!(key.vehicles.len(), k);
+                }
+                if s.len() >= 2 {
+                    let b = s.batch(&[1, 0]).unwrap();
+                    assert_eq!(b.size, 2);
+                    assert_eq!(b.poses[..np * 6 * 45], s.get(1).unwrap().poses[..]);
+                }
+            }
+            assert_eq!(n, total(np, k));
+        }
+    }
+    let md = table1_markdown(&report);
+    assert!(md.contains("| K \\ N_p |") && md.contains(" + "), "{md}");
+    let csv = table1_csv(&report);
+    assert_eq!(csv.lines().count(), 1 + 3 * 3);
+}
+
+#[test]
+fn segmentation_is_deterministic_and_splits_are_by_scene() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenes: Vec<Scene> = (0..10)
+        .map(|i| scene(&format!("s{i}"), 12, &[0.0, 1.0], &[3.0]))
+        .collect();
+    let dir = tmp.path().join("scenes");
+    write_scenes(&dir, &scenes, WriteOptions::default()).unwrap();
+    let set = SceneSet::open(&dir).unwrap();
+    let a = segment_set(&set, &cfg(), &tmp.path().join("a"), &SegmentSetOptions::default()).unwrap();
+    let b = segment_set(&set, &cfg(), &tmp.path().join("b"), &SegmentSetOptions::default()).unwrap();
+    assert_eq!(a, b);
+    let c = Condition { np: 1, k: 1 };
+    let mut seen = std::collections::HashMap::new();
+    for split in [Split::Train, Split::Validation, Split::Test] {
+        let s = SampleSet::open(&tmp.path().join("a"), c, split).unwrap();
+        for i in 0..s.len() {
+            let scene = s.key(i).unwrap().scene;
+            assert_eq!(*seen.entry(scene).or_insert(split), split, "a scene in two splits");
+        }
+        let fa = std::fs::read(tmp.path().join("a/np1_k1").join(split.as_str()).join("index.json"));
+        let fb = std::fs::read(tmp.path().join("b/np1_k1").join(split.as_str()).join("index.json"));
+        assert_eq!(fa.unwrap(), fb.unwrap());
+    }
+    assert_eq!(seen.len(), 10);
+}
+
+#[test]
+fn empty_inputs_give_clear_messages_and_valid_outputs() {
+    let tmp = tempfile::tempdir().unwrap();
+    // An empty scene set is an error that names the folder.
+    let empty = tmp.path().join("empty");
+    write_scenes(&empty, &[], WriteOptions::default()).unwrap();
+    let set = SceneSet::open(&empty).unwrap();
+    let e = segment_set(&set, &cfg(), &tmp.path().join("o1"), &SegmentSetOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no scenes") && e.contains("empty"), "{e}");
+    assert!(!tmp.path().join("o1").exists(), "no partial output");
+
+    // Scenes without pedestrians: a valid output with zero samples and a note.
+    let dir = tmp.path().join("nopeds");
+    write_scenes(&dir, &[scene("a", 12, &[], &[3.0])], WriteOptions::default()).unwrap();
+    let set = SceneSet::open(&dir).unwrap();
+    let r = segment_set(&set, &cfg(), &tmp.path().join("o2"), &SegmentSetOptions::default()).unwrap();
+    assert!(r.counts.iter().all(|c| c.count == 0));
+    assert!(r.notes.iter().any(|n| n.contains("no pedestrian")), "{:?}", r.notes);
+    let s = SampleSet::open(&tmp.path().join("o2"), Condition { np: 1, k: 0 }, Split::Train);
+    assert!(s.unwrap().is_empty());
+
+    // A protocol longer than every scene: empty but valid, and says why.
+    let dir = tmp.path().join("short");
+    write_scenes(&dir, &[scene("a", 4, &[0.0], &[])], WriteOptions::default()).unwrap();
+    let set = SceneSet::open(&dir).unwrap();
+    let r = segment_set(&set, &cfg(), &tmp.path().join("o3"), &SegmentSetOptions::default()).unwrap();
+    assert!(r.counts.iter().all(|c| c.count == 0));
+    assert!(r.notes.iter().any(|n| n.contains("no scene is long enough")), "{:?}", r.notes);
+}
