@@ -1,1 +1,374 @@
-fn main() {}
+//! `vehpose`: the command-line tool, a thin layer over the vehpose libraries.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use vehpose_data::format::{SceneSet, WriteOptions};
+use vehpose_data::inspect::summarize;
+use vehpose_data::resample::{ResampleOptions, resample_set};
+use vehpose_data::segment::{
+    Protocol, SegmentConfig, SegmentSetOptions, read_report, segment_set, table1_csv,
+    table1_markdown,
+};
+use vehpose_data::synth::{SynthConfig, generate_set};
+
+/// Vehicle-conditioned 3D pedestrian pose forecasting.
+#[derive(Parser, Debug)]
+#[command(name = "vehpose", version, about, long_about = None)]
+struct Cli {
+    /// More log output (-v: debug, -vv: trace); RUST_LOG overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Generate synthetic pedestrian–vehicle interaction scenes in the native format.
+    Synth(SynthArgs),
+    /// Summarise a scene set: scenes, durations, frame rates, agents, gaps, extents.
+    Inspect(InspectArgs),
+    /// Resample a scene set to another frame rate (SPEC §3).
+    Resample(ResampleArgs),
+    /// Cut scenes into the sample sets of every condition (N_p, K) and split (paper §2.2).
+    Segment(SegmentArgs),
+    /// Print and write the paper's Table 1 and draw its Figure 3 from a sample folder.
+    Stats(StatsArgs),
+    /// The main job on built-in synthetic data (today: synth → inspect → segment → stats).
+    Demo(DemoArgs),
+}
+
+#[derive(Args, Debug)]
+struct SynthArgs {
+    /// Number of scenes.
+    #[arg(long, default_value_t = 8)]
+    scenes: usize,
+    /// Random seed: the same seed gives byte-identical output.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output frame rate in Hz.
+    #[arg(long, default_value_t = 25.0)]
+    fps: f64,
+    /// Scene duration in seconds.
+    #[arg(long, default_value_t = 17.0)]
+    duration: f64,
+    /// Mean number of pedestrians per scene.
+    #[arg(long, default_value_t = 27.0)]
+    pedestrians: f64,
+    /// Standard deviation of the joint measurement noise, metres.
+    #[arg(long)]
+    noise: Option<f64>,
+    /// Probability that a pedestrian has a short detection dropout.
+    #[arg(long)]
+    dropout: Option<f64>,
+    #[command(flatten)]
+    output: OutputArgs,
+}
+
+#[derive(Args, Debug)]
+struct OutputArgs {
+    /// Output folder (a scene set: manifest.json + Parquet tables).
+    #[arg(long)]
+    out: PathBuf,
+    /// Replace an existing non-empty output folder.
+    #[arg(long)]
+    overwrite: bool,
+    /// Scenes per Parquet shard.
+    #[arg(long, default_value_t = 16)]
+    scenes_per_shard: usize,
+}
+
+impl OutputArgs {
+    fn write_options(&self) -> WriteOptions {
+        WriteOptions {
+            scenes_per_shard: self.scenes_per_shard,
+            overwrite: self.overwrite,
+        }
+    }
+}
+
+#[derive(Args, Debug)]
+struct InspectArgs {
+    /// A scene set folder.
+    path: PathBuf,
+    /// Print the summary as JSON instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug)]
+struct ResampleArgs {
+    /// Input scene set.
+    #[arg(long)]
+    scenes: PathBuf,
+    /// Target frame rate in Hz.
+    #[arg(long)]
+    fps: f64,
+    /// Longest gap between present samples to interpolate across, seconds.
+    #[arg(long, default_value_t = 0.25)]
+    max_gap: f64,
+    #[command(flatten)]
+    output: OutputArgs,
+}
+
+#[derive(Args, Debug)]
+struct DemoArgs {
+    /// Working folder for the demo's outputs.
+    #[arg(long, default_value = "out/demo")]
+    out: PathBuf,
+    /// A small, fast run (as used by the tests).
+    #[arg(long)]
+    quick: bool,
+}
+
+fn main() {
+    let cli = Cli::parse();
+    init_logging(cli.verbose);
+    if let Err(e) = run(cli) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn init_logging(verbose: u8) {
+    let level = match verbose {
+        0 => "info",
+        1 => "debug",
+        _ => "trace",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .init();
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Synth(a) => synth(&a),
+        Command::Inspect(a) => inspect(&a.path, a.json),
+        Command::Resample(a) => resample(&a),
+        Command::Segment(a) => segment(&a),
+        Command::Stats(a) => stats(&a),
+        Command::Demo(a) => demo(&a),
+    }
+}
+
+fn synth(a: &SynthArgs) -> Result<()> {
+    let mut cfg = SynthConfig {
+        scenes: a.scenes,
+        seed: a.seed,
+        fps: a.fps,
+        duration_s: a.duration,
+        pedestrians_per_scene: a.pedestrians,
+        ..SynthConfig::default()
+    };
+    if let Some(n) = a.noise {
+        cfg.noise_m = n;
+    }
+    if let Some(d) = a.dropout {
+        cfg.dropout_prob = d;
+    }
+    let t0 = Instant::now();
+    let stats = generate_set(&cfg, &a.output.out, a.output.write_options())
+        .with_context(|| format!("generating synthetic scenes into {}", a.output.out.display()))?;
+    println!(
+        "wrote {} synthetic scenes ({} s each at {} fps, seed {}) to {} in {:.1} s",
+        cfg.scenes,
+        cfg.duration_s,
+        cfg.fps,
+        cfg.seed,
+        a.output.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    println!("{stats}");
+    Ok(())
+}
+
+fn inspect(path: &Path, json: bool) -> Result<()> {
+    let set = SceneSet::open(path)?;
+    let summary = summarize(&set)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        println!("{summary}");
+    }
+    Ok(())
+}
+
+fn resample(a: &ResampleArgs) -> Result<()> {
+    let set = SceneSet::open(&a.scenes)?;
+    let opts = ResampleOptions {
+        fps: a.fps,
+        max_gap_s: a.max_gap,
+    };
+    let t0 = Instant::now();
+    let manifest = resample_set(&set, &opts, &a.output.out, a.output.write_options())?;
+    println!(
+        "resampled {} scenes to {} Hz into {} in {:.1} s",
+        manifest.scenes.len(),
+        a.fps,
+        a.output.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+#[derive(Args, Debug)]
+struct SegmentArgs {
+    /// Input scene set.
+    #[arg(long)]
+    scenes: PathBuf,
+    /// Output folder for the sample sets.
+    #[arg(long)]
+    out: PathBuf,
+    /// Protocol: `paper` (25 fps, 50 → 25 frames) or `native10hz` (10 Hz, 20 → 10).
+    #[arg(long, default_value = "paper")]
+    protocol: String,
+    /// Frames between window starts (default: the window length, non-overlapping).
+    #[arg(long)]
+    stride: Option<usize>,
+    /// Keep a pedestrian group when R (paper Eq. 1) is below this, metres.
+    #[arg(long, default_value_t = 18.0)]
+    group_radius: f64,
+    /// Vehicle selection threshold th, metres.
+    #[arg(long, default_value_t = 15.0)]
+    vehicle_radius: f64,
+    /// Largest group size N_p.
+    #[arg(long, default_value_t = 4)]
+    max_peds: usize,
+    /// Largest vehicle count K.
+    #[arg(long, default_value_t = 4)]
+    max_vehicles: usize,
+    /// Seed of the split by scene.
+    #[arg(long, default_value_t = 0)]
+    split_seed: u64,
+    /// Fractions of scenes in train and validation (the rest is test).
+    #[arg(long, value_delimiter = ',', default_values_t = [0.7, 0.15])]
+    split: Vec<f64>,
+    /// Replace an existing output folder.
+    #[arg(long)]
+    overwrite: bool,
+}
+
+#[derive(Args, Debug)]
+struct StatsArgs {
+    /// A sample folder written by `vehpose segment`.
+    #[arg(long)]
+    samples: PathBuf,
+    /// Where to write table1.md, table1.csv and figure3.png (default: the sample folder).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+fn segment(a: &SegmentArgs) -> Result<()> {
+    let Some(protocol) = Protocol::by_name(&a.protocol) else {
+        bail!("unknown protocol {:?}: use `paper` or `native10hz`", a.protocol);
+    };
+    if a.split.len() != 2 {
+        bail!("--split takes two fractions (train, validation), got {:?}", a.split);
+    }
+    let mut cfg = SegmentConfig::new(protocol);
+    if let Some(s) = a.stride {
+        cfg.stride = s;
+    }
+    cfg.group_radius = a.group_radius;
+    cfg.vehicle_radius = a.vehicle_radius;
+    cfg.max_peds = a.max_peds;
+    cfg.max_vehicles = a.max_vehicles;
+    let opts = SegmentSetOptions {
+        split_seed: a.split_seed,
+        split_fractions: [a.split[0], a.split[1]],
+        overwrite: a.overwrite,
+        ..SegmentSetOptions::default()
+    };
+    let set = SceneSet::open(&a.scenes)?;
+    let t0 = Instant::now();
+    let report = segment_set(&set, &cfg, &a.out, &opts)?;
+    println!(
+        "segmented {} scenes into {} in {:.2} s",
+        set.len(),
+        a.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    for note in &report.notes {
+        println!("note: {note}");
+    }
+    println!("\n{}", table1_markdown(&report));
+    Ok(())
+}
+
+fn stats(a: &StatsArgs) -> Result<()> {
+    let report = read_report(&a.samples)?;
+    let out = a.out.clone().unwrap_or_else(|| a.samples.clone());
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let md = table1_markdown(&report);
+    println!("{md}");
+    write_file(&out.join("table1.md"), md.as_bytes())?;
+    write_file(&out.join("table1.csv"), table1_csv(&report).as_bytes())?;
+    let fig = out.join("figure3.png");
+    vehpose_viz::figure3(&report, &fig)?;
+    println!("wrote {}, {} and {}", out.join("table1.md").display(), out.join("table1.csv").display(), fig.display());
+    Ok(())
+}
+
+/// Writes a file through a temporary name so a failure never leaves half a file.
+fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("partial");
+    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+fn demo(a: &DemoArgs) -> Result<()> {
+    if a.out.exists() && !a.out.is_dir() {
+        bail!("{} exists and is not a folder", a.out.display());
+    }
+    let scenes_dir = a.out.join("scenes");
+    let args = SynthArgs {
+        scenes: if a.quick { 4 } else { 64 },
+        seed: 7,
+        fps: 25.0,
+        duration: if a.quick { 8.0 } else { 17.0 },
+        pedestrians: 27.0,
+        noise: None,
+        dropout: None,
+        output: OutputArgs {
+            out: scenes_dir.clone(),
+            overwrite: true,
+            scenes_per_shard: 16,
+        },
+    };
+    println!("== vehpose demo: synthetic scenes → {}", scenes_dir.display());
+    synth(&args)?;
+    println!("\n== inspect {}", scenes_dir.display());
+    inspect(&scenes_dir, false)?;
+    let samples_dir = a.out.join("samples");
+    println!("\n== segment → {}", samples_dir.display());
+    segment(&SegmentArgs {
+        scenes: scenes_dir,
+        out: samples_dir.clone(),
+        protocol: "paper".into(),
+        stride: None,
+        group_radius: 18.0,
+        vehicle_radius: 15.0,
+        max_peds: 4,
+        max_vehicles: 4,
+        split_seed: 0,
+        split: vec![0.7, 0.15],
+        overwrite: true,
+    })?;
+    println!("== stats");
+    stats(&StatsArgs {
+        samples: samples_dir,
+        out: None,
+    })?;
+    println!(
+        "\nTraining and evaluation are not part of vehpose yet; the README says what comes next."
+    );
+    Ok(())
+}

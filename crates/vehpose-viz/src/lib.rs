@@ -108,6 +108,7 @@ fn draw_figure3(report: &SegmentationReport, path: &Path) -> Result<()> {
             .y_desc("samples")
             .x_labels(max_k + 1)
             .x_label_formatter(&|x| format!("{}", x.round() as i64))
+            .y_label_formatter(&|y| format!("{}", y.round() as i64))
             .label_style((FONT, 14))
             .axis_desc_style((FONT, 15))
             .light_line_style(RGBColor(235, 235, 235))

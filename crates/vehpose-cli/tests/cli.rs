@@ -1,0 +1,95 @@
+//! End-to-end tests of the `vehpose` binary: the commands a user runs, and the errors a
+//! user sees on bad input (non-zero exit, a message naming the problem, no partial output).
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn vehpose(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_vehpose"))
+        .args(args)
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("run vehpose")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn synth_then_inspect_then_resample() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("scenes");
+    let o = vehpose(&[
+        "synth", "--scenes", "3", "--seed", "5", "--fps", "25", "--duration", "6", "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("vehicle-triggered"), "{}", text(&o));
+    assert!(out.join("manifest.json").is_file());
+
+    let o = vehpose(&["inspect", s(&out)]);
+    assert!(o.status.success(), "{}", text(&o));
+    let t = text(&o);
+    assert!(t.contains("scenes") && t.contains("25"), "{t}");
+
+    let o = vehpose(&["inspect", "--json", s(&out)]);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON summary");
+    assert!(v.is_object());
+
+    let low = tmp.path().join("low");
+    let o = vehpose(&["resample", "--scenes", s(&out), "--fps", "10", "--out", s(&low)]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = vehpose(&["inspect", "--json", s(&low)]);
+    assert!(o.status.success(), "{}", text(&o));
+}
+
+#[test]
+fn inspect_of_a_missing_folder_names_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let missing = tmp.path().join("no-such-set");
+    let o = vehpose(&["inspect", s(&missing)]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("no-such-set"), "{}", text(&o));
+}
+
+#[test]
+fn bad_parameters_fail_without_output() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("bad");
+    let o = vehpose(&["synth", "--scenes", "2", "--fps", "0", "--out", s(&out)]);
+    assert!(!o.status.success());
+    assert!(text(&o).to_lowercase().contains("fps") || text(&o).contains("frame rate"));
+    assert!(!out.exists(), "no partial output");
+    // Only the output folder was requested: nothing else appears next to it either.
+    assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0);
+}
+
+#[test]
+fn an_existing_output_is_not_overwritten_by_accident() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("set");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("keep.txt"), "mine").unwrap();
+    let o = vehpose(&["synth", "--scenes", "1", "--duration", "3", "--out", s(&out)]);
+    assert!(!o.status.success(), "{}", text(&o));
+    assert_eq!(std::fs::read_to_string(out.join("keep.txt")).unwrap(), "mine");
+}
+
+#[test]
+fn demo_quick_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("demo");
+    let o = vehpose(&["demo", "--quick", "--out", s(&out)]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(out.join("scenes").join("manifest.json").is_file());
+}
