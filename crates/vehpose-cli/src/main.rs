@@ -174,8 +174,12 @@ fn synth(a: &SynthArgs) -> Result<()> {
         cfg.dropout_prob = d;
     }
     let t0 = Instant::now();
-    let stats = generate_set(&cfg, &a.output.out, a.output.write_options())
-        .with_context(|| format!("generating synthetic scenes into {}", a.output.out.display()))?;
+    let stats = generate_set(&cfg, &a.output.out, a.output.write_options()).with_context(|| {
+        format!(
+            "generating synthetic scenes into {}",
+            a.output.out.display()
+        )
+    })?;
     println!(
         "wrote {} synthetic scenes ({} s each at {} fps, seed {}) to {} in {:.1} s",
         cfg.scenes,
@@ -267,10 +271,16 @@ struct StatsArgs {
 
 fn segment(a: &SegmentArgs) -> Result<()> {
     let Some(protocol) = Protocol::by_name(&a.protocol) else {
-        bail!("unknown protocol {:?}: use `paper` or `native10hz`", a.protocol);
+        bail!(
+            "unknown protocol {:?}: use `paper` or `native10hz`",
+            a.protocol
+        );
     };
     if a.split.len() != 2 {
-        bail!("--split takes two fractions (train, validation), got {:?}", a.split);
+        bail!(
+            "--split takes two fractions (train, validation), got {:?}",
+            a.split
+        );
     }
     let mut cfg = SegmentConfig::new(protocol);
     if let Some(s) = a.stride {
@@ -312,7 +322,12 @@ fn stats(a: &StatsArgs) -> Result<()> {
     write_file(&out.join("table1.csv"), table1_csv(&report).as_bytes())?;
     let fig = out.join("figure3.png");
     vehpose_viz::figure3(&report, &fig)?;
-    println!("wrote {}, {} and {}", out.join("table1.md").display(), out.join("table1.csv").display(), fig.display());
+    println!(
+        "wrote {}, {} and {}",
+        out.join("table1.md").display(),
+        out.join("table1.csv").display(),
+        fig.display()
+    );
     Ok(())
 }
 
@@ -343,7 +358,10 @@ fn demo(a: &DemoArgs) -> Result<()> {
             scenes_per_shard: 16,
         },
     };
-    println!("== vehpose demo: synthetic scenes → {}", scenes_dir.display());
+    println!(
+        "== vehpose demo: synthetic scenes → {}",
+        scenes_dir.display()
+    );
     synth(&args)?;
     println!("\n== inspect {}", scenes_dir.display());
     inspect(&scenes_dir, false)?;

@@ -29,7 +29,16 @@ fn synth_then_inspect_then_resample() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("scenes");
     let o = vehpose(&[
-        "synth", "--scenes", "3", "--seed", "5", "--fps", "25", "--duration", "6", "--out",
+        "synth",
+        "--scenes",
+        "3",
+        "--seed",
+        "5",
+        "--fps",
+        "25",
+        "--duration",
+        "6",
+        "--out",
         s(&out),
     ]);
     assert!(o.status.success(), "{}", text(&o));
@@ -47,7 +56,15 @@ fn synth_then_inspect_then_resample() {
     assert!(v.is_object());
 
     let low = tmp.path().join("low");
-    let o = vehpose(&["resample", "--scenes", s(&out), "--fps", "10", "--out", s(&low)]);
+    let o = vehpose(&[
+        "resample",
+        "--scenes",
+        s(&out),
+        "--fps",
+        "10",
+        "--out",
+        s(&low),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let o = vehpose(&["inspect", "--json", s(&low)]);
     assert!(o.status.success(), "{}", text(&o));
@@ -80,9 +97,20 @@ fn an_existing_output_is_not_overwritten_by_accident() {
     let out = tmp.path().join("set");
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("keep.txt"), "mine").unwrap();
-    let o = vehpose(&["synth", "--scenes", "1", "--duration", "3", "--out", s(&out)]);
+    let o = vehpose(&[
+        "synth",
+        "--scenes",
+        "1",
+        "--duration",
+        "3",
+        "--out",
+        s(&out),
+    ]);
     assert!(!o.status.success(), "{}", text(&o));
-    assert_eq!(std::fs::read_to_string(out.join("keep.txt")).unwrap(), "mine");
+    assert_eq!(
+        std::fs::read_to_string(out.join("keep.txt")).unwrap(),
+        "mine"
+    );
 }
 
 #[test]

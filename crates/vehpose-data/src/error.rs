@@ -40,7 +40,10 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 impl Error {
     /// An I/O error on `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Error::Io { path: path.into(), source }
+        Error::Io {
+            path: path.into(),
+            source,
+        }
     }
 
     /// A bad record in `path`.
@@ -58,6 +61,9 @@ impl Error {
 
     /// A schema mismatch in `path`.
     pub fn schema(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
-        Error::Schema { path: path.into(), message: message.into() }
+        Error::Schema {
+            path: path.into(),
+            message: message.into(),
+        }
     }
 }

@@ -215,7 +215,12 @@ mod tests {
             [12.0, 19.0, 2.0],
         ];
         for k in 0..8 {
-            assert!(close(c[k], want[k]), "corner {k}: {:?} vs {:?}", c[k], want[k]);
+            assert!(
+                close(c[k], want[k]),
+                "corner {k}: {:?} vs {:?}",
+                c[k],
+                want[k]
+            );
         }
     }
 
@@ -286,10 +291,7 @@ mod tests {
             assert!(hits.iter().all(|&h| h == per_corner), "{g:?}: {hits:?}");
             assert_eq!(CornerGrouping::from_count(g.count()), Some(g));
         }
-        assert_eq!(
-            CornerGrouping::ALL.map(|g| g.count()),
-            [1, 2, 4, 6, 8, 12]
-        );
+        assert_eq!(CornerGrouping::ALL.map(|g| g.count()), [1, 2, 4, 6, 8, 12]);
         // The edge grouping is exactly the edge list.
         for (grp, &(a, b)) in CornerGrouping::Edges.groups().iter().zip(BOX_EDGES.iter()) {
             assert_eq!(*grp, &[a, b]);

@@ -26,7 +26,10 @@ pub struct ResampleOptions {
 impl ResampleOptions {
     /// Resampling to `fps` with the default gap limit.
     pub fn new(fps: f64) -> Self {
-        Self { fps, max_gap_s: 0.25 }
+        Self {
+            fps,
+            max_gap_s: 0.25,
+        }
     }
 
     /// Checks that both values are finite and positive.
@@ -192,7 +195,8 @@ pub fn resample_set(
         let scenes = (k * per_shard..((k + 1) * per_shard).min(set.len()))
             .map(|i| {
                 let mut s = resample_scene(&set.read_scene(i)?, opts)?;
-                s.pedestrians.retain(|p| p.poses.iter().any(Option::is_some));
+                s.pedestrians
+                    .retain(|p| p.poses.iter().any(Option::is_some));
                 s.vehicles.retain(|v| v.boxes.iter().any(Option::is_some));
                 Ok(s)
             })
@@ -280,7 +284,10 @@ mod tests {
                 for a in 0..3 {
                     assert!((got.center[a] - want.center[a]).abs() < 1e-5, "{fps} t={t}");
                 }
-                assert!(wrap_angle(got.heading - want.heading).abs() < 1e-5, "{fps} t={t}");
+                assert!(
+                    wrap_angle(got.heading - want.heading).abs() < 1e-5,
+                    "{fps} t={t}"
+                );
             }
         }
     }
@@ -296,7 +303,11 @@ mod tests {
         };
         let b = VehicleBox { heading: -3.0, ..a };
         let m = VehicleBox::interpolate(&a, &b, 0.5);
-        assert!((m.heading.abs() - std::f64::consts::PI).abs() < 1e-12, "{}", m.heading);
+        assert!(
+            (m.heading.abs() - std::f64::consts::PI).abs() < 1e-12,
+            "{}",
+            m.heading
+        );
         let q = VehicleBox::interpolate(&a, &b, 0.25);
         assert!((q.heading - (3.0 + (2.0 * std::f64::consts::PI - 6.0) / 4.0)).abs() < 1e-12);
     }
@@ -335,7 +346,11 @@ mod tests {
         assert_eq!(exact, 21 - 5 - 1);
         // No extrapolation before the first or after the last sample.
         let late: Vec<i64> = vec![-40_000, 4_040_000];
-        assert!(resample_track(&src, &vals, &late, 1_000_000).iter().all(Option::is_none));
+        assert!(
+            resample_track(&src, &vals, &late, 1_000_000)
+                .iter()
+                .all(Option::is_none)
+        );
     }
 
     #[test]

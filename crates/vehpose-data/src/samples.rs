@@ -14,8 +14,8 @@
 //! ```
 
 use crate::error::{Error, Result};
-use crate::segment::{Protocol, Sample};
 use crate::scene::Split;
+use crate::segment::{Protocol, Sample};
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -36,7 +36,10 @@ impl Condition {
     /// Parses `"2,3"` (N_p, K).
     pub fn parse(s: &str) -> Option<Self> {
         let (a, b) = s.split_once(',')?;
-        Some(Self { np: a.trim().parse().ok()?, k: b.trim().parse().ok()? })
+        Some(Self {
+            np: a.trim().parse().ok()?,
+            k: b.trim().parse().ok()?,
+        })
     }
 }
 
@@ -173,7 +176,11 @@ impl ShardWriter {
         let keys_path = self.dir.join(&keys_file);
         let json = serde_json::to_vec(&self.keys).expect("keys serialise");
         std::fs::write(&keys_path, json).map_err(|e| Error::io(&keys_path, e))?;
-        self.index.shards.push(ShardEntry { file, keys: keys_file, count: n });
+        self.index.shards.push(ShardEntry {
+            file,
+            keys: keys_file,
+            count: n,
+        });
         self.index.count += n;
         self.poses.clear();
         self.corners.clear();
@@ -241,10 +248,15 @@ impl SampleSet {
         let dir = root.join(condition.dir_name()).join(split.as_str());
         let path = dir.join("index.json");
         let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-        let index: SampleIndex = serde_json::from_slice(&bytes)
-            .map_err(|e| Error::Format { path: path.clone(), message: e.to_string() })?;
+        let index: SampleIndex = serde_json::from_slice(&bytes).map_err(|e| Error::Format {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
         if index.format != "vehpose-samples" {
-            return Err(Error::schema(&path, format!("not a vehpose sample index ({:?})", index.format)));
+            return Err(Error::schema(
+                &path,
+                format!("not a vehpose sample index ({:?})", index.format),
+            ));
         }
         let mut shards = Vec::with_capacity(index.shards.len());
         let mut first = 0;
@@ -253,27 +265,35 @@ impl SampleSet {
             let f = std::fs::File::open(&p).map_err(|e| Error::io(&p, e))?;
             // SAFETY: the shard is a finished file that vehpose does not modify while open.
             let map = unsafe { memmap2::Mmap::map(&f) }.map_err(|e| Error::io(&p, e))?;
-            let st = SafeTensors::deserialize(&map)
-                .map_err(|e| Error::Format { path: p.clone(), message: e.to_string() })?;
-            let fmt_err = |m: String| Error::Format { path: p.clone(), message: m };
-            let range_of = |name: &str, dtype: Dtype, want: Vec<usize>| -> Result<std::ops::Range<usize>> {
-                if want.iter().product::<usize>() == 0 {
-                    return Ok(0..0);
-                }
-                let t = st.tensor(name).map_err(|e| fmt_err(format!("tensor {name}: {e}")))?;
-                if t.shape() != want.as_slice() || t.dtype() != dtype {
-                    return Err(Error::schema(
-                        &p,
-                        format!(
-                            "tensor {name} is {:?} {:?}, the index says {dtype:?} {want:?}",
-                            t.dtype(),
-                            t.shape()
-                        ),
-                    ));
-                }
-                let start = t.data().as_ptr() as usize - map.as_ptr() as usize;
-                Ok(start..start + t.data().len())
+            let st = SafeTensors::deserialize(&map).map_err(|e| Error::Format {
+                path: p.clone(),
+                message: e.to_string(),
+            })?;
+            let fmt_err = |m: String| Error::Format {
+                path: p.clone(),
+                message: m,
             };
+            let range_of =
+                |name: &str, dtype: Dtype, want: Vec<usize>| -> Result<std::ops::Range<usize>> {
+                    if want.iter().product::<usize>() == 0 {
+                        return Ok(0..0);
+                    }
+                    let t = st
+                        .tensor(name)
+                        .map_err(|e| fmt_err(format!("tensor {name}: {e}")))?;
+                    if t.shape() != want.as_slice() || t.dtype() != dtype {
+                        return Err(Error::schema(
+                            &p,
+                            format!(
+                                "tensor {name} is {:?} {:?}, the index says {dtype:?} {want:?}",
+                                t.dtype(),
+                                t.shape()
+                            ),
+                        ));
+                    }
+                    let start = t.data().as_ptr() as usize - map.as_ptr() as usize;
+                    Ok(start..start + t.data().len())
+                };
             let t = index.frames;
             let poses = range_of("poses", Dtype::F32, vec![s.count, condition.np, t, 15, 3])?;
             let corners = range_of("corners", Dtype::F32, vec![s.count, condition.k, t, 8, 3])?;
@@ -292,7 +312,10 @@ impl SampleSet {
         if first != index.count {
             return Err(Error::schema(
                 &path,
-                format!("shards hold {first} samples but the index says {}", index.count),
+                format!(
+                    "shards hold {first} samples but the index says {}",
+                    index.count
+                ),
             ));
         }
         Ok(Self { dir, index, shards })
@@ -342,9 +365,14 @@ impl SampleSet {
         out: &mut Vec<T>,
     ) {
         let size = std::mem::size_of::<T>();
-        let bytes = &shard.map[range.start + row * row_len * size..range.start + (row + 1) * row_len * size];
+        let bytes = &shard.map
+            [range.start + row * row_len * size..range.start + (row + 1) * row_len * size];
         // The tensor data need not be aligned for T inside the file: read unaligned.
-        out.extend(bytes.chunks_exact(size).map(bytemuck::pod_read_unaligned::<T>));
+        out.extend(
+            bytes
+                .chunks_exact(size)
+                .map(bytemuck::pod_read_unaligned::<T>),
+        );
     }
 
     /// Sample `i`.
@@ -358,7 +386,11 @@ impl SampleSet {
         Self::copy_row(shard, &shard.poses, row, c.np * t * 45, &mut poses);
         Self::copy_row(shard, &shard.corners, row, c.k * t * 24, &mut corners);
         Self::copy_row(shard, &shard.offset, row, 3, &mut offset);
-        Ok(SampleData { poses, corners, offset: [offset[0], offset[1], offset[2]] })
+        Ok(SampleData {
+            poses,
+            corners,
+            offset: [offset[0], offset[1], offset[2]],
+        })
     }
 
     /// The samples at `indices`, stacked.

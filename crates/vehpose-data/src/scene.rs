@@ -85,7 +85,11 @@ pub enum SceneDefect {
     /// Timestamps are not strictly increasing at this frame.
     NonMonotonicTime { frame: usize },
     /// A track's frame count differs from the time base.
-    TrackLength { agent: String, len: usize, frames: usize },
+    TrackLength {
+        agent: String,
+        len: usize,
+        frames: usize,
+    },
     /// A value is NaN or infinite.
     NonFinite { agent: String, frame: usize },
     /// Two tracks of one kind share an id.
@@ -103,7 +107,10 @@ impl fmt::Display for SceneDefect {
                 "track {agent:?} has {len} frames but the time base has {frames}"
             ),
             SceneDefect::NonFinite { agent, frame } => {
-                write!(f, "agent {agent:?} has a NaN or infinite value at frame {frame}")
+                write!(
+                    f,
+                    "agent {agent:?} has a NaN or infinite value at frame {frame}"
+                )
             }
             SceneDefect::DuplicateId { agent } => write!(f, "agent id {agent:?} appears twice"),
         }
@@ -144,7 +151,9 @@ impl Scene {
         let mut seen = std::collections::HashSet::new();
         for t in &self.pedestrians {
             if !seen.insert(&t.id) {
-                return Err(SceneDefect::DuplicateId { agent: t.id.clone() });
+                return Err(SceneDefect::DuplicateId {
+                    agent: t.id.clone(),
+                });
             }
             if t.poses.len() != n {
                 return Err(SceneDefect::TrackLength {
@@ -157,14 +166,19 @@ impl Scene {
                 if let Some(p) = p
                     && !p.iter().flatten().all(|v| v.is_finite())
                 {
-                    return Err(SceneDefect::NonFinite { agent: t.id.clone(), frame: f });
+                    return Err(SceneDefect::NonFinite {
+                        agent: t.id.clone(),
+                        frame: f,
+                    });
                 }
             }
         }
         seen.clear();
         for t in &self.vehicles {
             if !seen.insert(&t.id) {
-                return Err(SceneDefect::DuplicateId { agent: t.id.clone() });
+                return Err(SceneDefect::DuplicateId {
+                    agent: t.id.clone(),
+                });
             }
             if t.boxes.len() != n {
                 return Err(SceneDefect::TrackLength {
@@ -177,7 +191,10 @@ impl Scene {
                 if let Some(b) = b
                     && !b.is_valid()
                 {
-                    return Err(SceneDefect::NonFinite { agent: t.id.clone(), frame: f });
+                    return Err(SceneDefect::NonFinite {
+                        agent: t.id.clone(),
+                        frame: f,
+                    });
                 }
             }
         }
@@ -210,12 +227,21 @@ mod tests {
         assert!((s.frame_rate_hz().unwrap() - 10.0).abs() < 1e-12);
         let mut bad = s.clone();
         bad.timestamps_us[2] = 100_000;
-        assert_eq!(bad.validate(), Err(SceneDefect::NonMonotonicTime { frame: 2 }));
+        assert_eq!(
+            bad.validate(),
+            Err(SceneDefect::NonMonotonicTime { frame: 2 })
+        );
         let mut bad = s.clone();
         bad.pedestrians[0].poses[0].as_mut().unwrap()[3][1] = f64::NAN;
-        assert!(matches!(bad.validate(), Err(SceneDefect::NonFinite { frame: 0, .. })));
+        assert!(matches!(
+            bad.validate(),
+            Err(SceneDefect::NonFinite { frame: 0, .. })
+        ));
         let mut bad = s;
         bad.pedestrians[0].poses.pop();
-        assert!(matches!(bad.validate(), Err(SceneDefect::TrackLength { .. })));
+        assert!(matches!(
+            bad.validate(),
+            Err(SceneDefect::TrackLength { .. })
+        ));
     }
 }

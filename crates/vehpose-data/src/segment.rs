@@ -101,7 +101,10 @@ impl SegmentConfig {
         let p = &self.protocol;
         let bad = |m: String| Err(Error::Invalid(m));
         if !(p.fps.is_finite() && p.fps > 0.0) {
-            return bad(format!("protocol frame rate must be positive, got {}", p.fps));
+            return bad(format!(
+                "protocol frame rate must be positive, got {}",
+                p.fps
+            ));
         }
         if p.t_in < 2 || p.t_out < 1 {
             return bad(format!(
@@ -142,7 +145,10 @@ pub struct Group {
 impl Group {
     /// Vehicles selected at threshold `th`, nearest first.
     pub fn selected(&self, th: f64) -> impl Iterator<Item = usize> + '_ {
-        self.vehicles.iter().take_while(move |v| v.1 <= th).map(|v| v.0)
+        self.vehicles
+            .iter()
+            .take_while(move |v| v.1 <= th)
+            .map(|v| v.0)
     }
 
     /// Number of vehicles selected at `th`.
@@ -181,7 +187,11 @@ pub fn scene_groups(scene: &Scene, cfg: &SegmentConfig) -> Vec<Group> {
         for (v, track) in scene.vehicles.iter().enumerate() {
             if track.boxes[window.clone()].iter().all(Option::is_some) {
                 vehs.push(v);
-                centers.extend(track.boxes[window.clone()].iter().map(|b| b.unwrap().center));
+                centers.extend(
+                    track.boxes[window.clone()]
+                        .iter()
+                        .map(|b| b.unwrap().center),
+                );
             }
         }
         if !peds.is_empty() {
@@ -358,8 +368,15 @@ pub fn build_sample(
     Some(Sample {
         scene_id: scene.id.clone(),
         start: group.start,
-        pedestrians: group.pedestrians.iter().map(|&p| scene.pedestrians[p].id.clone()).collect(),
-        vehicles: vehicles.iter().map(|&v| scene.vehicles[v].id.clone()).collect(),
+        pedestrians: group
+            .pedestrians
+            .iter()
+            .map(|&p| scene.pedestrians[p].id.clone())
+            .collect(),
+        vehicles: vehicles
+            .iter()
+            .map(|&v| scene.vehicles[v].id.clone())
+            .collect(),
         poses,
         corners,
         offset,
@@ -549,17 +566,31 @@ pub fn segment_set(
                 for g in &groups {
                     for k in 0..=cfg.max_vehicles {
                         match build_sample(&scene, g, k, cfg.vehicle_radius, p) {
-                            Some(s) => samples.push((Condition { np: g.pedestrians.len(), k }, s)),
+                            Some(s) => samples.push((
+                                Condition {
+                                    np: g.pedestrians.len(),
+                                    k,
+                                },
+                                s,
+                            )),
                             None => break,
                         }
                     }
                 }
-                Ok((split, scene.num_frames(), scene.pedestrians.len(), groups, samples))
+                Ok((
+                    split,
+                    scene.num_frames(),
+                    scene.pedestrians.len(),
+                    groups,
+                    samples,
+                ))
             })
             .collect();
         for r in results {
             let (split, n_frames, n_peds, groups, samples) = r?;
-            *scenes_per_split.entry(split.as_str().to_owned()).or_default() += 1;
+            *scenes_per_split
+                .entry(split.as_str().to_owned())
+                .or_default() += 1;
             longest = longest.max(n_frames);
             if n_frames < frames {
                 too_short += 1;
@@ -578,7 +609,10 @@ pub fn segment_set(
                 }
             }
             for (c, s) in &samples {
-                writers.get_mut(&(*c, split)).expect("writer per condition").push(s)?;
+                writers
+                    .get_mut(&(*c, split))
+                    .expect("writer per condition")
+                    .push(s)?;
             }
         }
     }
@@ -593,7 +627,9 @@ pub fn segment_set(
             (frames - 1) as f64 / p.fps
         ));
     } else if too_short > 0 {
-        notes.push(format!("{too_short} scenes are shorter than one window and gave no sample"));
+        notes.push(format!(
+            "{too_short} scenes are shorter than one window and gave no sample"
+        ));
     }
     if no_peds > 0 {
         notes.push(format!("{no_peds} scenes have no pedestrian"));
@@ -608,7 +644,10 @@ pub fn segment_set(
                         k,
                         split,
                         threshold: th,
-                        count: counts.get(&(np, k, split, th.to_bits())).copied().unwrap_or(0),
+                        count: counts
+                            .get(&(np, k, split, th.to_bits()))
+                            .copied()
+                            .unwrap_or(0),
                     });
                 }
             }
@@ -626,8 +665,11 @@ pub fn segment_set(
         notes,
     };
     let path = staging.path().join(REPORT_FILE);
-    std::fs::write(&path, serde_json::to_vec_pretty(&report).expect("report serialises"))
-        .map_err(|e| Error::io(&path, e))?;
+    std::fs::write(
+        &path,
+        serde_json::to_vec_pretty(&report).expect("report serialises"),
+    )
+    .map_err(|e| Error::io(&path, e))?;
     staging.publish()?;
     Ok(report)
 }
@@ -635,14 +677,20 @@ pub fn segment_set(
 /// Whether a scene's time base differs from a regular grid at `fps` (then it is resampled).
 fn needs_resampling(scene: &Scene, fps: f64) -> bool {
     let step = 1e6 / fps;
-    scene.timestamps_us.windows(2).any(|w| ((w[1] - w[0]) as f64 - step).abs() > 1.0)
+    scene
+        .timestamps_us
+        .windows(2)
+        .any(|w| ((w[1] - w[0]) as f64 - step).abs() > 1.0)
 }
 
 /// Reads `segmentation.json` of a sample folder.
 pub fn read_report(dir: &std::path::Path) -> Result<SegmentationReport> {
     let path = dir.join(REPORT_FILE);
     let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-    serde_json::from_slice(&bytes).map_err(|e| Error::Format { path, message: e.to_string() })
+    serde_json::from_slice(&bytes).map_err(|e| Error::Format {
+        path,
+        message: e.to_string(),
+    })
 }
 
 /// The paper's Table 1 as Markdown: samples per K (rows) × N_p (columns), each cell
@@ -657,7 +705,12 @@ pub fn table1_markdown(report: &SegmentationReport) -> String {
         s,
         "Number of segmented samples (train + validation) with N_p pedestrians and K vehicles \
          within {th} m ({} protocol: {} fps, {} + {} frames, stride {}, group radius {} m).\n",
-        c.protocol.name, c.protocol.fps, c.protocol.t_in, c.protocol.t_out, c.stride, c.group_radius
+        c.protocol.name,
+        c.protocol.fps,
+        c.protocol.t_in,
+        c.protocol.t_out,
+        c.stride,
+        c.group_radius
     );
     let _ = write!(s, "| K \\ N_p |");
     for np in 1..=c.max_peds {
@@ -764,7 +817,10 @@ mod tests {
     }
 
     fn cfg() -> SegmentConfig {
-        SegmentConfig { max_peds: 3, ..SegmentConfig::new(proto()) }
+        SegmentConfig {
+            max_peds: 3,
+            ..SegmentConfig::new(proto())
+        }
     }
 
     #[test]
@@ -795,10 +851,19 @@ mod tests {
         for g in &g2 {
             assert!(g.windows(2).all(|w| w[0] < w[1]));
         }
-        let tight = SegmentConfig { group_radius: 4.5, ..cfg() };
+        let tight = SegmentConfig {
+            group_radius: 4.5,
+            ..cfg()
+        };
         let groups = scene_groups(&s, &tight);
-        assert!(groups.iter().all(|g| g.pedestrians.len() < 3), "R = 5 ≥ 4.5 drops the triple");
-        assert_eq!(groups.iter().filter(|g| g.pedestrians.len() == 1).count(), 3);
+        assert!(
+            groups.iter().all(|g| g.pedestrians.len() < 3),
+            "R = 5 ≥ 4.5 drops the triple"
+        );
+        assert_eq!(
+            groups.iter().filter(|g| g.pedestrians.len() == 1).count(),
+            3
+        );
     }
 
     #[test]
@@ -848,7 +913,10 @@ mod tests {
         let n = 5;
         let th = 15.0;
         let s = scene(
-            vec![ped("p", |_| Some((0.0, 0.0)), n), ped("q", |_| Some((0.0, 1.0)), n)],
+            vec![
+                ped("p", |_| Some((0.0, 0.0)), n),
+                ped("q", |_| Some((0.0, 1.0)), n),
+            ],
             vec![
                 // Mean distance to the nearest pedestrian (root at z = 0.9, center z = 0.9).
                 veh("inside", 14.999, 0.0, n),
@@ -860,7 +928,11 @@ mod tests {
         let groups = scene_groups(&s, &cfg());
         let g = groups.iter().find(|g| g.pedestrians == vec![0, 1]).unwrap();
         let sel: Vec<usize> = g.selected(th).collect();
-        assert_eq!(sel, vec![2, 0], "nearest first: 'near' (5 m from q), then 'inside'");
+        assert_eq!(
+            sel,
+            vec![2, 0],
+            "nearest first: 'near' (5 m from q), then 'inside'"
+        );
         assert_eq!(g.selected_count(th), 2);
         // K nearest: K = 1 takes only 'near', K = 3 is not possible.
         let p = proto();
@@ -922,13 +994,21 @@ mod tests {
         let a = assign_splits(&ids, 1, [0.7, 0.15]);
         let mut rev = ids.clone();
         rev.reverse();
-        assert_eq!(a, assign_splits(&rev, 1, [0.7, 0.15]), "order does not matter");
+        assert_eq!(
+            a,
+            assign_splits(&rev, 1, [0.7, 0.15]),
+            "order does not matter"
+        );
         assert_ne!(a, assign_splits(&ids, 2, [0.7, 0.15]));
         assert_eq!(a.len(), 100, "each scene in exactly one split");
         let count = |s| a.values().filter(|&&x| x == s).count();
         use crate::scene::Split;
         assert_eq!(
-            (count(Split::Train), count(Split::Validation), count(Split::Test)),
+            (
+                count(Split::Train),
+                count(Split::Validation),
+                count(Split::Test)
+            ),
             (70, 15, 15)
         );
     }

@@ -84,7 +84,10 @@ impl StagedDir {
         if let Some(aside) = old
             && let Err(e) = std::fs::remove_dir_all(&aside)
         {
-            tracing::warn!("could not remove the replaced output {}: {e}", aside.display());
+            tracing::warn!(
+                "could not remove the replaced output {}: {e}",
+                aside.display()
+            );
         }
         Ok(())
     }

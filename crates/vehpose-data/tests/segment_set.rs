@@ -107,7 +107,10 @@ fn samples_are_written_read_back_and_counted() {
     // ... but it is at 30 m (Figure 3's largest threshold: 40 m is still too far).
     assert_eq!(report.count(1, 2, Split::Train, 30.0), 0);
     let scenes_in = |s: &str| report.scenes_per_split.get(s).copied().unwrap_or(0);
-    assert_eq!(scenes_in("train") + scenes_in("validation") + scenes_in("test"), 6);
+    assert_eq!(
+        scenes_in("train") + scenes_in("validation") + scenes_in("test"),
+        6
+    );
     assert_eq!(read_report(&out).unwrap(), report);
 
     // The written sets agree with the counts and hold normalised samples.
@@ -160,8 +163,20 @@ fn segmentation_is_deterministic_and_splits_are_by_scene() {
     let dir = tmp.path().join("scenes");
     write_scenes(&dir, &scenes, WriteOptions::default()).unwrap();
     let set = SceneSet::open(&dir).unwrap();
-    let a = segment_set(&set, &cfg(), &tmp.path().join("a"), &SegmentSetOptions::default()).unwrap();
-    let b = segment_set(&set, &cfg(), &tmp.path().join("b"), &SegmentSetOptions::default()).unwrap();
+    let a = segment_set(
+        &set,
+        &cfg(),
+        &tmp.path().join("a"),
+        &SegmentSetOptions::default(),
+    )
+    .unwrap();
+    let b = segment_set(
+        &set,
+        &cfg(),
+        &tmp.path().join("b"),
+        &SegmentSetOptions::default(),
+    )
+    .unwrap();
     assert_eq!(a, b);
     let c = Condition { np: 1, k: 1 };
     let mut seen = std::collections::HashMap::new();
@@ -169,10 +184,24 @@ fn segmentation_is_deterministic_and_splits_are_by_scene() {
         let s = SampleSet::open(&tmp.path().join("a"), c, split).unwrap();
         for i in 0..s.len() {
             let scene = s.key(i).unwrap().scene;
-            assert_eq!(*seen.entry(scene).or_insert(split), split, "a scene in two splits");
+            assert_eq!(
+                *seen.entry(scene).or_insert(split),
+                split,
+                "a scene in two splits"
+            );
         }
-        let fa = std::fs::read(tmp.path().join("a/np1_k1").join(split.as_str()).join("index.json"));
-        let fb = std::fs::read(tmp.path().join("b/np1_k1").join(split.as_str()).join("index.json"));
+        let fa = std::fs::read(
+            tmp.path()
+                .join("a/np1_k1")
+                .join(split.as_str())
+                .join("index.json"),
+        );
+        let fb = std::fs::read(
+            tmp.path()
+                .join("b/np1_k1")
+                .join(split.as_str())
+                .join("index.json"),
+        );
         assert_eq!(fa.unwrap(), fb.unwrap());
     }
     assert_eq!(seen.len(), 10);
@@ -185,27 +214,63 @@ fn empty_inputs_give_clear_messages_and_valid_outputs() {
     let empty = tmp.path().join("empty");
     write_scenes(&empty, &[], WriteOptions::default()).unwrap();
     let set = SceneSet::open(&empty).unwrap();
-    let e = segment_set(&set, &cfg(), &tmp.path().join("o1"), &SegmentSetOptions::default())
-        .unwrap_err()
-        .to_string();
+    let e = segment_set(
+        &set,
+        &cfg(),
+        &tmp.path().join("o1"),
+        &SegmentSetOptions::default(),
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("no scenes") && e.contains("empty"), "{e}");
     assert!(!tmp.path().join("o1").exists(), "no partial output");
 
     // Scenes without pedestrians: a valid output with zero samples and a note.
     let dir = tmp.path().join("nopeds");
-    write_scenes(&dir, &[scene("a", 12, &[], &[3.0])], WriteOptions::default()).unwrap();
+    write_scenes(
+        &dir,
+        &[scene("a", 12, &[], &[3.0])],
+        WriteOptions::default(),
+    )
+    .unwrap();
     let set = SceneSet::open(&dir).unwrap();
-    let r = segment_set(&set, &cfg(), &tmp.path().join("o2"), &SegmentSetOptions::default()).unwrap();
+    let r = segment_set(
+        &set,
+        &cfg(),
+        &tmp.path().join("o2"),
+        &SegmentSetOptions::default(),
+    )
+    .unwrap();
     assert!(r.counts.iter().all(|c| c.count == 0));
-    assert!(r.notes.iter().any(|n| n.contains("no pedestrian")), "{:?}", r.notes);
-    let s = SampleSet::open(&tmp.path().join("o2"), Condition { np: 1, k: 0 }, Split::Train);
+    assert!(
+        r.notes.iter().any(|n| n.contains("no pedestrian")),
+        "{:?}",
+        r.notes
+    );
+    let s = SampleSet::open(
+        &tmp.path().join("o2"),
+        Condition { np: 1, k: 0 },
+        Split::Train,
+    );
     assert!(s.unwrap().is_empty());
 
     // A protocol longer than every scene: empty but valid, and says why.
     let dir = tmp.path().join("short");
     write_scenes(&dir, &[scene("a", 4, &[0.0], &[])], WriteOptions::default()).unwrap();
     let set = SceneSet::open(&dir).unwrap();
-    let r = segment_set(&set, &cfg(), &tmp.path().join("o3"), &SegmentSetOptions::default()).unwrap();
+    let r = segment_set(
+        &set,
+        &cfg(),
+        &tmp.path().join("o3"),
+        &SegmentSetOptions::default(),
+    )
+    .unwrap();
     assert!(r.counts.iter().all(|c| c.count == 0));
-    assert!(r.notes.iter().any(|n| n.contains("no scene is long enough")), "{:?}", r.notes);
+    assert!(
+        r.notes
+            .iter()
+            .any(|n| n.contains("no scene is long enough")),
+        "{:?}",
+        r.notes
+    );
 }

@@ -34,7 +34,10 @@ fn register_fonts() {
 }
 
 fn draw_err(path: &Path, e: impl std::fmt::Display) -> Error {
-    Error::Draw { path: path.to_path_buf(), message: e.to_string() }
+    Error::Draw {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
 }
 
 /// Colours of the threshold curves, from near (warm) to far (cool).
@@ -56,7 +59,9 @@ pub fn figure3(report: &SegmentationReport, path: &Path) -> Result<()> {
 /// Draws into a hidden temporary PNG beside `path`, then renames it into place, so a
 /// failure never leaves half a picture.
 fn atomically(path: &Path, draw: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let name = path.file_name().map_or("figure".into(), |n| n.to_string_lossy().into_owned());
+    let name = path
+        .file_name()
+        .map_or("figure".into(), |n| n.to_string_lossy().into_owned());
     let tmp = path.with_file_name(format!(".{name}.partial.png"));
     let r = draw(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| draw_err(path, e)));
     if r.is_err() {
@@ -70,7 +75,9 @@ fn draw_figure3(report: &SegmentationReport, path: &Path) -> Result<()> {
     let max_k = report.config.max_vehicles;
     let panels: Vec<usize> = (1..=report.config.max_peds.min(3)).collect();
     if panels.is_empty() {
-        return Err(Error::Empty("the report has no pedestrian condition".into()));
+        return Err(Error::Empty(
+            "the report has no pedestrian condition".into(),
+        ));
     }
     let count = |np: usize, k: usize, th: f64| {
         report.count(np, k, Split::Train, th) + report.count(np, k, Split::Validation, th)
@@ -115,8 +122,9 @@ fn draw_figure3(report: &SegmentationReport, path: &Path) -> Result<()> {
             .draw()
             .map_err(|e| draw_err(path, e))?;
         for (&th, &colour) in FIGURE3_THRESHOLDS.iter().zip(CURVE_COLOURS.iter()) {
-            let pts: Vec<(f64, f64)> =
-                (0..=max_k).map(|k| (k as f64, count(np, k, th) as f64)).collect();
+            let pts: Vec<(f64, f64)> = (0..=max_k)
+                .map(|k| (k as f64, count(np, k, th) as f64))
+                .collect();
             chart
                 .draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))
                 .map_err(|e| draw_err(path, e))?

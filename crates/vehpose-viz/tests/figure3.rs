@@ -13,7 +13,13 @@ fn report() -> SegmentationReport {
             for split in [Split::Train, Split::Validation] {
                 for &th in &FIGURE3_THRESHOLDS {
                     let count = ((1000.0 / np as f64) * (th / 30.0).powf(k as f64 * 0.5)) as usize;
-                    counts.push(CountRow { np, k, split, threshold: th, count });
+                    counts.push(CountRow {
+                        np,
+                        k,
+                        split,
+                        threshold: th,
+                        count,
+                    });
                 }
             }
         }
@@ -39,7 +45,14 @@ fn figure3_has_three_panels_and_every_curve_colour() {
     let img = image::open(&path).unwrap().to_rgb8();
     assert_eq!(img.dimensions(), (1560, 470));
     let has = |c: [u8; 3]| img.pixels().any(|p| p.0 == c);
-    for c in [[215, 48, 39], [244, 109, 67], [166, 166, 0], [102, 189, 99], [43, 131, 186], [94, 60, 153]] {
+    for c in [
+        [215, 48, 39],
+        [244, 109, 67],
+        [166, 166, 0],
+        [102, 189, 99],
+        [43, 131, 186],
+        [94, 60, 153],
+    ] {
         assert!(has(c), "curve colour {c:?} missing");
     }
     // Text was drawn (dark anti-aliased pixels beyond the black axes).

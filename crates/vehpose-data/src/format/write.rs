@@ -5,9 +5,9 @@
 use super::manifest::{Counts, MANIFEST_FILE, Manifest, SceneEntry, ShardFiles, content_hash};
 use super::schema::{FRAME_SCHEMA, JOINT_COLUMNS, PEDESTRIAN_SCHEMA, Table, VEHICLE_SCHEMA};
 use crate::error::{Error, Result};
-use crate::staging::StagedDir;
 use crate::scene::Scene;
 use crate::skeleton::NUM_JOINTS;
+use crate::staging::StagedDir;
 use arrow::array::{ArrayRef, Float64Array, Int64Array, StringArray, StringBuilder};
 use arrow::datatypes::SchemaRef;
 use parquet::arrow::ArrowWriter;
