@@ -247,10 +247,10 @@ fn window_groups(
                 .map(|(k, &v)| {
                     let c = &centers[k * w..(k + 1) * w];
                     let mut sum = 0.0;
-                    for t in 0..w {
+                    for (t, &ct) in c.iter().enumerate() {
                         let d = members
                             .iter()
-                            .map(|&p| dist(traj(p)[t], c[t]))
+                            .map(|&p| dist(traj(p)[t], ct))
                             .fold(f64::INFINITY, f64::min);
                         sum += d;
                     }
@@ -978,10 +978,10 @@ mod tests {
             heading: 0.3,
         }
         .corners();
-        for c in 0..8 {
-            for a in 0..3 {
+        for (c, wc) in world.iter().enumerate() {
+            for (a, (&wa, &oa)) in wc.iter().zip(smp.offset.iter()).enumerate() {
                 let got = smp.corners[c * 3 + a] as f64;
-                assert!((got - (world[c][a] - smp.offset[a])).abs() < 1e-5);
+                assert!((got - (wa - oa)).abs() < 1e-5);
             }
         }
         assert_eq!(smp.poses.len(), 2 * 5 * 45);

@@ -130,8 +130,8 @@ fn samples_are_written_read_back_and_counted() {
                     let mut m = [0.0f32; 3];
                     for p in 0..np {
                         let o = (p * 6 + 3) * 45;
-                        for a in 0..3 {
-                            m[a] += d.poses[o + a] / np as f32;
+                        for (a, ma) in m.iter_mut().enumerate() {
+                            *ma += d.poses[o + a] / np as f32;
                         }
                     }
                     assert!(m.iter().all(|v| v.abs() < 1e-5), "{m:?}");
