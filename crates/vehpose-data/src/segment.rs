@@ -481,7 +481,7 @@ impl Default for SegmentSetOptions {
             split_seed: 0,
             split_fractions: [0.7, 0.15],
             overwrite: false,
-            shard_bytes: 16 << 20,
+            shard_bytes: 4 << 20,
         }
     }
 }
