@@ -60,7 +60,7 @@ struct SynthArgs {
     /// Standard deviation of the joint measurement noise, metres.
     #[arg(long)]
     noise: Option<f64>,
-    /// Probability that a pedestrian has a short detection dropout.
+    /// Short detection dropouts per pedestrian per second of track (default 0.02).
     #[arg(long)]
     dropout: Option<f64>,
     #[command(flatten)]

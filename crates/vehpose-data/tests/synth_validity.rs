@@ -171,7 +171,7 @@ fn no_joint_is_ever_inside_a_vehicle() {
     let mut checks = 0usize;
     let mut close = 0usize;
     // 25 fps is the simulation step; 30 fps interpolates between steps.
-    for (fps, first, n) in [(25.0, 100, 20), (30.0, 200, 4)] {
+    for (fps, first, n) in [(25.0, 100, 50), (30.0, 200, 10)] {
         let c = SynthConfig {
             fps,
             dropout_prob: 0.0,

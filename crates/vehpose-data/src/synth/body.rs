@@ -210,7 +210,8 @@ impl BodyParams {
         let mut shank_dir = [[0.0; 3]; 2];
         let mut drop = [0.0; 2];
         for (k, off) in [0.0, 0.5].into_iter().enumerate() {
-            let u = (st.phase + off).rem_euclid(1.0);
+            let u = st.phase + off;
+            let u = u - u.floor();
             let (d, kappa, extra) = if u < STANCE {
                 let d = s * (STANCE - 2.0 * u);
                 (d, 0.15 * amp * (PI * u / STANCE).sin(), 0.0)
@@ -245,7 +246,11 @@ impl BodyParams {
         };
         let roll = (1.0 - amp) * 0.01 * sway;
         let yaw_sc = tau.sin_cos();
-        let roll_sc = roll.sin_cos();
+        // |roll| ≤ 0.01: the series are exact to 1e-15, so the rotation stays orthonormal.
+        let roll_sc = (
+            roll - roll.powi(3) / 6.0,
+            1.0 - roll * roll / 2.0 + roll.powi(4) / 24.0,
+        );
         let trunk = Rot::new(yaw_sc, lean.sin_cos(), roll_sc);
         let head = Rot::new(yaw_sc, (lean + self.head_pitch).sin_cos(), roll_sc);
 

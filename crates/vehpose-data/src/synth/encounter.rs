@@ -91,7 +91,7 @@ pub fn simulate_encounter(e: &Encounter) -> EncounterOutcome {
             exit: true,
         },
     ];
-    let pos = [0.0, street.from_curb(LOW, 0.5)];
+    let pos = [0.0, street.curb_offset(LOW, 0.5)];
     let mut ped = Ped::new(
         &mut rng,
         PedKind::Crosser,
@@ -125,7 +125,7 @@ pub fn simulate_encounter(e: &Encounter) -> EncounterOutcome {
         vehicles.push(Vehicle::new(0, spec, &street, 0, s, e.vehicle_speed));
     }
     let cw_far = street.crosswalks[0].width / 2.0;
-    let mut world = World::new(street, e.duration_s, vehicles, Vec::new(), vec![ped]);
+    let mut world = World::new(street, e.duration_s, vehicles, Vec::new(), vec![ped], 0.0);
     world.run(&mut rng_for(seed, 3));
     let crossing_start_s = world.peds[0].cross_start;
     let (mut vehicle_passed_s, mut vehicle_min_speed) = (None, f64::INFINITY);

@@ -9,68 +9,73 @@
 //!
 //! # Behaviour model
 //!
-//! *Street* ([`street`]). Each scene is a straight road with 1–2 lanes per direction
-//! (3.2–3.7 m wide, right-hand traffic), a 2.5–4 m sidewalk on each side with building doors
-//! along its outer edge, and 1–3 crosswalks (3–4 m wide, at least 14 m apart) in a 40–70 m
-//! long pedestrian area. The scene is placed in the world by a random yaw and a random
-//! offset (±300 m, ground height ±0.3 m), world frame z up, metres.
+//! *Street* (`synth/street.rs`). A straight road with 1–2 lanes per direction (3.2–3.7 m,
+//! right-hand traffic), a 2.5–4 m sidewalk on each side with building doors along its outer
+//! edge, and 1–3 crosswalks (3–4 m wide, ≥ 14 m apart) in a 30–56 m long pedestrian area.
+//! The street is placed in the world by a random yaw and offset (±300 m, ground height
+//! ±0.3 m); world frame z up, metres.
 //!
-//! *Vehicles* ([`vehicles`]). Cars, SUVs, vans, trucks and buses of realistic sizes arrive
-//! at the lane starts as Poisson processes (a per-scene traffic level around
-//! [`SynthConfig::vehicles_per_lane_per_s`]), 40 m before the observed area, and follow their
-//! lane at a desired speed of 7–14 m/s with the Intelligent Driver Model: car following, and
-//! braking for pedestrians on the road in (or about to enter) the lane corridor ahead.
-//! Every driver yields to pedestrians already crossing on a crosswalk when it can stop
-//! comfortably; *courteous* drivers (probability [`SynthConfig::courteous_prob`], 0.5) also
-//! slow down and stop before a crosswalk where a pedestrian waits at the curb, and wait until
-//! nobody waits or crosses there; *assertive* drivers keep going. A vehicle never advances
-//! into a pedestrian (its box grown by the pedestrian's body extent and a 0.1 m margin stays
-//! clear of every pedestrian in its corridor, and pedestrians never step into a grown box),
-//! so no joint is ever inside a box. Boxes have their centre at half their height above the
-//! ground, heading along the lane; they are written while their centre is within 45 m beyond
-//! the pedestrian area, so tracks start and end mid-scene.
+//! *Vehicles* (`synth/vehicles.rs`). Cars (50 %), SUVs, vans, trucks and buses of realistic
+//! sizes enter each lane 40 m before the observed stretch (the pedestrian area plus 45 m at
+//! each end) as a Poisson process (a per-scene traffic level around
+//! [`SynthConfig::vehicles_per_lane_per_s`]), and follow the lane at a desired speed of
+//! 7–14 m/s with the Intelligent Driver Model: car following, and braking for pedestrians on
+//! the road in, or about to enter, the lane corridor ahead. Every driver yields to a
+//! pedestrian crossing on a crosswalk who still has to pass its lane, if it can stop with
+//! ≤ 4 m/s²; *courteous* drivers (probability [`SynthConfig::courteous_prob`], 0.5) also slow
+//! down and stop before a crosswalk where someone waits at the curb (if they can stop with
+//! ≤ 3 m/s²), and wait there until nobody waits or crosses; *assertive* drivers keep going.
+//! Hard guarantee: a vehicle never advances into a pedestrian (its box grown by the
+//! pedestrian's body extent and a 0.1 m margin never reaches anyone in its corridor ahead),
+//! and pedestrians never step into a grown box, so no joint is ever inside a box. Boxes
+//! stand on the ground (centre at half the height), heading along the lane, and are written
+//! while their centre is in the observed stretch, so tracks start and end mid-scene.
 //!
-//! *Pedestrians* ([`pedestrians`]). About [`SynthConfig::pedestrians_per_scene`] per scene
-//! (Poisson), with a preferred speed of 1.0–1.6 m/s: sidewalk walkers (some pause to look at a
-//! shop window or the street, some turn around, some come out of or go into doors), idle
-//! groups of 2–4 standing in a circle who leave together after a while, and crossers
-//! ([`SynthConfig::crosser_fraction`]) who walk to a crosswalk (or, with
-//! [`SynthConfig::jaywalk_prob`], to a mid-block point), stop at the curb, turn to face the
-//! road, look (0.4–1.5 s, turning the trunk towards the most urgent vehicle) and wait for a
-//! gap. *Gap acceptance:* every visible vehicle that would reach the crossing line within the
-//! pedestrian's critical gap (3–6 s), or would meet the pedestrian anywhere on the planned
-//! crossing, blocks — unless it is visibly stopping for them (yielding at this crosswalk and
-//! slow or braking). The pedestrian starts a reaction delay (0.3–0.8 s) after the gap opens,
-//! crosses at a brisk 1.1–1.25× preferred speed, and then walks on along the far sidewalk.
-//! One in five crossers is inattentive at the first decision (accepts gaps under half the
-//! critical gap and does not check the whole crossing). On the road, a pedestrian who finds a
-//! vehicle that will not stop on a collision course reacts: within the first 1.2 m off the
-//! curb they step back to the curb (walking backwards, still facing the road) and wait again;
-//! before entering a threatened lane they hesitate (stop) until it has passed; otherwise they
-//! speed up to 2–2.5 m/s. Pedestrians appear and leave at the ends of the area or at doors, and
-//! their spawn times are spread so that many are already there at t = 0 and tracks start and
-//! end mid-scene. Optional short detection dropouts ([`SynthConfig::dropout_prob`]) mimic
-//! real data.
+//! *Pedestrians* (`synth/pedestrians.rs`). About [`SynthConfig::pedestrians_per_scene`] per
+//! scene (Poisson), preferred speed 1.0–1.6 m/s, entering and leaving at the ends of the area
+//! or through doors (35 %): sidewalk walkers (some pause at a shop window or look at the
+//! street, some turn around), idle groups of 2–4 (12 %) standing in a circle for 5–40 s
+//! before leaving together, and crossers ([`SynthConfig::crosser_fraction`]), who walk to a
+//! crosswalk (or, [`SynthConfig::jaywalk_prob`], to a mid-block point), stop at the curb
+//! facing the road, look for 0.4–1.5 s (the trunk turns towards the most urgent vehicle) and
+//! wait for a gap. *Gap acceptance:* of the nearest vehicle of each lane (those behind it are
+//! held up by it), one blocks if it would meet the pedestrian anywhere on the planned crossing
+//! or — in the lanes of the near half of the road — reach the crossing line within the
+//! pedestrian's critical gap (3–6 s); unless it is visibly stopping for them (yielding at
+//! this crosswalk and slow or braking). The pedestrian starts a reaction delay (0.3–0.8 s)
+//! after the gap opens, crosses at 1.1–1.25× the preferred speed and walks on along the far
+//! sidewalk. One crosser in five is inattentive at the first decision (accepts gaps of less
+//! than half the critical gap, does not check the whole crossing). On the road, once a
+//! reaction delay has passed, a pedestrian who finds a vehicle on a collision course that is
+//! not stopping reacts: if hurrying (2–2.5 m/s) gets them through first, they speed up;
+//! otherwise within 1.2 m of the curb they step back to it (walking backwards, still facing
+//! the road) and wait again, and farther out they stop before the threatened lane until it has
+//! passed. Crossers reach the curb at a uniform time from 3 s before the window to 1 s before
+//! its end (half of them come out of a door 3–15 m away, half go into one after crossing);
+//! walkers' spawn times are spread over every time that lets them appear in the window.
+//! Optional short detection gaps ([`SynthConfig::dropout_prob`]) mimic real data.
 //!
-//! *Body* ([`body`]). A kinematic 15-joint skeleton per person (height 1.5–1.95 m, jittered
-//! limb proportions, stride, arm swing, elbow bend and lean): gait phase advancing with
-//! speed and step length, planted stance feet, knee flexion in swing, opposite arm swing,
-//! vertical pelvis bob from the leg geometry, lateral weight shift, idle sway when standing,
-//! heading following the walking direction smoothly, backwards gait when stepping back. Bone
-//! lengths are exactly constant; Gaussian noise ([`SynthConfig::noise_m`]) is added per
-//! coordinate. Ankles are 0.07–0.09 m above the ground.
+//! *Body* (`synth/body.rs`). A kinematic 15-joint skeleton per person (height 1.5–1.95 m,
+//! jittered limb proportions, stride, arm swing, elbow bend, lean): gait phase advancing with
+//! speed over a step length growing with √speed, planted stance feet, knee and hip flexion in
+//! swing, opposite arm swing, vertical pelvis bob from the leg geometry, lateral weight shift,
+//! idle sway when standing, heading following the walking direction smoothly, the gait run
+//! backwards when stepping back. Every joint is its parent plus a rotated fixed-length
+//! segment, so bone lengths are exactly constant; then Gaussian noise
+//! ([`SynthConfig::noise_m`]) per coordinate. Ankles are 0.065–0.09 m above the ground.
 //!
-//! *Time.* The simulation runs on a fixed 40 ms step from a warm-up of at least 30 s before
-//! the window; output frames (at [`SynthConfig::fps`], frame f at round(f · 10⁶ / fps) µs)
-//! interpolate between steps, so the same seed gives the same motion at every frame rate.
-//! Scene `index` is generated from `(seed, index)` alone (independent random streams for the
-//! layout, traffic, pedestrians, in-simulation decisions, noise and dropouts), whatever the
-//! thread count.
+//! *Time.* The simulation runs on a fixed 40 ms step from 8 s before the window (traffic is
+//! placed along the lanes at that moment, spaced like the arrival process, and pedestrians
+//! due earlier are moved along their plans to where they would be); output frames (at
+//! [`SynthConfig::fps`]; frame f at round(f · 10⁶ / fps) µs) interpolate between steps, so a
+//! seed gives the same motion at every frame rate. Scene `index` depends on `(seed, index)`
+//! and the parameters alone (independent random streams for the layout, traffic,
+//! pedestrians, in-simulation decisions, noise and dropouts), whatever the thread count.
 //!
 //! *Statistics* ([`InteractionStats`]) count, per scene and set, the pedestrians whose motion
-//! changed because of a vehicle inside the window: waited at the curb for a vehicle, started
-//! after waiting (and among those, when a vehicle stopped for them), sped up, stepped back,
-//! hesitated on the road.
+//! changed because of a vehicle inside the window — waited at the curb for a vehicle, started
+//! after waiting (and among those, because a vehicle stopped for them), sped up, stepped
+//! back, hesitated on the road — and the crossings, vehicles and rows.
 
 pub(crate) mod body;
 mod encounter;
@@ -421,21 +426,17 @@ pub(crate) fn build_world(cfg: &SynthConfig, seed: u64) -> (sim::World, Vec<f64>
         .map(|_| cfg.vehicles_per_lane_per_s * level * traffic.random_range(0.7..1.3))
         .collect();
     let peds = pedestrians::populate(&street, cfg, &mut rng_for(seed, stream::PEDESTRIANS));
-    let first = peds
-        .iter()
-        .map(|p| p.spawn_time)
-        .fold(0.0f64, f64::min)
-        .min(-sim::VEHICLE_WARMUP);
+    let initial = sim::initial_traffic(&mut traffic, &street, &rates, cfg.courteous_prob);
     let arrivals = sim::draw_arrivals(
         &mut traffic,
         street.lanes.len(),
         &rates,
-        first - 1.0,
+        -sim::WARMUP,
         cfg.duration_s,
         cfg.courteous_prob,
     );
     (
-        sim::World::new(street, cfg.duration_s, Vec::new(), arrivals, peds),
+        sim::World::new(street, cfg.duration_s, initial, arrivals, peds, sim::WARMUP),
         rates,
     )
 }

@@ -34,9 +34,13 @@ pub(crate) fn wrap_angle(mut a: f64) -> f64 {
 /// their extent: vehicle boxes stay ≥ 0.2 m inside the road edge and body extents are < 0.8 m.
 pub(crate) const ROAD_REACH: f64 = 1.0;
 
-/// Longest lifetime before the window that a pedestrian may be spawned with (s); bounds the
-/// warm-up.
+/// Earliest spawn time (s before the window). Pedestrians spawned before the simulation's
+/// warm-up start are moved along their plans to it ([`Ped::fast_forward`]), so this costs
+/// no simulation time.
 pub(crate) const MAX_WARMUP: f64 = 45.0;
+/// Probability that a pedestrian enters (and, independently, leaves) through a building door
+/// rather than at an end of the area.
+pub(crate) const DOOR_PROB: f64 = 0.35;
 /// Share of the pedestrians standing in idle groups.
 pub(crate) const GROUP_FRACTION: f64 = 0.12;
 /// Most lanes a street has.
@@ -265,6 +269,69 @@ impl Ped {
         }
     }
 
+    /// Moves the pedestrian `skip` seconds along its plan without simulating (walking at
+    /// the task speed, pausing), stopping at a curb wait; the warm-up starts where it ends.
+    /// Returns false if the pedestrian has left the scene by then.
+    pub fn fast_forward(&mut self, skip: f64, street: &Street) -> bool {
+        let mut left = skip;
+        while left > 0.0 {
+            let Some(task) = self.tasks.get(self.ti).copied() else {
+                return false;
+            };
+            match task {
+                Task::Walk {
+                    to, speed, exit, ..
+                } => {
+                    let (dx, dy) = (to[0] - self.pos[0], to[1] - self.pos[1]);
+                    let d = dx.hypot(dy);
+                    if d > 1e-9 {
+                        self.chi = dy.atan2(dx);
+                        self.heading = self.chi;
+                    }
+                    if d <= speed * left {
+                        self.pos = to;
+                        left -= d / speed;
+                        if exit {
+                            return false;
+                        }
+                        self.ti += 1;
+                    } else {
+                        self.pos = [
+                            self.pos[0] + dx / d * speed * left,
+                            self.pos[1] + dy / d * speed * left,
+                        ];
+                        self.u = speed;
+                        left = 0.0;
+                    }
+                }
+                Task::Pause { dur, face, .. } => {
+                    self.u = 0.0;
+                    if let Some(f) = face {
+                        self.heading = f;
+                    }
+                    if dur <= left {
+                        left -= dur;
+                        self.ti += 1;
+                    } else {
+                        self.tasks[self.ti] = Task::Pause {
+                            dur: dur - left,
+                            until: f64::NAN,
+                            face,
+                        };
+                        left = 0.0;
+                    }
+                }
+                _ => {
+                    self.u = 0.0;
+                    break;
+                }
+            }
+        }
+        self.vel = [self.u * self.chi.cos(), self.u * self.chi.sin()];
+        self.v_fwd = self.u;
+        self.pos[0].abs() <= street.half_length
+    }
+
     /// The body sample of the current state.
     pub fn sample(&self) -> BodySample {
         BodySample {
@@ -285,6 +352,15 @@ impl Ped {
             c.abs() * long + s.abs() * lat,
             s.abs() * long + c.abs() * lat,
         )
+    }
+
+    /// Whether the pedestrian is on the road or close enough to it to matter to vehicles.
+    pub fn near_road(&self, street: &Street) -> bool {
+        self.curb_distance(street) < ROAD_REACH
+            || matches!(
+                self.tasks.get(self.ti),
+                Some(Task::Cross { .. }) | Some(Task::StepBack { .. })
+            )
     }
 
     /// Distance from the nearest curb into the sidewalk (0 on the road).
@@ -320,7 +396,7 @@ impl Ped {
             on_road: street.side_of(self.pos[1]).is_none(),
             ..Default::default()
         };
-        v.near_road = v.on_road || self.curb_distance(street) < ROAD_REACH;
+        v.near_road = self.near_road(street);
         match task {
             Some(Task::Curb { spot, .. }) => v.waiting_cw = spot.cw,
             Some(Task::Walk {
@@ -491,7 +567,7 @@ impl Ped {
                             if c.in_window {
                                 self.events.stepped_back = true;
                             }
-                            let to = [self.pos[0], c.street.from_curb(spot.side, 0.5)];
+                            let to = [self.pos[0], c.street.curb_offset(spot.side, 0.5)];
                             self.tasks[self.ti] = Task::StepBack { spot, to };
                             continue;
                         } else if !th.in_path && th.enter > 0.2 && !hurry && !can_beat {
@@ -827,8 +903,43 @@ fn pref_speed<R: Rng>(rng: &mut R) -> f64 {
     v.clamp(1.0, 1.6)
 }
 
+/// Like [`exit_tasks`], but half of the time into a door 3–15 m ahead (a crosser's
+/// errand on the other side).
+#[allow(clippy::too_many_arguments)]
+fn exit_tasks_near<R: Rng>(
+    rng: &mut R,
+    street: &Street,
+    side: usize,
+    y: f64,
+    x: f64,
+    dir: f64,
+    speed: f64,
+    tasks: &mut Vec<Task>,
+) {
+    let room = street.half_length - 2.0 - dir * x;
+    if room > 4.0 && rng.random_bool(0.5) {
+        let xd = x + dir * rng.random_range(3.0..room.min(15.0));
+        let yd = street.curb_offset(side, street.sidewalk_width(side) - 0.1);
+        tasks.push(Task::Walk {
+            to: [xd, y],
+            speed,
+            arrive: false,
+            exit: false,
+        });
+        tasks.push(Task::Walk {
+            to: [xd, yd],
+            speed,
+            arrive: true,
+            exit: true,
+        });
+    } else {
+        exit_tasks(rng, street, side, y, x, dir, speed, tasks);
+    }
+}
+
 /// Where a pedestrian leaves, given where it walks along the sidewalk of `side` on line `y`
 /// in direction `dir` from `x`: appends the tasks (to the border, or into a door ahead).
+#[allow(clippy::too_many_arguments)]
 fn exit_tasks<R: Rng>(
     rng: &mut R,
     street: &Street,
@@ -841,9 +952,9 @@ fn exit_tasks<R: Rng>(
 ) {
     let hl = street.half_length;
     let room = hl - 2.0 - dir * x;
-    if rng.random_bool(0.2) && room > 4.0 {
+    if rng.random_bool(DOOR_PROB) && room > 4.0 {
         let xd = x + dir * rng.random_range(2.0..room);
-        let yd = street.from_curb(side, street.sidewalk_width(side) - 0.1);
+        let yd = street.curb_offset(side, street.sidewalk_width(side) - 0.1);
         tasks.push(Task::Walk {
             to: [xd, y],
             speed,
@@ -879,12 +990,12 @@ fn entry<R: Rng>(
 ) -> ([f64; 2], f64, f64, f64) {
     let hl = street.half_length;
     let dir = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
-    if rng.random_bool(0.8) {
+    if rng.random_bool(1.0 - DOOR_PROB) {
         let h = if dir > 0.0 { 0.0 } else { PI };
         ([-dir * hl, y], h, pref, dir)
     } else {
         let x0 = rng.random_range(-hl + 2.0..hl - 2.0);
-        let yd = street.from_curb(side, street.sidewalk_width(side) - 0.1);
+        let yd = street.curb_offset(side, street.sidewalk_width(side) - 0.1);
         tasks.push(Task::Walk {
             to: [x0 + dir * 1.0, y],
             speed: pref,
@@ -930,7 +1041,7 @@ pub(crate) fn populate<R: Rng>(street: &Street, cfg: &SynthConfig, rng: &mut R) 
             let cy = street.walk_y(side, 0.5);
             let radius = rng.random_range(0.45..0.8);
             let a0 = rng.random_range(0.0..TAU);
-            let stand: f64 = rng.random_range(8.0..60.0);
+            let stand: f64 = rng.random_range(5.0..40.0);
             let spawn = -rng.random_range(0.0..(stand - 2.0).min(MAX_WARMUP));
             let dir = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
             for k in 0..size {
@@ -969,7 +1080,7 @@ pub(crate) fn populate<R: Rng>(street: &Street, cfg: &SynthConfig, rng: &mut R) 
         let pref = pref_speed(rng);
         let y = street.walk_y(side, rng.random_range(0.0..1.0));
         let mut tasks = Vec::new();
-        let (start, heading, u, dir) = entry(rng, street, side, y, pref, &mut tasks);
+        let (mut start, mut heading, mut u, dir) = entry(rng, street, side, y, pref, &mut tasks);
         let kind;
         // For crossers: the time from spawning to reaching the curb.
         let mut approach = None;
@@ -1003,6 +1114,24 @@ pub(crate) fn populate<R: Rng>(street: &Street, cfg: &SynthConfig, rng: &mut R) 
                     }
                 }
             };
+            if rng.random_bool(0.5) {
+                // Comes out of a door a few metres from the crossing point.
+                let x0 = (spot.x
+                    + rng.random_range(-1.0f64..1.0).signum() * rng.random_range(3.0..15.0))
+                .clamp(-hl + 2.0, hl - 2.0);
+                let yd = street.curb_offset(side, street.sidewalk_width(side) - 0.1);
+                let toward = if spot.x >= x0 { 1.0 } else { -1.0 };
+                tasks.clear();
+                tasks.push(Task::Walk {
+                    to: [x0 + toward, y],
+                    speed: pref,
+                    arrive: false,
+                    exit: false,
+                });
+                start = [x0, yd];
+                heading = (y - yd).atan2(toward);
+                u = 0.5;
+            }
             let here = tasks.last().map_or(start[0], |t| match t {
                 Task::Walk { to, .. } => to[0],
                 _ => start[0],
@@ -1016,7 +1145,7 @@ pub(crate) fn populate<R: Rng>(street: &Street, cfg: &SynthConfig, rng: &mut R) 
                     exit: false,
                 });
             }
-            let curb_y = street.from_curb(side, rng.random_range(0.45..0.6));
+            let curb_y = street.curb_offset(side, rng.random_range(0.45..0.6));
             tasks.push(Task::Walk {
                 to: [spot.x, curb_y],
                 speed: pref,
@@ -1034,7 +1163,7 @@ pub(crate) fn populate<R: Rng>(street: &Street, cfg: &SynthConfig, rng: &mut R) 
                 arrive: false,
                 exit: false,
             });
-            exit_tasks(
+            exit_tasks_near(
                 rng,
                 street,
                 far,

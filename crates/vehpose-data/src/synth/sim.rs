@@ -1,8 +1,9 @@
 //! The simulation loop on a fixed internal step and the assembly of the output scene at any
 //! frame rate.
 //!
-//! The world runs from a warm-up start (so that vehicles are already on the road and
-//! pedestrians already walking, waiting or standing at t = 0) to the end of the window, in
+//! The world runs from a short warm-up start ([`WARMUP`] before t = 0, with traffic already
+//! placed along the lanes and pedestrians moved along their plans, so that queues, yields
+//! and curb waits are under way at t = 0) to the end of the window, in
 //! steps of [`DT`]. Each step: vehicles enter their lanes (Poisson arrivals, delayed while
 //! the lane entry is occupied), pedestrians whose spawn time has come appear, vehicles move
 //! (seeing the pedestrians' state at the start of the step), then pedestrians move (seeing
@@ -70,8 +71,9 @@ impl rand::RngCore for Xoshiro {
 
 /// Internal simulation step (s).
 pub(crate) const DT: f64 = 0.04;
-/// Minimum warm-up before the window (s): enough for the road to fill with traffic.
-pub(crate) const VEHICLE_WARMUP: f64 = 30.0;
+/// Warm-up before the window (s): traffic placed at its start settles into queues and
+/// yields, pedestrians into their waits.
+pub(crate) const WARMUP: f64 = 8.0;
 
 /// A vehicle that will enter a lane.
 #[derive(Clone, Debug)]
@@ -103,25 +105,28 @@ pub(crate) struct World {
 }
 
 impl World {
-    /// A world with the given agents; the warm-up starts early enough for every spawn time
-    /// and at least [`VEHICLE_WARMUP`] before t = 0 when there are arrivals.
+    /// A world with the given agents, simulated from `warmup` seconds before t = 0.
     pub fn new(
         street: Street,
         duration: f64,
         vehicles: Vec<Vehicle>,
         arrivals: Vec<Vec<Arrival>>,
         mut peds: Vec<Ped>,
+        warmup: f64,
     ) -> Self {
-        peds.sort_by(|a, b| a.spawn_time.total_cmp(&b.spawn_time));
-        let mut start = peds.first().map_or(0.0, |p| p.spawn_time.min(0.0));
-        if arrivals.iter().any(|a| !a.is_empty()) {
-            start = start.min(-VEHICLE_WARMUP);
-        }
-        for a in &arrivals {
-            if let Some(f) = a.first() {
-                start = start.min(f.time);
+        // Pedestrians due before the warm-up start are moved along their plans to where
+        // they are at the start (only walking and pausing happen that early).
+        let start = -warmup.max(0.0);
+        peds.retain_mut(|p| {
+            if p.spawn_time < start {
+                let skip = start - p.spawn_time;
+                p.spawn_time = start;
+                p.fast_forward(skip, &street)
+            } else {
+                true
             }
-        }
+        });
+        peds.sort_by(|a, b| a.spawn_time.total_cmp(&b.spawn_time));
         let k_start = (start / DT).floor() as i64;
         let k_end = (duration / DT - 1e-9).ceil() as i64;
         let n_lanes = street.lanes.len();
@@ -216,11 +221,8 @@ impl World {
         self.views.clear();
         self.snaps.clear();
         for p in &self.peds {
-            if p.alive {
-                let v = p.view(&self.street);
-                if v.near_road {
-                    self.views.push(v);
-                }
+            if p.alive && p.near_road(&self.street) {
+                self.views.push(p.view(&self.street));
             }
             self.snaps
                 .push([p.pos[0], p.pos[1], if p.alive { 1.0 } else { 0.0 }]);
@@ -451,8 +453,7 @@ pub(crate) fn draw_arrivals<R: Rng>(
             }
             let mut t = start;
             loop {
-                let u: f64 = rng.random();
-                t += 0.8 - (1.0 - u).ln() / rate; // shifted exponential: ≥ 0.8 s apart
+                t += headway(rng, rate);
                 if t >= end {
                     break;
                 }
@@ -464,4 +465,46 @@ pub(crate) fn draw_arrivals<R: Rng>(
             out
         })
         .collect()
+}
+
+/// A time gap between arrivals at `rate` (veh/s): shifted exponential, ≥ 0.8 s.
+fn headway<R: Rng>(rng: &mut R, rate: f64) -> f64 {
+    let u: f64 = rng.random();
+    0.8 - (1.0 - u).ln() / rate
+}
+
+/// The traffic already on the road at the warm-up start: per lane, vehicles from the lane
+/// end back to the entry, spaced as the arrival process at `rate` would space them at their
+/// desired speeds (each at least its headway behind the next).
+pub(crate) fn initial_traffic<R: Rng>(
+    rng: &mut R,
+    street: &Street,
+    rates: &[f64],
+    courteous_prob: f64,
+) -> Vec<Vehicle> {
+    let entry = -(street.vehicle_half_length + ENTRY_RUN_IN);
+    let end = street.vehicle_half_length + 10.0;
+    let mut out = Vec::new();
+    for (lane, &rate) in rates.iter().enumerate() {
+        if rate <= 0.0 {
+            continue;
+        }
+        // Front of the next vehicle ahead (none yet: the lane end plus a random offset).
+        let mut ahead = end + headway(rng, rate) * 10.0;
+        let mut ahead_v = f64::INFINITY;
+        loop {
+            let spec = VehicleSpec::random(rng, courteous_prob);
+            let v = spec.v0.min(ahead_v);
+            let gap = (headway(rng, rate) * v).max(2.0 + v * spec.headway);
+            let front = ahead - gap;
+            let s = front - spec.length / 2.0;
+            if s < entry {
+                break;
+            }
+            ahead = s - spec.length / 2.0;
+            ahead_v = v;
+            out.push(Vehicle::new(out.len(), spec, street, lane, s, v));
+        }
+    }
+    out
 }

@@ -60,7 +60,7 @@ pub(crate) struct Street {
 
 impl Street {
     /// A random street: 1–2 lanes per direction of 3.2–3.7 m, sidewalks of 2.5–4 m, a
-    /// pedestrian area 40–70 m long with 1–3 crosswalks (3–4 m wide, ≥ 14 m apart, ≥ 5 m
+    /// pedestrian area 30–56 m long with 1–3 crosswalks (3–4 m wide, ≥ 14 m apart, ≥ 5 m
     /// from the area's ends), placed at a random yaw, a horizontal offset within ±300 m and
     /// a ground height within ±0.3 m.
     pub fn random<R: Rng>(rng: &mut R) -> Self {
@@ -72,7 +72,7 @@ impl Street {
         };
         let lane_width = rng.random_range(3.2..3.7);
         let walks = [rng.random_range(2.5..4.0), rng.random_range(2.5..4.0)];
-        let half_length = rng.random_range(20.0..35.0);
+        let half_length = rng.random_range(15.0..28.0);
         let wanted = match rng.random_range(0.0..1.0) {
             x if x < 0.4 => 1,
             x if x < 0.8 => 2,
@@ -167,7 +167,7 @@ impl Street {
     }
 
     /// y at `back` metres from the curb into the sidewalk of `side`.
-    pub fn from_curb(&self, side: usize, back: f64) -> f64 {
+    pub fn curb_offset(&self, side: usize, back: f64) -> f64 {
         self.curb[side] + Self::side_sign(side) * back
     }
 
@@ -180,7 +180,7 @@ impl Street {
     /// 0.5 m from the buildings.
     pub fn walk_y(&self, side: usize, frac: f64) -> f64 {
         let w = self.sidewalk_width(side);
-        self.from_curb(side, 0.5 + frac * (w - 1.0))
+        self.curb_offset(side, 0.5 + frac * (w - 1.0))
     }
 
     /// The side whose sidewalk contains `y`, `None` on the road.
