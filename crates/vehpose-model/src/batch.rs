@@ -1,0 +1,502 @@
+//! Input batches: raw poses and boxes in, every input-only quantity computed once (outside
+//! autodiff, on `f64`) and put on the device as plain tensors.
+//!
+//! Raw layout (row-major `f32`, metres, world frame of the normalised sample):
+//! - pedestrians `[B, P, T_in, 15, 3]` (joints in `vehpose_data::skeleton` order),
+//! - vehicles `[B, K, T_in, 8, 3]` (corners in Waymo order, `vehpose_data::geometry`),
+//! - optional ground-truth future `[B, P, T_out, 15, 3]`.
+//!
+//! P and K are the same for every sample of a batch (the samples of one condition).
+//!
+//! What is computed here:
+//! - displacements `y^t = x^{t+1} − x^t` and their DCT over **time** (kept `n_in` coefficients);
+//! - the Temporal Body Partition: for each part of [`BodyPart::ALL`] its 3 joints' xyz are
+//!   concatenated (9 channels; joint-major, then x, y, z) and cut into the `L` overlapping
+//!   windows of `kernel` coefficients; a window's features are ordered (tap, channel). The
+//!   model's per-part linear map of a window is exactly a `Conv1d(9, D, kernel)` per part;
+//! - the vehicle tokens: per vehicle, the DCT of the corner displacements, each corner group's
+//!   mean (pooling over its corners), cut into the same `L` windows (features (tap, xyz));
+//! - vehicle-center tokens (variant `vehicle-center`): the same for the box center (mean of the
+//!   8 corners);
+//! - temporal + identity encodings per token (see [`crate::encoding`]);
+//! - the TRPE bucket indices per (query token, key agent) (see [`crate::trpe`]);
+//! - the decoder query input: the last `kernel` displacements of all 15 joints (time domain,
+//!   features (tap, joint, xyz)) and the last observed pose.
+
+use burn::prelude::*;
+use burn::tensor::TensorData;
+use rand::Rng;
+use vehpose_data::geometry::NUM_CORNERS;
+use vehpose_data::skeleton::{BodyPart, NUM_JOINTS, ROOT};
+
+use crate::config::{ModelConfig, Variant};
+use crate::dct::dct_matrix;
+use crate::encoding::{IdentityRule, assign, identity, temporal};
+use crate::trpe::{cross_buckets, pair_buckets, query_agent_buckets, window_starts};
+
+const J3: usize = NUM_JOINTS * 3;
+const C3: usize = NUM_CORNERS * 3;
+
+/// A raw batch, borrowed.
+#[derive(Debug, Clone, Copy)]
+pub struct RawBatch<'a> {
+    /// Samples B.
+    pub batch: usize,
+    /// Pedestrians per sample P (≥ 1).
+    pub persons: usize,
+    /// Vehicles per sample K (≥ 0).
+    pub vehicles: usize,
+    /// `[B, P, T_in, 15, 3]`.
+    pub pedestrians: &'a [f32],
+    /// `[B, K, T_in, 8, 3]` (empty when K = 0).
+    pub boxes: &'a [f32],
+    /// `[B, P, T_out, 15, 3]`, for training and evaluation.
+    pub future: Option<&'a [f32]>,
+}
+
+/// TRPE gather indices and the key segmentation they broadcast over.
+#[derive(Debug, Clone)]
+pub struct RelIndex {
+    /// `[B, H, Nq, G]`: bucket per (query token, key agent), repeated over heads.
+    pub index: Tensor<4, Int>,
+    /// Key segments `(agents, tokens per agent)`, in key order; Σ agents = G.
+    pub segments: Vec<(usize, usize)>,
+}
+
+/// A prepared batch (all tensors on one device, none requiring gradients).
+#[derive(Debug, Clone)]
+pub struct Batch {
+    /// B.
+    pub batch: usize,
+    /// P.
+    pub persons: usize,
+    /// K as seen by the network (0 for `tbiformer`).
+    pub vehicles: usize,
+    /// `[B·P, 5, L, 9·kernel]` body-part windows of DCT coefficients.
+    pub part_windows: Tensor<4>,
+    /// `[B, P·5·L, D]` temporal + identity encodings of the pedestrian tokens.
+    pub ped_encoding: Tensor<3>,
+    /// `[B, K·L, 3·kernel]` vehicle-center windows (variant `vehicle-center`, K > 0).
+    pub center_windows: Option<Tensor<3>>,
+    /// `[B, K·L, D]` their encodings.
+    pub center_encoding: Option<Tensor<3>>,
+    /// `[B, K·B_V·L, 3·kernel]` vehicle group windows (vehicle branch, K > 0).
+    pub vehicle_windows: Option<Tensor<3>>,
+    /// `[B, K·B_V·L, D]` their encodings.
+    pub vehicle_encoding: Option<Tensor<3>>,
+    /// Self-attention TRPE (all variants).
+    pub self_rel: RelIndex,
+    /// PVI-CA TRPE (variant `full`, K > 0).
+    pub cross_rel: Option<RelIndex>,
+    /// `[B, P, 45·kernel]` last observed displacements (decoder queries).
+    pub query_input: Tensor<3>,
+    /// `[B, P, D]` identity encodings of the queries.
+    pub query_encoding: Tensor<3>,
+    /// `[B, P, 45]` last observed pose.
+    pub last_pose: Tensor<3>,
+    /// `[B, P, T_out, 45]` ground-truth future displacements.
+    pub target_displacements: Option<Tensor<4>>,
+    /// `[B, P, T_out, 45]` ground-truth future positions.
+    pub target_positions: Option<Tensor<4>>,
+}
+
+/// Sliding windows of `kernel` rows over a `[n, ch]` sequence, written as `(tap, ch)` rows.
+fn push_windows(seq: &[f64], ch: usize, kernel: usize, l_n: usize, out: &mut Vec<f32>) {
+    for l in 0..l_n {
+        for tap in 0..kernel {
+            out.extend(
+                seq[(l + tap) * ch..(l + tap + 1) * ch]
+                    .iter()
+                    .map(|&v| v as f32),
+            );
+        }
+    }
+}
+
+/// DCT over time of the displacements of a `[T_in, ch]` trajectory → `[n_in, ch]`.
+fn dct_displacements(x: &[f64], ch: usize, cfg: &ModelConfig) -> Vec<f64> {
+    let t = cfg.t_disp();
+    let disp: Vec<f64> = (0..t * ch).map(|i| x[i + ch] - x[i]).collect();
+    let m = dct_matrix(t, cfg.n_in());
+    let mut out = vec![0.0; cfg.n_in() * ch];
+    let mut col = vec![0.0; cfg.n_in()];
+    for c in 0..ch {
+        m.apply_strided(&disp[c..], ch, &mut col);
+        for (k, v) in col.iter().enumerate() {
+            out[k * ch + c] = *v;
+        }
+    }
+    out
+}
+
+fn add_code(dst: &mut [f32], a: &[f32], b: Option<&[f32]>) {
+    for (i, d) in dst.iter_mut().enumerate() {
+        *d = a[i] + b.map_or(0.0, |b| b[i]);
+    }
+}
+
+impl Batch {
+    /// Prepares a raw batch for `cfg`'s network on `device`.
+    pub fn prepare<R: Rng>(
+        cfg: &ModelConfig,
+        raw: &RawBatch<'_>,
+        rule: &mut IdentityRule<'_, R>,
+        device: &Device,
+    ) -> Batch {
+        let (b_n, p_n) = (raw.batch, raw.persons);
+        let k_n = if cfg.variant == Variant::Tbiformer {
+            0
+        } else {
+            raw.vehicles
+        };
+        let (t_in, t_out, kernel) = (cfg.t_in, cfg.t_out, cfg.kernel);
+        let (l_n, d, h) = (cfg.tokens_per_part(), cfg.d_model, cfg.heads);
+        assert!(p_n >= 1, "a sample needs at least one pedestrian");
+        assert_eq!(
+            raw.pedestrians.len(),
+            b_n * p_n * t_in * J3,
+            "pedestrians must be [B, P, T_in, 15, 3]"
+        );
+        assert_eq!(
+            raw.boxes.len(),
+            b_n * raw.vehicles * t_in * C3,
+            "vehicles must be [B, K, T_in, 8, 3]"
+        );
+        if let Some(f) = raw.future {
+            assert_eq!(
+                f.len(),
+                b_n * p_n * t_out * J3,
+                "future must be [B, P, T_out, 15, 3]"
+            );
+        }
+        let groups = cfg.grouping.groups();
+        let g_n = groups.len();
+        let starts = window_starts(t_in, kernel, l_n);
+        let tpe: Vec<Vec<f32>> = (0..l_n).map(|l| temporal(l, d)).collect();
+        let zero = vec![0.0f32; d];
+        let ie = |id: usize| {
+            if cfg.identity_encoding {
+                identity(id, d)
+            } else {
+                zero.clone()
+            }
+        };
+        let branch = cfg.variant.has_vehicle_branch() && k_n > 0;
+        let centers = cfg.variant == Variant::VehicleCenter && k_n > 0;
+        let n_tok = p_n * 5 * l_n;
+
+        let mut part_windows = Vec::with_capacity(b_n * n_tok * 9 * kernel);
+        let mut ped_enc = vec![0f32; b_n * n_tok * d];
+        let mut query_input = Vec::with_capacity(b_n * p_n * J3 * kernel);
+        let mut query_enc = vec![0f32; b_n * p_n * d];
+        let mut last_pose = Vec::with_capacity(b_n * p_n * J3);
+        let mut center_windows = Vec::new();
+        let mut center_enc = vec![0f32; if centers { b_n * k_n * l_n * d } else { 0 }];
+        let mut veh_windows = Vec::new();
+        let mut veh_enc = vec![0f32; if branch { b_n * k_n * g_n * l_n * d } else { 0 }];
+        let self_agents = p_n + if centers { k_n } else { 0 };
+        let mut self_idx: Vec<i64> = Vec::with_capacity(
+            b_n * h * (n_tok + if centers { k_n * l_n } else { 0 }) * self_agents,
+        );
+        let mut cross_idx: Vec<i64> = Vec::new();
+        let mut tgt_disp = Vec::new();
+        let mut tgt_pos = Vec::new();
+
+        for s in 0..b_n {
+            let (ped_ids, veh_ids) = assign(rule, p_n, k_n);
+            let mut roots = Vec::with_capacity(p_n);
+            for p in 0..p_n {
+                let base = (s * p_n + p) * t_in * J3;
+                let x: Vec<f64> = raw.pedestrians[base..base + t_in * J3]
+                    .iter()
+                    .map(|&v| v as f64)
+                    .collect();
+                roots.push(
+                    (0..t_in)
+                        .map(|t| {
+                            let o = t * J3 + ROOT * 3;
+                            [x[o], x[o + 1], x[o + 2]]
+                        })
+                        .collect::<Vec<_>>(),
+                );
+                let coef = dct_displacements(&x, J3, cfg); // [n_in, 45]
+                for part in BodyPart::ALL {
+                    let js = part.joints();
+                    let seq: Vec<f64> = (0..cfg.n_in())
+                        .flat_map(|k| js.iter().flat_map(move |&j| (0..3).map(move |c| (k, j, c))))
+                        .map(|(k, j, c)| coef[k * J3 + j * 3 + c])
+                        .collect();
+                    push_windows(&seq, 9, kernel, l_n, &mut part_windows);
+                }
+                let code = ie(ped_ids[p]);
+                for part in 0..5 {
+                    for (l, tp) in tpe.iter().enumerate() {
+                        let tok = (s * p_n + p) * 5 * l_n + part * l_n + l;
+                        add_code(&mut ped_enc[tok * d..(tok + 1) * d], tp, Some(&code));
+                    }
+                }
+                query_enc[(s * p_n + p) * d..(s * p_n + p + 1) * d].copy_from_slice(&code);
+                let t = cfg.t_disp();
+                for tt in t - kernel..t {
+                    for c in 0..J3 {
+                        query_input.push((x[(tt + 1) * J3 + c] - x[tt * J3 + c]) as f32);
+                    }
+                }
+                let last = &x[(t_in - 1) * J3..t_in * J3];
+                last_pose.extend(last.iter().map(|&v| v as f32));
+                if let Some(f) = raw.future {
+                    let fb = (s * p_n + p) * t_out * J3;
+                    let fut = &f[fb..fb + t_out * J3];
+                    for tt in 0..t_out {
+                        for c in 0..J3 {
+                            let prev = if tt == 0 {
+                                last[c]
+                            } else {
+                                fut[(tt - 1) * J3 + c] as f64
+                            };
+                            tgt_disp.push((fut[tt * J3 + c] as f64 - prev) as f32);
+                            tgt_pos.push(fut[tt * J3 + c]);
+                        }
+                    }
+                }
+            }
+            // Vehicles.
+            let mut vcenters = Vec::with_capacity(k_n);
+            for k in 0..k_n {
+                let base = (s * raw.vehicles + k) * t_in * C3;
+                let v: Vec<f64> = raw.boxes[base..base + t_in * C3]
+                    .iter()
+                    .map(|&x| x as f64)
+                    .collect();
+                let center: Vec<[f64; 3]> = (0..t_in)
+                    .map(|t| {
+                        let mut c = [0.0; 3];
+                        for corner in 0..NUM_CORNERS {
+                            for (a, ca) in c.iter_mut().enumerate() {
+                                *ca += v[t * C3 + corner * 3 + a] / NUM_CORNERS as f64;
+                            }
+                        }
+                        c
+                    })
+                    .collect();
+                if branch {
+                    let coef = dct_displacements(&v, C3, cfg); // [n_in, 24]
+                    for grp in groups {
+                        let seq: Vec<f64> = (0..cfg.n_in())
+                            .flat_map(|t| (0..3).map(move |c| (t, c)))
+                            .map(|(t, c)| {
+                                grp.iter()
+                                    .map(|&corner| coef[t * C3 + corner * 3 + c])
+                                    .sum::<f64>()
+                                    / grp.len() as f64
+                            })
+                            .collect();
+                        push_windows(&seq, 3, kernel, l_n, &mut veh_windows);
+                    }
+                    let code = ie(veh_ids[k]);
+                    for g in 0..g_n {
+                        for (l, tp) in tpe.iter().enumerate() {
+                            let tok = ((s * k_n + k) * g_n + g) * l_n + l;
+                            add_code(&mut veh_enc[tok * d..(tok + 1) * d], tp, Some(&code));
+                        }
+                    }
+                }
+                if centers {
+                    let flat: Vec<f64> = center.iter().flatten().copied().collect();
+                    let coef = dct_displacements(&flat, 3, cfg);
+                    push_windows(&coef, 3, kernel, l_n, &mut center_windows);
+                    let code = ie(veh_ids[k]);
+                    for (l, tp) in tpe.iter().enumerate() {
+                        let tok = (s * k_n + k) * l_n + l;
+                        add_code(&mut center_enc[tok * d..(tok + 1) * d], tp, Some(&code));
+                    }
+                }
+                vcenters.push(center);
+            }
+            // TRPE, self-attention: agents = pedestrians (+ vehicle centers).
+            let mut agents = roots.clone();
+            let mut qparts = vec![5usize; p_n];
+            if centers {
+                agents.extend(vcenters.iter().cloned());
+                qparts.extend(std::iter::repeat_n(1, k_n));
+            }
+            let pb = pair_buckets(&agents, &starts, kernel, &cfg.trpe);
+            let rows = query_agent_buckets(&pb, &qparts, agents.len(), l_n);
+            for _ in 0..h {
+                self_idx.extend(rows.iter().map(|&v| v as i64));
+            }
+            if cfg.variant == Variant::Full && k_n > 0 {
+                let cb = cross_buckets(&roots, &vcenters, &starts, kernel, &cfg.trpe);
+                let rows = query_agent_buckets(&cb, &vec![5; p_n], k_n, l_n);
+                for _ in 0..h {
+                    cross_idx.extend(rows.iter().map(|&v| v as i64));
+                }
+            }
+        }
+
+        let f = |v: Vec<f32>, shape: Vec<usize>| {
+            Tensor::<3>::from_data(TensorData::new(v, shape), device)
+        };
+        let nq_self = n_tok + if centers { k_n * l_n } else { 0 };
+        let mut segments = vec![(p_n, 5 * l_n)];
+        if centers {
+            segments.push((k_n, l_n));
+        }
+        let self_rel = RelIndex {
+            index: Tensor::<4, Int>::from_data(
+                TensorData::new(self_idx, [b_n, h, nq_self, self_agents]),
+                device,
+            ),
+            segments,
+        };
+        let cross_rel = (!cross_idx.is_empty()).then(|| RelIndex {
+            index: Tensor::<4, Int>::from_data(
+                TensorData::new(cross_idx, [b_n, h, n_tok, k_n]),
+                device,
+            ),
+            segments: vec![(k_n, g_n * l_n)],
+        });
+        let t4 =
+            |v: Vec<f32>| Tensor::<4>::from_data(TensorData::new(v, [b_n, p_n, t_out, J3]), device);
+        Batch {
+            batch: b_n,
+            persons: p_n,
+            vehicles: k_n,
+            part_windows: Tensor::<4>::from_data(
+                TensorData::new(part_windows, [b_n * p_n, 5, l_n, 9 * kernel]),
+                device,
+            ),
+            ped_encoding: f(ped_enc, vec![b_n, n_tok, d]),
+            center_windows: centers.then(|| {
+                f(
+                    std::mem::take(&mut center_windows),
+                    vec![b_n, k_n * l_n, 3 * kernel],
+                )
+            }),
+            center_encoding: centers
+                .then(|| f(std::mem::take(&mut center_enc), vec![b_n, k_n * l_n, d])),
+            vehicle_windows: branch.then(|| {
+                f(
+                    std::mem::take(&mut veh_windows),
+                    vec![b_n, k_n * g_n * l_n, 3 * kernel],
+                )
+            }),
+            vehicle_encoding: branch
+                .then(|| f(std::mem::take(&mut veh_enc), vec![b_n, k_n * g_n * l_n, d])),
+            self_rel,
+            cross_rel,
+            query_input: f(query_input, vec![b_n, p_n, J3 * kernel]),
+            query_encoding: f(query_enc, vec![b_n, p_n, d]),
+            last_pose: f(last_pose, vec![b_n, p_n, J3]),
+            target_displacements: raw.future.map(|_| t4(std::mem::take(&mut tgt_disp))),
+            target_positions: raw.future.map(|_| t4(std::mem::take(&mut tgt_pos))),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn body_partition_on_a_known_input() {
+        // One pedestrian whose only motion is a jump at displacement step t0 = 3 of joint j by
+        // (j·3 + c + 1) mm in coordinate c: DCT coefficient k of (j, c) = C[k, t0]·value.
+        let cfg = ModelConfig::tiny(Variant::Tbiformer);
+        let (t_in, kernel, l_n) = (cfg.t_in, cfg.kernel, cfg.tokens_per_part());
+        let t0 = 3;
+        let val = |j: usize, c: usize| (j * 3 + c + 1) as f64 * 1e-3;
+        let mut x = vec![0f32; t_in * J3];
+        for t in 0..t_in {
+            for j in 0..NUM_JOINTS {
+                for c in 0..3 {
+                    x[t * J3 + j * 3 + c] = if t > t0 { val(j, c) as f32 } else { 0.0 };
+                }
+            }
+        }
+        let raw = RawBatch {
+            batch: 1,
+            persons: 1,
+            vehicles: 0,
+            pedestrians: &x,
+            boxes: &[],
+            future: None,
+        };
+        let b =
+            Batch::prepare::<ChaCha8Rng>(&cfg, &raw, &mut IdentityRule::Ordered, &Device::flex());
+        assert_eq!(b.part_windows.dims(), [1, 5, l_n, 9 * kernel]);
+        let w: Vec<f32> = b.part_windows.to_data().try_to_vec::<f32>().unwrap();
+        let m = dct_matrix(cfg.t_disp(), cfg.n_in());
+        for (a, part) in BodyPart::ALL.iter().enumerate() {
+            for l in 0..l_n {
+                for tap in 0..kernel {
+                    for (mi, &j) in part.joints().iter().enumerate() {
+                        for c in 0..3 {
+                            let got = w[((a * l_n + l) * kernel + tap) * 9 + mi * 3 + c] as f64;
+                            let want = m.at(l + tap, t0) * val(j, c);
+                            assert!(
+                                (got - want).abs() < 1e-6,
+                                "part {a} l {l} tap {tap} joint {j} c {c}: {got} vs {want}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        // Decoder input: the last `kernel` displacements in time order; the jump (at t0) is
+        // outside them here, so all zero; the last pose is the final frame.
+        let q: Vec<f32> = b.query_input.to_data().try_to_vec::<f32>().unwrap();
+        assert!(q.iter().all(|v| *v == 0.0));
+        let lp: Vec<f32> = b.last_pose.to_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(lp, x[(t_in - 1) * J3..].to_vec());
+    }
+
+    #[test]
+    fn vehicle_groups_pool_their_corners() {
+        let cfg = ModelConfig {
+            grouping: vehpose_data::geometry::CornerGrouping::Edges,
+            ..ModelConfig::tiny(Variant::Full)
+        };
+        let (t_in, kernel, l_n) = (cfg.t_in, cfg.kernel, cfg.tokens_per_part());
+        // Corner i moves by (i+1)·1 cm per frame along x: displacement constant → only DCT
+        // coefficient 0 (= √T · velocity) is non-zero.
+        let mut v = vec![0f32; t_in * C3];
+        for t in 0..t_in {
+            for i in 0..NUM_CORNERS {
+                v[t * C3 + i * 3] = (t * (i + 1)) as f32 * 0.01;
+            }
+        }
+        let ped = vec![0f32; t_in * J3];
+        let raw = RawBatch {
+            batch: 1,
+            persons: 1,
+            vehicles: 1,
+            pedestrians: &ped,
+            boxes: &v,
+            future: None,
+        };
+        let b =
+            Batch::prepare::<ChaCha8Rng>(&cfg, &raw, &mut IdentityRule::Ordered, &Device::flex());
+        let w: Vec<f32> = b
+            .vehicle_windows
+            .unwrap()
+            .to_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        let g_n = cfg.grouping.count();
+        assert_eq!(w.len(), g_n * l_n * kernel * 3);
+        let sq = (cfg.t_disp() as f64).sqrt();
+        for (g, grp) in cfg.grouping.groups().iter().enumerate() {
+            let mean_vel =
+                grp.iter().map(|&i| (i + 1) as f64 * 0.01).sum::<f64>() / grp.len() as f64;
+            // Window 0, tap 0, x channel.
+            let got = w[(g * l_n) * kernel * 3] as f64;
+            assert!((got - sq * mean_vel).abs() < 1e-5, "group {g}");
+            // Window 1, tap 0 is coefficient 1: zero.
+            assert!(w[(g * l_n + 1) * kernel * 3].abs() < 1e-5);
+        }
+        assert!(b.cross_rel.is_some());
+        assert_eq!(b.cross_rel.unwrap().segments, vec![(1, g_n * l_n)]);
+    }
+}

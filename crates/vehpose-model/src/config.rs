@@ -1,0 +1,208 @@
+//! The one serde configuration of the network, with the paper's defaults.
+
+use serde::{Deserialize, Serialize};
+use vehpose_data::geometry::CornerGrouping;
+use vehpose_data::skeleton::NUM_BODY_PARTS;
+
+use crate::trpe::TrpeConfig;
+
+/// Which network (the paper's Table 3 ablation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Variant {
+    /// TBIFormer: pedestrians only; vehicles are ignored.
+    Tbiformer,
+    /// TBIFormer with each vehicle's center as an extra pseudo body part: one row of `L`
+    /// tokens per vehicle joins the social self-attention (TRPE treats the center as an agent).
+    VehicleCenter,
+    /// Vehicle branch with plain cross-attention (no TRPE bias).
+    NoTrpe,
+    /// The paper's model: vehicle branch + PVI-CA with the extended TRPE.
+    Full,
+}
+
+impl Variant {
+    /// All variants.
+    pub const ALL: [Variant; 4] = [
+        Variant::Tbiformer,
+        Variant::VehicleCenter,
+        Variant::NoTrpe,
+        Variant::Full,
+    ];
+
+    /// Kebab-case name (`tbiformer`, `vehicle-center`, `no-trpe`, `full`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::Tbiformer => "tbiformer",
+            Variant::VehicleCenter => "vehicle-center",
+            Variant::NoTrpe => "no-trpe",
+            Variant::Full => "full",
+        }
+    }
+
+    /// Parses a kebab-case name.
+    pub fn from_name(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|v| v.name() == s)
+    }
+
+    /// Whether the network has the vehicle encoder and the cross-attention fusion.
+    pub fn has_vehicle_branch(self) -> bool {
+        matches!(self, Variant::NoTrpe | Variant::Full)
+    }
+}
+
+/// Configuration of the whole network. Saved as JSON beside every checkpoint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ModelConfig {
+    /// Network variant.
+    pub variant: Variant,
+    /// Vehicle corner grouping B_V (vehicle branch only).
+    pub grouping: CornerGrouping,
+    /// Observed frames `T_in` (positions; `T_in − 1` displacements). Paper: 50; native: 20.
+    pub t_in: usize,
+    /// Predicted frames `T_out`. Paper: 25; native: 10.
+    pub t_out: usize,
+    /// DCT coefficients kept on input (`None`: all `T_in − 1`).
+    pub dct_in: Option<usize>,
+    /// DCT coefficients predicted on output (`None`: all `T_out`).
+    pub dct_out: Option<usize>,
+    /// Sub-sequence kernel length (TBPM).
+    pub kernel: usize,
+    /// Model width D.
+    pub d_model: usize,
+    /// Attention heads.
+    pub heads: usize,
+    /// Feed-forward width.
+    pub d_ff: usize,
+    /// TBIFormer (social body interaction) blocks.
+    pub encoder_blocks: usize,
+    /// Transformer decoder layers.
+    pub decoder_layers: usize,
+    /// Dropout probability (residual branches).
+    pub dropout: f64,
+    /// Add the identity encoding (switch off for permutation checks).
+    pub identity_encoding: bool,
+    /// TRPE distance and bucketing.
+    pub trpe: TrpeConfig,
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        Self::paper(Variant::Full)
+    }
+}
+
+impl ModelConfig {
+    /// The paper's setting (25 fps, 50 → 25 frames, D 128, 8 heads, FFN 1024, 2 blocks).
+    pub fn paper(variant: Variant) -> Self {
+        Self {
+            variant,
+            grouping: CornerGrouping::Edges,
+            t_in: 50,
+            t_out: 25,
+            dct_in: None,
+            dct_out: None,
+            kernel: 10,
+            d_model: 128,
+            heads: 8,
+            d_ff: 1024,
+            encoder_blocks: 2,
+            decoder_layers: 1,
+            dropout: 0.2,
+            identity_encoding: true,
+            trpe: TrpeConfig::default(),
+        }
+    }
+
+    /// The native 10 Hz protocol (20 → 10 frames), otherwise the paper's network.
+    pub fn native(variant: Variant) -> Self {
+        Self {
+            t_in: 20,
+            t_out: 10,
+            ..Self::paper(variant)
+        }
+    }
+
+    /// A small network for tests and quick experiments.
+    pub fn tiny(variant: Variant) -> Self {
+        Self {
+            t_in: 12,
+            t_out: 4,
+            kernel: 4,
+            d_model: 16,
+            heads: 2,
+            d_ff: 32,
+            encoder_blocks: 1,
+            decoder_layers: 1,
+            ..Self::paper(variant)
+        }
+    }
+
+    /// Input displacements `T = T_in − 1`.
+    pub fn t_disp(&self) -> usize {
+        self.t_in - 1
+    }
+
+    /// Kept input DCT coefficients.
+    pub fn n_in(&self) -> usize {
+        self.dct_in.unwrap_or(self.t_disp())
+    }
+
+    /// Predicted output DCT coefficients.
+    pub fn n_out(&self) -> usize {
+        self.dct_out.unwrap_or(self.t_out)
+    }
+
+    /// Tokens per body part `L = n_in − kernel + 1`.
+    pub fn tokens_per_part(&self) -> usize {
+        self.n_in() + 1 - self.kernel
+    }
+
+    /// Body parts per pedestrian (5).
+    pub fn parts(&self) -> usize {
+        NUM_BODY_PARTS
+    }
+
+    /// Head width.
+    pub fn d_head(&self) -> usize {
+        self.d_model / self.heads
+    }
+
+    /// Checks the invariants; called by `init`.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.t_in < 2 || self.t_out < 1 {
+            return Err("need t_in >= 2 and t_out >= 1".into());
+        }
+        if !(1..=self.t_disp()).contains(&self.n_in()) || !(1..=self.t_out).contains(&self.n_out())
+        {
+            return Err("dct_in must be in 1..=t_in-1 and dct_out in 1..=t_out".into());
+        }
+        if self.kernel == 0 || self.kernel > self.n_in() || self.kernel > self.t_disp() {
+            return Err(format!(
+                "kernel {} exceeds the kept input coefficients {}",
+                self.kernel,
+                self.n_in()
+            ));
+        }
+        if self.heads == 0 || self.d_model % self.heads != 0 {
+            return Err("d_model must be a multiple of heads".into());
+        }
+        if !(0.0..1.0).contains(&self.dropout) {
+            return Err("dropout must be in [0, 1)".into());
+        }
+        Ok(())
+    }
+
+    /// Writes the JSON form.
+    pub fn save(&self, path: impl AsRef<std::path::Path>) -> std::io::Result<()> {
+        let s = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
+        std::fs::write(path, s)
+    }
+
+    /// Reads the JSON form (missing fields take the paper's defaults).
+    pub fn load(path: impl AsRef<std::path::Path>) -> std::io::Result<Self> {
+        let s = std::fs::read_to_string(path)?;
+        serde_json::from_str(&s).map_err(std::io::Error::other)
+    }
+}

@@ -1,0 +1,77 @@
+//! # vehpose-model
+//!
+//! TBIFormer and the vehicle-conditioned pedestrian pose forecasting network of the paper
+//! (§3), on burn 0.22, written once for every backend (`Tensor<D>` on a run-time
+//! [`Device`](burn::tensor::Device); the default is the pure-Rust `flex` CPU backend,
+//! `Device::flex()`, with `.autodiff()` for training).
+//!
+//! Pipeline: raw `[B, P, T_in, 15, 3]` poses and `[B, K, T_in, 8, 3]` box corners →
+//! [`Batch::prepare`] (displacements, time DCT, body-part windows, encodings and TRPE buckets,
+//! all outside autodiff) → [`VehPoseModel::forward`] → `[B, P, T_out, 15, 3]` poses and the
+//! predicted displacements for [`mpjpe_displacement_loss`].
+//!
+//! Modules: [`dct`] (cached orthonormal DCT), [`trpe`] (soft-DTW, buckets, token expansion),
+//! [`encoding`] (temporal / identity codes and the identity rule), [`config`], [`batch`],
+//! [`model`], [`train`] (an Adam step), [`summary`].
+
+pub mod batch;
+pub mod config;
+pub mod dct;
+pub mod encoding;
+pub mod model;
+pub mod summary;
+pub mod train;
+pub mod trpe;
+
+pub use batch::{Batch, RawBatch, RelIndex};
+pub use config::{ModelConfig, Variant};
+pub use encoding::IdentityRule;
+pub use model::{Prediction, VehPoseModel, mpjpe_displacement_loss};
+pub use summary::summary;
+
+use std::path::Path;
+
+use burn::prelude::*;
+use burn::store::{ModuleSnapshot, SafetensorsStore};
+
+/// File name of the weights inside a model directory.
+pub const WEIGHTS_FILE: &str = "model.safetensors";
+/// File name of the configuration inside a model directory.
+pub const CONFIG_FILE: &str = "config.json";
+
+/// Errors of saving and loading a model directory.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelIoError {
+    /// Reading or writing the configuration.
+    #[error("config: {0}")]
+    Config(#[from] std::io::Error),
+    /// Reading or writing the weights.
+    #[error("weights: {0}")]
+    Weights(String),
+}
+
+/// Saves `config.json` and `model.safetensors` into `dir` (created if missing).
+pub fn save_model(model: &VehPoseModel, dir: impl AsRef<Path>) -> Result<(), ModelIoError> {
+    let dir = dir.as_ref();
+    std::fs::create_dir_all(dir)?;
+    model.config().save(dir.join(CONFIG_FILE))?;
+    let mut store = SafetensorsStore::from_file(dir.join(WEIGHTS_FILE));
+    model
+        .save_into(&mut store)
+        .map_err(|e| ModelIoError::Weights(format!("{e:?}")))
+}
+
+/// Loads a model directory written by [`save_model`] onto `device`.
+pub fn load_model(dir: impl AsRef<Path>, device: &Device) -> Result<VehPoseModel, ModelIoError> {
+    let dir = dir.as_ref();
+    let config = ModelConfig::load(dir.join(CONFIG_FILE))?;
+    let mut model = config.init(device);
+    let mut store = SafetensorsStore::from_file(dir.join(WEIGHTS_FILE));
+    let result = model
+        .load_from(&mut store)
+        .map_err(|e| ModelIoError::Weights(format!("{e:?}")))?;
+    if !result.errors.is_empty() || !result.missing.is_empty() {
+        return Err(ModelIoError::Weights(format!("{result:?}")));
+    }
+    Ok(model)
+}

@@ -1,0 +1,431 @@
+//! Behaviour of the networks: shapes, permutation rules, vehicle dependence, overfitting,
+//! save/load. Small configurations (the logic, not the scale).
+
+use burn::prelude::*;
+use burn::tensor::Tolerance;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use vehpose_model::batch::{Batch, RawBatch};
+use vehpose_model::encoding::IdentityRule;
+use vehpose_model::train::Trainer;
+use vehpose_model::{ModelConfig, Variant, load_model, save_model, summary};
+
+/// Synthetic scenes: walking pedestrians (root path + limb swing) and driving boxes.
+struct Data {
+    b: usize,
+    p: usize,
+    k: usize,
+    peds: Vec<f32>,
+    boxes: Vec<f32>,
+    future: Vec<f32>,
+}
+
+fn synth(cfg: &ModelConfig, b: usize, p: usize, k: usize, seed: u64) -> Data {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (ti, to) = (cfg.t_in, cfg.t_out);
+    let tt = ti + to;
+    let mut peds = Vec::new();
+    let mut future = Vec::new();
+    let mut boxes = Vec::new();
+    for _ in 0..b {
+        for _ in 0..p {
+            let (x0, y0) = (
+                rng.random_range(-4.0..4.0f32),
+                rng.random_range(-4.0..4.0f32),
+            );
+            let (vx, vy) = (
+                rng.random_range(-0.06..0.06f32),
+                rng.random_range(-0.06..0.06f32),
+            );
+            let phase = rng.random_range(0.0..6.0f32);
+            let offsets: Vec<[f32; 3]> = (0..15)
+                .map(|_| {
+                    [
+                        rng.random_range(-0.3..0.3),
+                        rng.random_range(-0.3..0.3),
+                        rng.random_range(0.0..1.7),
+                    ]
+                })
+                .collect();
+            for t in 0..tt {
+                let tf = t as f32;
+                for (j, o) in offsets.iter().enumerate() {
+                    let swing = 0.1 * (0.3 * tf + phase + j as f32).sin();
+                    let v = [
+                        x0 + vx * tf + o[0] + swing,
+                        y0 + vy * tf + o[1],
+                        o[2] + 0.02 * swing,
+                    ];
+                    if t < ti {
+                        peds.extend(v)
+                    } else {
+                        future.extend(v)
+                    }
+                }
+            }
+        }
+        for _ in 0..k {
+            let (cx, cy) = (
+                rng.random_range(-10.0..10.0f32),
+                rng.random_range(-10.0..10.0f32),
+            );
+            let (vx, vy) = (
+                rng.random_range(-0.4..0.4f32),
+                rng.random_range(-0.4..0.4f32),
+            );
+            let head = vy.atan2(vx);
+            let (l, w, h) = (4.5f32, 1.9f32, 1.6f32);
+            for t in 0..ti {
+                let (x, y) = (cx + vx * t as f32, cy + vy * t as f32);
+                for (zs, lw) in [
+                    (
+                        -1.0f32,
+                        [(1.0f32, 1.0f32), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)],
+                    ),
+                    (1.0, [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)]),
+                ] {
+                    for (a, bb) in lw {
+                        let (lx, ly) = (a * l / 2.0, bb * w / 2.0);
+                        boxes.extend([
+                            x + head.cos() * lx - head.sin() * ly,
+                            y + head.sin() * lx + head.cos() * ly,
+                            h / 2.0 + zs * h / 2.0,
+                        ]);
+                    }
+                }
+            }
+        }
+    }
+    Data {
+        b,
+        p,
+        k,
+        peds,
+        boxes,
+        future,
+    }
+}
+
+impl Data {
+    fn raw(&self) -> RawBatch<'_> {
+        RawBatch {
+            batch: self.b,
+            persons: self.p,
+            vehicles: self.k,
+            pedestrians: &self.peds,
+            boxes: &self.boxes,
+            future: Some(&self.future),
+        }
+    }
+    /// Reorders the persons of every sample by `perm` (new person i = old perm[i]).
+    fn permute_persons(&self, cfg: &ModelConfig, perm: &[usize]) -> Data {
+        let (a, f) = (cfg.t_in * 45, cfg.t_out * 45);
+        let mut d = Data {
+            peds: vec![],
+            future: vec![],
+            boxes: self.boxes.clone(),
+            ..*self
+        };
+        for s in 0..self.b {
+            for &q in perm {
+                let i = s * self.p + q;
+                d.peds.extend_from_slice(&self.peds[i * a..(i + 1) * a]);
+                d.future.extend_from_slice(&self.future[i * f..(i + 1) * f]);
+            }
+        }
+        d
+    }
+    fn permute_vehicles(&self, cfg: &ModelConfig, perm: &[usize]) -> Data {
+        let a = cfg.t_in * 24;
+        let mut d = Data {
+            boxes: vec![],
+            peds: self.peds.clone(),
+            future: self.future.clone(),
+            ..*self
+        };
+        for s in 0..self.b {
+            for &q in perm {
+                let i = s * self.k + q;
+                d.boxes.extend_from_slice(&self.boxes[i * a..(i + 1) * a]);
+            }
+        }
+        d
+    }
+}
+
+fn eval_batch(cfg: &ModelConfig, d: &Data, device: &Device) -> Batch {
+    Batch::prepare::<ChaCha8Rng>(cfg, &d.raw(), &mut IdentityRule::Ordered, device)
+}
+
+fn tiny(variant: Variant) -> ModelConfig {
+    ModelConfig::tiny(variant)
+}
+
+#[test]
+fn output_shapes_every_variant() {
+    let device = Device::flex();
+    for variant in Variant::ALL {
+        let cfg = tiny(variant);
+        let model = cfg.init(&device);
+        for p in 1..=3 {
+            for k in 0..=4 {
+                let d = synth(&cfg, 2, p, k, (p * 10 + k) as u64);
+                let out = model.forward(&eval_batch(&cfg, &d, &device));
+                assert_eq!(
+                    out.poses().dims(),
+                    [2, p, cfg.t_out, 15, 3],
+                    "{variant:?} P {p} K {k}"
+                );
+                assert_eq!(out.displacements.dims(), [2, p, cfg.t_out, 45]);
+                let v: Vec<f32> = out.positions.to_data().try_to_vec::<f32>().unwrap();
+                assert!(v.iter().all(|x| x.is_finite()));
+            }
+        }
+    }
+}
+
+#[test]
+fn positions_are_last_pose_plus_cumulative_displacements() {
+    let device = Device::flex();
+    let cfg = tiny(Variant::Full);
+    let model = cfg.init(&device);
+    let d = synth(&cfg, 1, 2, 2, 5);
+    let out = model.forward(&eval_batch(&cfg, &d, &device));
+    let disp: Vec<f32> = out.displacements.to_data().try_to_vec::<f32>().unwrap();
+    let pos: Vec<f32> = out.positions.to_data().try_to_vec::<f32>().unwrap();
+    let t_in = cfg.t_in;
+    for p in 0..2 {
+        let last = &d.peds[(p * t_in + t_in - 1) * 45..(p * t_in + t_in) * 45];
+        let mut acc = last.to_vec();
+        for t in 0..cfg.t_out {
+            for c in 0..45 {
+                let i = (p * cfg.t_out + t) * 45 + c;
+                acc[c] += disp[i];
+                assert!((acc[c] - pos[i]).abs() < 1e-4);
+            }
+        }
+    }
+}
+
+fn outputs(
+    cfg: &ModelConfig,
+    model: &vehpose_model::VehPoseModel,
+    d: &Data,
+    device: &Device,
+) -> Tensor<4> {
+    model.forward(&eval_batch(cfg, d, device)).positions
+}
+
+#[test]
+fn without_identity_encoding_persons_permute_and_vehicles_do_not_matter_in_order() {
+    let device = Device::flex();
+    for variant in Variant::ALL {
+        let cfg = ModelConfig {
+            identity_encoding: false,
+            ..tiny(variant)
+        };
+        let model = cfg.init(&device);
+        let d = synth(&cfg, 2, 3, 3, 42);
+        let base = outputs(&cfg, &model, &d, &device); // [B,P,T,45]
+        let perm = [2usize, 0, 1];
+        let permuted = outputs(&cfg, &model, &d.permute_persons(&cfg, &perm), &device);
+        let idx = Tensor::<1, Int>::from_data(
+            TensorData::new(perm.iter().map(|&x| x as i64).collect::<Vec<_>>(), [3]),
+            &device,
+        );
+        let expected = base.clone().select(1, idx);
+        permuted
+            .to_data()
+            .assert_approx_eq::<f32>(&expected.to_data(), Tolerance::absolute(1e-4));
+        let vperm = outputs(&cfg, &model, &d.permute_vehicles(&cfg, &[1, 2, 0]), &device);
+        vperm
+            .to_data()
+            .assert_approx_eq::<f32>(&base.to_data(), Tolerance::absolute(1e-4));
+    }
+}
+
+#[test]
+fn with_identity_encoding_eval_is_ordered_and_training_is_random() {
+    let device = Device::flex();
+    let cfg = tiny(Variant::Full);
+    let model = cfg.init(&device);
+    let d = synth(&cfg, 2, 3, 2, 9);
+    // Eval: deterministic.
+    let a = outputs(&cfg, &model, &d, &device);
+    let b = outputs(&cfg, &model, &d, &device);
+    a.to_data()
+        .assert_approx_eq::<f32>(&b.to_data(), Tolerance::absolute(0.0));
+    // Eval identities follow input order: permuting persons is not a pure permutation.
+    let perm = [2usize, 0, 1];
+    let permuted = outputs(&cfg, &model, &d.permute_persons(&cfg, &perm), &device);
+    let idx = Tensor::<1, Int>::from_data(
+        TensorData::new(perm.iter().map(|&x| x as i64).collect::<Vec<_>>(), [3]),
+        &device,
+    );
+    let diff: f32 = (permuted - a.clone().select(1, idx))
+        .abs()
+        .max()
+        .into_scalar();
+    assert!(
+        diff > 1e-5,
+        "identity encoding should make the order matter ({diff})"
+    );
+    // Training: identities drawn from the generator → encodings differ between draws but the
+    // set of codes is the ordered one.
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let ordered: Vec<f32> = eval_batch(&cfg, &d, &device)
+        .query_encoding
+        .to_data()
+        .try_to_vec::<f32>()
+        .unwrap();
+    let mut differs = false;
+    for _ in 0..10 {
+        let bt = Batch::prepare(&cfg, &d.raw(), &mut IdentityRule::Random(&mut rng), &device);
+        let enc: Vec<f32> = bt.query_encoding.to_data().try_to_vec::<f32>().unwrap();
+        differs |= enc != ordered;
+        // Same multiset of per-person codes in each sample.
+        let dm = cfg.d_model;
+        for s in 0..2 {
+            let mut got: Vec<Vec<u32>> = (0..3)
+                .map(|p| {
+                    enc[(s * 3 + p) * dm..(s * 3 + p + 1) * dm]
+                        .iter()
+                        .map(|x| x.to_bits())
+                        .collect()
+                })
+                .collect();
+            let mut want: Vec<Vec<u32>> = (0..3)
+                .map(|p| {
+                    ordered[(s * 3 + p) * dm..(s * 3 + p + 1) * dm]
+                        .iter()
+                        .map(|x| x.to_bits())
+                        .collect()
+                })
+                .collect();
+            got.sort();
+            want.sort();
+            assert_eq!(got, want);
+        }
+    }
+    assert!(differs);
+}
+
+#[test]
+fn vehicles_change_full_but_not_tbiformer() {
+    let device = Device::flex();
+    let d = synth(&tiny(Variant::Full), 2, 2, 3, 3);
+    let mut moved = synth(&tiny(Variant::Full), 2, 2, 3, 3);
+    let mut rng = ChaCha8Rng::seed_from_u64(77);
+    for v in moved.boxes.iter_mut() {
+        *v += rng.random_range(-1.0..1.0f32);
+    }
+    for variant in Variant::ALL {
+        let cfg = tiny(variant);
+        let model = cfg.init(&device);
+        let a = outputs(&cfg, &model, &d, &device);
+        let b = outputs(&cfg, &model, &moved, &device);
+        let none = outputs(
+            &cfg,
+            &model,
+            &Data {
+                k: 0,
+                boxes: vec![],
+                peds: d.peds.clone(),
+                future: d.future.clone(),
+                ..d
+            },
+            &device,
+        );
+        let diff: f32 = (a.clone() - b).abs().max().into_scalar();
+        let diff0: f32 = (a - none).abs().max().into_scalar();
+        if variant == Variant::Tbiformer {
+            assert_eq!(diff, 0.0);
+            assert_eq!(diff0, 0.0);
+        } else {
+            assert!(diff > 1e-5 && diff0 > 1e-5, "{variant:?}: {diff} {diff0}");
+        }
+    }
+}
+
+#[test]
+fn a_few_hundred_adam_steps_cut_the_loss_by_90_percent() {
+    let device = Device::flex().autodiff();
+    for variant in Variant::ALL {
+        let cfg = ModelConfig {
+            dropout: 0.0,
+            ..tiny(variant)
+        };
+        let d = synth(&cfg, 8, 2, 2, 11);
+        let batch =
+            Batch::prepare::<ChaCha8Rng>(&cfg, &d.raw(), &mut IdentityRule::Ordered, &device);
+        device.seed(5);
+        let mut model = cfg.init(&device);
+        let mut trainer = Trainer::new(3e-3);
+        let mut first = None;
+        let mut last = f32::MAX;
+        for step in 0..300 {
+            // Step decay at the end so that Adam settles instead of oscillating.
+            trainer.lr = match step {
+                0..200 => 3e-3,
+                200..260 => 1e-3,
+                _ => 3e-4,
+            };
+            let (m, loss) = trainer.step(model, &batch);
+            model = m;
+            first.get_or_insert(loss);
+            last = loss;
+        }
+        let first = first.unwrap();
+        let target = batch.target_displacements.clone().unwrap();
+        let zero: f32 =
+            vehpose_model::mpjpe_displacement_loss(target.zeros_like(), target).into_scalar();
+        println!("{variant:?}: loss {first:.4} → {last:.5} (zero-velocity predictor {zero:.4})");
+        assert!(last <= 0.1 * first, "{variant:?}: {first} → {last}");
+        assert!(
+            last < 0.5 * zero,
+            "{variant:?}: {last} vs zero-velocity {zero}"
+        );
+    }
+}
+
+#[test]
+fn training_mode_dropout_and_random_identities_run() {
+    let device = Device::flex().autodiff();
+    let cfg = tiny(Variant::Full);
+    let d = synth(&cfg, 4, 2, 2, 12);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let batch = Batch::prepare(&cfg, &d.raw(), &mut IdentityRule::Random(&mut rng), &device);
+    let mut trainer = Trainer::new(1e-3);
+    let (model, l1) = trainer.step(cfg.init(&device), &batch);
+    let (_, l2) = trainer.step(model, &batch);
+    assert!(l1.is_finite() && l2.is_finite());
+}
+
+#[test]
+fn save_and_load_round_trip() {
+    let device = Device::flex();
+    let cfg = tiny(Variant::Full);
+    let model = cfg.init(&device);
+    let dir = tempfile::tempdir().unwrap();
+    save_model(&model, dir.path()).unwrap();
+    assert!(dir.path().join("config.json").exists());
+    let loaded = load_model(dir.path(), &device).unwrap();
+    assert_eq!(loaded.config(), &cfg);
+    let d = synth(&cfg, 1, 2, 1, 4);
+    let a = outputs(&cfg, &model, &d, &device);
+    let b = outputs(&cfg, &loaded, &d, &device);
+    a.to_data()
+        .assert_approx_eq::<f32>(&b.to_data(), Tolerance::absolute(1e-6));
+}
+
+#[test]
+fn summaries_and_parameter_counts() {
+    for v in Variant::ALL {
+        let s = summary(v);
+        println!("{s}");
+        assert!(s.contains(v.name()) && s.contains("parameters:"));
+    }
+    let count = |v| ModelConfig::paper(v).init(&Device::flex()).num_params();
+    assert!(count(Variant::Full) > count(Variant::Tbiformer));
+    assert_eq!(count(Variant::Full), count(Variant::NoTrpe) + 8 * 10 * 16);
+}
