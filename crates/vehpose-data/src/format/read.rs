@@ -1035,26 +1035,8 @@ fn joint_data(path: &Path, batch: &RecordBatch, cols: &JointColumns) -> Result<J
                         .collect();
                     (l.values().clone(), spans)
                 }
-                DataType::List(_) => {
-                    let l = a.as_list::<i32>();
-                    let o = l.value_offsets();
-                    let spans = (0..n)
-                        .map(|r| {
-                            (!l.is_null(r)).then(|| (o[r] as usize, (o[r + 1] - o[r]) as usize))
-                        })
-                        .collect();
-                    (l.values().clone(), spans)
-                }
-                DataType::LargeList(_) => {
-                    let l = a.as_list::<i64>();
-                    let o = l.value_offsets();
-                    let spans = (0..n)
-                        .map(|r| {
-                            (!l.is_null(r)).then(|| (o[r] as usize, (o[r + 1] - o[r]) as usize))
-                        })
-                        .collect();
-                    (l.values().clone(), spans)
-                }
+                DataType::List(_) => list_spans(a.as_list::<i32>()),
+                DataType::LargeList(_) => list_spans(a.as_list::<i64>()),
                 other => {
                     return Err(Error::schema(
                         path,
@@ -1068,6 +1050,18 @@ fn joint_data(path: &Path, batch: &RecordBatch, cols: &JointColumns) -> Result<J
             })
         }
     }
+}
+
+/// The child values of a variable-size list column and each row's (offset, length), `None`
+/// for a null row.
+fn list_spans<O: arrow::array::OffsetSizeTrait>(
+    l: &arrow::array::GenericListArray<O>,
+) -> (ArrayRef, Vec<Option<(usize, usize)>>) {
+    let o = l.value_offsets();
+    let spans = (0..l.len())
+        .map(|r| (!l.is_null(r)).then(|| (o[r].as_usize(), (o[r + 1] - o[r]).as_usize())))
+        .collect();
+    (l.values().clone(), spans)
 }
 
 fn get(a: &Float64Array, i: usize) -> Option<f64> {
