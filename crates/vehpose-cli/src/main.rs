@@ -4,7 +4,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use vehpose_data::format::{SceneSet, WriteOptions};
+use vehpose_data::format::{OpenOptions, SceneSet, WriteOptions};
 use vehpose_data::inspect::summarize;
 use vehpose_data::resample::{ResampleOptions, resample_set};
 use vehpose_data::segment::{
@@ -12,6 +12,11 @@ use vehpose_data::segment::{
     table1_markdown,
 };
 use vehpose_data::synth::{SynthConfig, generate_set};
+
+// Scenes are read into many short-lived buffers of a few hundred KiB; glibc's allocator maps
+// and unmaps each of them (page faults dominated the segmentation's system time).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 /// Vehicle-conditioned 3D pedestrian pose forecasting.
 #[derive(Parser, Debug)]
@@ -257,6 +262,12 @@ struct SegmentArgs {
     /// Replace an existing output folder.
     #[arg(long)]
     overwrite: bool,
+    /// Only count the samples (segmentation.json for `stats`); write no sample set.
+    #[arg(long)]
+    counts_only: bool,
+    /// Check the scene set's content hash first (reads every file once more).
+    #[arg(long)]
+    verify: bool,
 }
 
 #[derive(Args, Debug)]
@@ -294,9 +305,13 @@ fn segment(a: &SegmentArgs) -> Result<()> {
         split_seed: a.split_seed,
         split_fractions: [a.split[0], a.split[1]],
         overwrite: a.overwrite,
+        counts_only: a.counts_only,
         ..SegmentSetOptions::default()
     };
-    let set = SceneSet::open(&a.scenes)?;
+    let open = OpenOptions {
+        verify_hash: a.verify,
+    };
+    let set = SceneSet::open_with(&a.scenes, &open)?;
     let t0 = Instant::now();
     let report = segment_set(&set, &cfg, &a.out, &opts)?;
     println!(
@@ -379,6 +394,8 @@ fn demo(a: &DemoArgs) -> Result<()> {
         split_seed: 0,
         split: vec![0.7, 0.15],
         overwrite: true,
+        counts_only: false,
+        verify: false,
     })?;
     println!("== stats");
     stats(&StatsArgs {

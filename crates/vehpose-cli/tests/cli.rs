@@ -68,6 +68,42 @@ fn synth_then_inspect_then_resample() {
     assert!(o.status.success(), "{}", text(&o));
     let o = vehpose(&["inspect", "--json", s(&low)]);
     assert!(o.status.success(), "{}", text(&o));
+
+    // Segmentation at Waymo's native rate resamples the 25 fps scenes; counting only
+    // gives the same counts and writes no sample set.
+    let samples = tmp.path().join("samples");
+    let o = vehpose(&[
+        "segment",
+        "--scenes",
+        s(&out),
+        "--protocol",
+        "native10hz",
+        "--out",
+        s(&samples),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(samples.join("windows/train/index.json").is_file());
+    let counted = tmp.path().join("counted");
+    let o = vehpose(&[
+        "segment",
+        "--scenes",
+        s(&out),
+        "--protocol",
+        "native10hz",
+        "--out",
+        s(&counted),
+        "--counts-only",
+        "--verify",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(!counted.join("windows").exists());
+    let report = |d: &Path| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(d.join("segmentation.json")).unwrap()).unwrap()
+    };
+    assert_eq!(report(&samples)["counts"], report(&counted)["counts"]);
+    let o = vehpose(&["stats", "--samples", s(&counted)]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(counted.join("figure3.png").is_file());
 }
 
 #[test]

@@ -4,6 +4,7 @@
 
 pub mod error;
 pub mod geometry;
+pub mod parallel;
 pub mod scene;
 pub mod skeleton;
 pub mod staging;

@@ -1,21 +1,36 @@
-//! Sample sets on disk: per condition (N_p, K) and split, safetensors shards that training
-//! memory-maps and reads lazily, plus a JSON index with counts, protocol, thresholds and
-//! the source manifest's hash.
+//! Sample sets on disk (SPEC §4): a window store per split that holds every pedestrian pose
+//! and vehicle box a window's samples use, once, and per condition (N_p, K) and split a
+//! small table of references into it. Training memory-maps the store and builds each
+//! normalised sample on access, so the samples of all conditions cost about as much disk as
+//! the windows themselves instead of one copy per condition (21 GB → 1.3 GB at
+//! Waymo-3DSkelMo scale).
 //!
 //! Layout of a sample folder:
 //! ```text
-//! OUT/segmentation.json               what was run: protocol, thresholds, splits, counts
-//! OUT/np2_k3/train/index.json         SampleIndex of one condition and split
-//! OUT/np2_k3/train/shard-00000.safetensors
-//!     poses   f32 [n, N_p, T_in + T_out, 15, 3]   normalised (SPEC §4)
-//!     corners f32 [n, K,   T_in + T_out, 8, 3]    (absent when K = 0)
-//!     offset  f64 [n, 3]                          the translation that was removed
-//! OUT/np2_k3/train/shard-00000.keys.json  per sample: scene, window start, agent ids
+//! OUT/segmentation.json                     what was run: protocol, thresholds, splits, counts
+//! OUT/windows/train/index.json              WindowsIndex: shards, windows, rows
+//! OUT/windows/train/shard-00000.safetensors
+//!     poses            f32 [rows_p, T, 15, 3]  pedestrian poses, minus the window origin
+//!     boxes            f32 [rows_v, T, 7]      center xyz (minus the origin), length, width,
+//!                                              height, heading
+//!     origin           f64 [n_w, 3]            world position subtracted in the window
+//!     pedestrian_first u32 [n_w + 1]           first pose row of each window (and the end)
+//!     vehicle_first    u32 [n_w + 1]           first box row of each window (and the end)
+//! OUT/windows/train/shard-00000.keys.json   per window: scene, start frame, agent ids
+//! OUT/np2_k3/train/index.json               SampleIndex of one condition and split
+//! OUT/np2_k3/train/samples.safetensors
+//!     window      u32 [n]        window number in the split's store
+//!     pedestrians u32 [n, N_p]   pedestrians of the window, in group order
+//!     vehicles    u32 [n, K]     vehicles of the window, nearest first (absent when K = 0)
+//!     offset      f64 [n, 3]     the normalising translation (SPEC §4)
 //! ```
+//! Tensors with no element are left out of a file.
 
 use crate::error::{Error, Result};
-use crate::scene::Split;
-use crate::segment::{Protocol, Sample};
+use crate::geometry::VehicleBox;
+use crate::scene::{Scene, Split};
+use crate::segment::Protocol;
+use crate::skeleton::ROOT;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -49,6 +64,92 @@ impl std::fmt::Display for Condition {
     }
 }
 
+/// Folder of the window stores inside a sample folder.
+pub const WINDOWS_DIR: &str = "windows";
+/// Values stored per vehicle box and frame: center xyz, length, width, height, heading.
+const BOX_VALUES: usize = 7;
+const POSE_VALUES: usize = 45;
+const CORNER_VALUES: usize = 24;
+
+/// One window of a scene as stored: the poses and boxes its samples use, relative to
+/// `origin` so that `f32` keeps millimetres whatever the world coordinates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WindowData {
+    pub scene: String,
+    /// First frame of the window in the (resampled) scene.
+    pub start: usize,
+    /// World position subtracted from every stored coordinate.
+    pub origin: [f64; 3],
+    pub pedestrians: Vec<String>,
+    pub vehicles: Vec<String>,
+    /// `[P][T][15][3]`.
+    pub poses: Vec<f32>,
+    /// `[V][T][7]`.
+    pub boxes: Vec<f32>,
+}
+
+impl WindowData {
+    /// Window `start..start + frames` of `scene` with the given pedestrian and vehicle
+    /// tracks, which must be present at every frame of it. The origin is the mean root of
+    /// the pedestrians at the first frame.
+    pub fn from_scene(
+        scene: &Scene,
+        start: usize,
+        frames: usize,
+        pedestrians: &[usize],
+        vehicles: &[usize],
+    ) -> Self {
+        let range = start..start + frames;
+        let mut origin = [0.0; 3];
+        for &p in pedestrians {
+            let r = scene.pedestrians[p].poses[start].expect("present in window")[ROOT];
+            for a in 0..3 {
+                origin[a] += r[a] / pedestrians.len() as f64;
+            }
+        }
+        let mut poses = Vec::with_capacity(pedestrians.len() * frames * POSE_VALUES);
+        for &p in pedestrians {
+            for pose in &scene.pedestrians[p].poses[range.clone()] {
+                for j in pose.expect("present in window") {
+                    poses.extend((0..3).map(|a| (j[a] - origin[a]) as f32));
+                }
+            }
+        }
+        let mut boxes = Vec::with_capacity(vehicles.len() * frames * BOX_VALUES);
+        for &v in vehicles {
+            for b in &scene.vehicles[v].boxes[range.clone()] {
+                let b = b.expect("present in window");
+                boxes.extend((0..3).map(|a| (b.center[a] - origin[a]) as f32));
+                boxes.extend([b.length, b.width, b.height, b.heading].map(|x| x as f32));
+            }
+        }
+        Self {
+            scene: scene.id.clone(),
+            start,
+            origin,
+            pedestrians: pedestrians
+                .iter()
+                .map(|&p| scene.pedestrians[p].id.clone())
+                .collect(),
+            vehicles: vehicles
+                .iter()
+                .map(|&v| scene.vehicles[v].id.clone())
+                .collect(),
+            poses,
+            boxes,
+        }
+    }
+}
+
+/// Where a window came from (one entry of a shard's `keys.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WindowKey {
+    pub scene: String,
+    pub start: usize,
+    pub pedestrians: Vec<String>,
+    pub vehicles: Vec<String>,
+}
+
 /// Where a sample came from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SampleKey {
@@ -58,12 +159,26 @@ pub struct SampleKey {
     pub vehicles: Vec<String>,
 }
 
-/// One shard of a sample set.
+/// One shard of a window store.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ShardEntry {
+pub struct WindowShardEntry {
     pub file: String,
     pub keys: String,
-    pub count: usize,
+    pub windows: usize,
+    pub pedestrian_rows: usize,
+    pub vehicle_rows: usize,
+}
+
+/// The index of one split's window store (`windows/{split}/index.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WindowsIndex {
+    pub format: String,
+    pub version: u32,
+    pub split: Split,
+    pub frames: usize,
+    pub windows: usize,
+    pub source_manifest_hash: String,
+    pub shards: Vec<WindowShardEntry>,
 }
 
 /// The index of one condition and split.
@@ -80,63 +195,129 @@ pub struct SampleIndex {
     pub vehicle_radius: f64,
     pub stride: usize,
     pub source_manifest_hash: String,
-    pub shards: Vec<ShardEntry>,
-}
-
-/// Streams samples of one condition and split into shards of `per_shard` samples.
-pub struct ShardWriter {
-    dir: PathBuf,
-    index: SampleIndex,
-    per_shard: usize,
-    poses: Vec<f32>,
-    corners: Vec<f32>,
-    offsets: Vec<f64>,
-    keys: Vec<SampleKey>,
+    /// The window store the samples refer to, relative to the sample folder.
+    pub windows: String,
+    pub file: String,
 }
 
 fn bytes_of<T: bytemuck::Pod>(v: &[T]) -> &[u8] {
     bytemuck::cast_slice(v)
 }
 
-impl ShardWriter {
-    /// A writer into `dir` (created) for samples described by `index` (its count and
-    /// shards are filled in as samples arrive).
-    pub fn new(dir: PathBuf, index: SampleIndex, per_shard: usize) -> Result<Self> {
+fn st_err(path: &Path) -> impl Fn(safetensors::SafeTensorError) -> Error + '_ {
+    move |e| Error::Format {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// Writes `tensors` (name, dtype, shape, bytes) as a safetensors file, leaving out the
+/// empty ones.
+fn write_tensors(path: &Path, tensors: Vec<(&str, Dtype, Vec<usize>, &[u8])>) -> Result<()> {
+    let mut views = Vec::new();
+    for (name, dtype, shape, data) in tensors {
+        if shape.iter().product::<usize>() > 0 {
+            views.push((
+                name,
+                TensorView::new(dtype, shape, data).map_err(st_err(path))?,
+            ));
+        }
+    }
+    safetensors::serialize_to_file(views, None, path).map_err(st_err(path))
+}
+
+fn write_json<T: Serialize>(path: &Path, value: &T, pretty: bool) -> Result<()> {
+    let bytes = if pretty {
+        serde_json::to_vec_pretty(value)
+    } else {
+        serde_json::to_vec(value)
+    }
+    .expect("index serialises");
+    std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    serde_json::from_slice(&bytes).map_err(|e| Error::Format {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
+/// Streams the windows of one split into shards of about `shard_bytes`.
+pub struct WindowWriter {
+    dir: PathBuf,
+    index: WindowsIndex,
+    shard_bytes: usize,
+    poses: Vec<f32>,
+    boxes: Vec<f32>,
+    origins: Vec<f64>,
+    ped_first: Vec<u32>,
+    veh_first: Vec<u32>,
+    keys: Vec<WindowKey>,
+}
+
+impl WindowWriter {
+    /// A writer into `dir` (created) for windows of `frames` frames.
+    pub fn new(
+        dir: PathBuf,
+        split: Split,
+        frames: usize,
+        source_manifest_hash: String,
+        shard_bytes: usize,
+    ) -> Result<Self> {
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
         Ok(Self {
             dir,
-            index,
-            per_shard: per_shard.max(1),
+            index: WindowsIndex {
+                format: "vehpose-windows".into(),
+                version: 1,
+                split,
+                frames,
+                windows: 0,
+                source_manifest_hash,
+                shards: Vec::new(),
+            },
+            shard_bytes: shard_bytes.max(1),
             poses: Vec::new(),
-            corners: Vec::new(),
-            offsets: Vec::new(),
+            boxes: Vec::new(),
+            origins: Vec::new(),
+            ped_first: vec![0],
+            veh_first: vec![0],
             keys: Vec::new(),
         })
     }
 
-    /// Adds one sample; writes a shard when enough have arrived.
-    pub fn push(&mut self, s: &Sample) -> Result<()> {
-        let c = self.index.condition;
+    /// Adds a window; returns its number in the store.
+    pub fn push(&mut self, w: WindowData) -> Result<u32> {
         let t = self.index.frames;
-        if s.poses.len() != c.np * t * 45 || s.corners.len() != c.k * t * 24 {
+        if w.poses.len() != w.pedestrians.len() * t * POSE_VALUES
+            || w.boxes.len() != w.vehicles.len() * t * BOX_VALUES
+        {
             return Err(Error::Invalid(format!(
-                "sample of scene {:?} does not have the shape of condition {c}",
-                s.scene_id
+                "window at frame {} of scene {:?} does not have {t} frames per agent",
+                w.start, w.scene
             )));
         }
-        self.poses.extend_from_slice(&s.poses);
-        self.corners.extend_from_slice(&s.corners);
-        self.offsets.extend_from_slice(&s.offset);
-        self.keys.push(SampleKey {
-            scene: s.scene_id.clone(),
-            start: s.start,
-            pedestrians: s.pedestrians.clone(),
-            vehicles: s.vehicles.clone(),
+        let id = self.index.windows;
+        self.poses.extend_from_slice(&w.poses);
+        self.boxes.extend_from_slice(&w.boxes);
+        self.origins.extend_from_slice(&w.origin);
+        self.ped_first
+            .push((self.poses.len() / (t * POSE_VALUES)) as u32);
+        self.veh_first
+            .push((self.boxes.len() / (t * BOX_VALUES)) as u32);
+        self.keys.push(WindowKey {
+            scene: w.scene,
+            start: w.start,
+            pedestrians: w.pedestrians,
+            vehicles: w.vehicles,
         });
-        if self.keys.len() >= self.per_shard {
+        self.index.windows += 1;
+        if (self.poses.len() + self.boxes.len()) * 4 >= self.shard_bytes {
             self.flush()?;
         }
-        Ok(())
+        u32::try_from(id).map_err(|_| Error::Invalid("more than 2^32 windows in a split".into()))
     }
 
     fn flush(&mut self) -> Result<()> {
@@ -144,81 +325,367 @@ impl ShardWriter {
         if n == 0 {
             return Ok(());
         }
-        let c = self.index.condition;
         let t = self.index.frames;
         let k = self.index.shards.len();
         let file = format!("shard-{k:05}.safetensors");
-        let keys_file = format!("shard-{k:05}.keys.json");
-        let path = self.dir.join(&file);
-        let to_err = |e: safetensors::SafeTensorError| Error::Format {
-            path: path.clone(),
-            message: e.to_string(),
-        };
-        let mut tensors = vec![
-            (
-                "offset",
-                TensorView::new(Dtype::F64, vec![n, 3], bytes_of(&self.offsets)).map_err(to_err)?,
-            ),
-            (
-                "poses",
-                TensorView::new(Dtype::F32, vec![n, c.np, t, 15, 3], bytes_of(&self.poses))
-                    .map_err(to_err)?,
-            ),
-        ];
-        if c.k > 0 {
-            tensors.push((
-                "corners",
-                TensorView::new(Dtype::F32, vec![n, c.k, t, 8, 3], bytes_of(&self.corners))
-                    .map_err(to_err)?,
-            ));
-        }
-        safetensors::serialize_to_file(tensors, None, &path).map_err(to_err)?;
-        let keys_path = self.dir.join(&keys_file);
-        let json = serde_json::to_vec(&self.keys).expect("keys serialise");
-        std::fs::write(&keys_path, json).map_err(|e| Error::io(&keys_path, e))?;
-        self.index.shards.push(ShardEntry {
+        let keys = format!("shard-{k:05}.keys.json");
+        let rows_p = *self.ped_first.last().unwrap() as usize;
+        let rows_v = *self.veh_first.last().unwrap() as usize;
+        write_tensors(
+            &self.dir.join(&file),
+            vec![
+                (
+                    "poses",
+                    Dtype::F32,
+                    vec![rows_p, t, 15, 3],
+                    bytes_of(&self.poses),
+                ),
+                (
+                    "boxes",
+                    Dtype::F32,
+                    vec![rows_v, t, BOX_VALUES],
+                    bytes_of(&self.boxes),
+                ),
+                ("origin", Dtype::F64, vec![n, 3], bytes_of(&self.origins)),
+                (
+                    "pedestrian_first",
+                    Dtype::U32,
+                    vec![n + 1],
+                    bytes_of(&self.ped_first),
+                ),
+                (
+                    "vehicle_first",
+                    Dtype::U32,
+                    vec![n + 1],
+                    bytes_of(&self.veh_first),
+                ),
+            ],
+        )?;
+        write_json(&self.dir.join(&keys), &self.keys, false)?;
+        self.index.shards.push(WindowShardEntry {
             file,
-            keys: keys_file,
-            count: n,
+            keys,
+            windows: n,
+            pedestrian_rows: rows_p,
+            vehicle_rows: rows_v,
         });
-        self.index.count += n;
         self.poses.clear();
-        self.corners.clear();
-        self.offsets.clear();
+        self.boxes.clear();
+        self.origins.clear();
+        self.ped_first.truncate(1);
+        self.veh_first.truncate(1);
         self.keys.clear();
         Ok(())
     }
 
-    /// Writes the last shard and the index; returns the index.
-    pub fn finish(mut self) -> Result<SampleIndex> {
+    /// Writes the last shard and the index.
+    pub fn finish(mut self) -> Result<WindowsIndex> {
         self.flush()?;
-        let path = self.dir.join("index.json");
-        let json = serde_json::to_vec_pretty(&self.index).expect("index serialises");
-        std::fs::write(&path, json).map_err(|e| Error::io(&path, e))?;
+        write_json(&self.dir.join("index.json"), &self.index, true)?;
         Ok(self.index)
     }
 }
 
-struct MappedShard {
+/// Collects the samples of one condition and split as references into a window store.
+pub struct SampleWriter {
+    dir: PathBuf,
+    index: SampleIndex,
+    windows: Vec<u32>,
+    pedestrians: Vec<u32>,
+    vehicles: Vec<u32>,
+    offsets: Vec<f64>,
+}
+
+impl SampleWriter {
+    /// A writer into `dir` (created) for samples described by `index` (its count is
+    /// filled in as samples arrive).
+    pub fn new(dir: PathBuf, index: SampleIndex) -> Result<Self> {
+        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        Ok(Self {
+            dir,
+            index,
+            windows: Vec::new(),
+            pedestrians: Vec::new(),
+            vehicles: Vec::new(),
+            offsets: Vec::new(),
+        })
+    }
+
+    /// Adds one sample: window `window` of the store, its pedestrians and vehicles by
+    /// position in the window, and the normalising offset.
+    pub fn push(
+        &mut self,
+        window: u32,
+        pedestrians: &[u32],
+        vehicles: &[u32],
+        offset: [f64; 3],
+    ) -> Result<()> {
+        let c = self.index.condition;
+        if pedestrians.len() != c.np || vehicles.len() != c.k {
+            return Err(Error::Invalid(format!(
+                "a sample with {} pedestrians and {} vehicles is not of condition {c}",
+                pedestrians.len(),
+                vehicles.len()
+            )));
+        }
+        self.windows.push(window);
+        self.pedestrians.extend_from_slice(pedestrians);
+        self.vehicles.extend_from_slice(vehicles);
+        self.offsets.extend_from_slice(&offset);
+        self.index.count += 1;
+        Ok(())
+    }
+
+    /// Writes the references and the index; returns the index.
+    pub fn finish(self) -> Result<SampleIndex> {
+        let n = self.index.count;
+        let c = self.index.condition;
+        write_tensors(
+            &self.dir.join(&self.index.file),
+            vec![
+                ("window", Dtype::U32, vec![n], bytes_of(&self.windows)),
+                (
+                    "pedestrians",
+                    Dtype::U32,
+                    vec![n, c.np],
+                    bytes_of(&self.pedestrians),
+                ),
+                (
+                    "vehicles",
+                    Dtype::U32,
+                    vec![n, c.k],
+                    bytes_of(&self.vehicles),
+                ),
+                ("offset", Dtype::F64, vec![n, 3], bytes_of(&self.offsets)),
+            ],
+        )?;
+        write_json(&self.dir.join("index.json"), &self.index, true)?;
+        Ok(self.index)
+    }
+}
+
+/// Copies tensor `name` of `st` into a vector, checking dtype and shape; an absent tensor
+/// is accepted when `shape` has no element.
+fn tensor_vec<T: bytemuck::Pod>(
+    path: &Path,
+    st: &SafeTensors,
+    name: &str,
+    dtype: Dtype,
+    shape: &[usize],
+) -> Result<Vec<T>> {
+    let Some(range) = tensor_range(path, st, None, name, dtype, shape)? else {
+        return Ok(Vec::new());
+    };
+    let t = st.tensor(name).map_err(st_err(path))?;
+    debug_assert_eq!(t.data().len(), range.len());
+    Ok(read_values(t.data()))
+}
+
+/// The byte range of tensor `name` inside `base` (the mapped file), or `None` for an
+/// absent, empty tensor.
+fn tensor_range(
+    path: &Path,
+    st: &SafeTensors,
+    base: Option<&[u8]>,
+    name: &str,
+    dtype: Dtype,
+    shape: &[usize],
+) -> Result<Option<std::ops::Range<usize>>> {
+    let t = match st.tensor(name) {
+        Ok(t) => t,
+        Err(_) if shape.iter().product::<usize>() == 0 => return Ok(None),
+        Err(e) => {
+            return Err(Error::Format {
+                path: path.to_path_buf(),
+                message: format!("tensor {name}: {e}"),
+            });
+        }
+    };
+    if t.shape() != shape || t.dtype() != dtype {
+        return Err(Error::schema(
+            path,
+            format!(
+                "tensor {name} is {:?} {:?}, the index says {dtype:?} {shape:?}",
+                t.dtype(),
+                t.shape()
+            ),
+        ));
+    }
+    let start = base.map_or(0, |b| t.data().as_ptr() as usize - b.as_ptr() as usize);
+    Ok(Some(start..start + t.data().len()))
+}
+
+/// Values of a little-endian byte slice, aligned or not.
+fn read_values<T: bytemuck::Pod>(bytes: &[u8]) -> Vec<T> {
+    match bytemuck::try_cast_slice(bytes) {
+        Ok(v) => v.to_vec(),
+        Err(_) => bytes
+            .chunks_exact(std::mem::size_of::<T>())
+            .map(bytemuck::pod_read_unaligned)
+            .collect(),
+    }
+}
+
+struct WindowShard {
     map: memmap2::Mmap,
-    /// Byte ranges of the tensors inside the mapping, found once at open.
     poses: std::ops::Range<usize>,
-    corners: std::ops::Range<usize>,
-    offset: std::ops::Range<usize>,
-    /// Index of the shard's first sample in the set.
+    boxes: std::ops::Range<usize>,
+    origin: Vec<f64>,
+    ped_first: Vec<u32>,
+    veh_first: Vec<u32>,
+    /// Number of the shard's first window in the store.
     first: usize,
     keys_path: PathBuf,
 }
 
-/// A memory-mapped sample set of one condition and split: random access by index and
-/// batches, reading only the pages it touches.
+/// A memory-mapped window store of one split.
+pub struct WindowStore {
+    dir: PathBuf,
+    index: WindowsIndex,
+    shards: Vec<WindowShard>,
+}
+
+impl WindowStore {
+    /// Opens the store in `dir` (`OUT/windows/{split}`), checking every shard against the
+    /// index.
+    pub fn open(dir: &Path) -> Result<Self> {
+        let ipath = dir.join("index.json");
+        let index: WindowsIndex = read_json(&ipath)?;
+        if index.format != "vehpose-windows" {
+            return Err(Error::schema(
+                &ipath,
+                format!("not a vehpose window store index ({:?})", index.format),
+            ));
+        }
+        let t = index.frames;
+        let mut shards = Vec::with_capacity(index.shards.len());
+        let mut first = 0;
+        for s in &index.shards {
+            let p = dir.join(&s.file);
+            let f = std::fs::File::open(&p).map_err(|e| Error::io(&p, e))?;
+            // SAFETY: the shard is a finished file that vehpose does not modify while open.
+            let map = unsafe { memmap2::Mmap::map(&f) }.map_err(|e| Error::io(&p, e))?;
+            let st = SafeTensors::deserialize(&map).map_err(st_err(&p))?;
+            let (n, rp, rv) = (s.windows, s.pedestrian_rows, s.vehicle_rows);
+            let poses = tensor_range(&p, &st, Some(&map), "poses", Dtype::F32, &[rp, t, 15, 3])?
+                .unwrap_or(0..0);
+            let boxes = tensor_range(
+                &p,
+                &st,
+                Some(&map),
+                "boxes",
+                Dtype::F32,
+                &[rv, t, BOX_VALUES],
+            )?
+            .unwrap_or(0..0);
+            let origin = tensor_vec(&p, &st, "origin", Dtype::F64, &[n, 3])?;
+            let ped_first: Vec<u32> =
+                tensor_vec(&p, &st, "pedestrian_first", Dtype::U32, &[n + 1])?;
+            let veh_first: Vec<u32> = tensor_vec(&p, &st, "vehicle_first", Dtype::U32, &[n + 1])?;
+            for (name, v, rows) in [
+                ("pedestrian_first", &ped_first, rp),
+                ("vehicle_first", &veh_first, rv),
+            ] {
+                if v[0] != 0 || v[n] as usize != rows || v.windows(2).any(|w| w[0] > w[1]) {
+                    return Err(Error::schema(
+                        &p,
+                        format!("{name} is not an increasing row index from 0 to {rows}"),
+                    ));
+                }
+            }
+            drop(st);
+            shards.push(WindowShard {
+                map,
+                poses,
+                boxes,
+                origin,
+                ped_first,
+                veh_first,
+                first,
+                keys_path: dir.join(&s.keys),
+            });
+            first += n;
+        }
+        if first != index.windows {
+            return Err(Error::schema(
+                &ipath,
+                format!(
+                    "shards hold {first} windows but the index says {}",
+                    index.windows
+                ),
+            ));
+        }
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            index,
+            shards,
+        })
+    }
+
+    /// Number of windows.
+    pub fn len(&self) -> usize {
+        self.index.windows
+    }
+
+    /// Whether the store has no window.
+    pub fn is_empty(&self) -> bool {
+        self.index.windows == 0
+    }
+
+    /// The index read at open.
+    pub fn index(&self) -> &WindowsIndex {
+        &self.index
+    }
+
+    /// Shard and position in it of window `w` (< len).
+    fn locate(&self, w: usize) -> (&WindowShard, usize) {
+        let s = match self.shards.binary_search_by(|s| s.first.cmp(&w)) {
+            Ok(k) => k,
+            Err(k) => k - 1,
+        };
+        (&self.shards[s], w - self.shards[s].first)
+    }
+
+    /// Pedestrians and vehicles of window `w`.
+    fn agents(&self, w: usize) -> (usize, usize) {
+        let (s, l) = self.locate(w);
+        (
+            (s.ped_first[l + 1] - s.ped_first[l]) as usize,
+            (s.veh_first[l + 1] - s.veh_first[l]) as usize,
+        )
+    }
+
+    /// The key of window `w`.
+    pub fn key(&self, w: usize) -> Result<WindowKey> {
+        if w >= self.len() {
+            return Err(Error::Invalid(format!(
+                "window {w} out of range: {} has {} windows",
+                self.dir.display(),
+                self.len()
+            )));
+        }
+        let (s, l) = self.locate(w);
+        let keys: Vec<WindowKey> = read_json(&s.keys_path)?;
+        keys.into_iter()
+            .nth(l)
+            .ok_or_else(|| Error::schema(&s.keys_path, format!("has fewer than {} keys", l + 1)))
+    }
+}
+
+/// A sample set of one condition and split: random access by index and batches. The
+/// references are read at open; poses and boxes are read from the memory-mapped window
+/// store on access, normalised, and the box corners computed (Waymo order).
 pub struct SampleSet {
     dir: PathBuf,
     index: SampleIndex,
-    shards: Vec<MappedShard>,
+    store: WindowStore,
+    windows: Vec<u32>,
+    pedestrians: Vec<u32>,
+    vehicles: Vec<u32>,
+    offsets: Vec<f64>,
 }
 
-/// One sample read from a set (copied out of the mapping).
+/// One sample read from a set.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SampleData {
     /// `[N_p][T][15][3]`.
@@ -243,82 +710,89 @@ pub struct Batch {
 }
 
 impl SampleSet {
-    /// Opens `root/np{N}_k{K}/{split}`.
+    /// Opens `root/np{N}_k{K}/{split}` and the window store it refers to, checking every
+    /// reference against the store.
     pub fn open(root: &Path, condition: Condition, split: Split) -> Result<Self> {
         let dir = root.join(condition.dir_name()).join(split.as_str());
-        let path = dir.join("index.json");
-        let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-        let index: SampleIndex = serde_json::from_slice(&bytes).map_err(|e| Error::Format {
-            path: path.clone(),
-            message: e.to_string(),
-        })?;
-        if index.format != "vehpose-samples" {
+        let ipath = dir.join("index.json");
+        let index: SampleIndex = read_json(&ipath)?;
+        if index.format != "vehpose-samples" || index.version != 2 {
             return Err(Error::schema(
-                &path,
-                format!("not a vehpose sample index ({:?})", index.format),
-            ));
-        }
-        let mut shards = Vec::with_capacity(index.shards.len());
-        let mut first = 0;
-        for s in &index.shards {
-            let p = dir.join(&s.file);
-            let f = std::fs::File::open(&p).map_err(|e| Error::io(&p, e))?;
-            // SAFETY: the shard is a finished file that vehpose does not modify while open.
-            let map = unsafe { memmap2::Mmap::map(&f) }.map_err(|e| Error::io(&p, e))?;
-            let st = SafeTensors::deserialize(&map).map_err(|e| Error::Format {
-                path: p.clone(),
-                message: e.to_string(),
-            })?;
-            let fmt_err = |m: String| Error::Format {
-                path: p.clone(),
-                message: m,
-            };
-            let range_of =
-                |name: &str, dtype: Dtype, want: Vec<usize>| -> Result<std::ops::Range<usize>> {
-                    if want.iter().product::<usize>() == 0 {
-                        return Ok(0..0);
-                    }
-                    let t = st
-                        .tensor(name)
-                        .map_err(|e| fmt_err(format!("tensor {name}: {e}")))?;
-                    if t.shape() != want.as_slice() || t.dtype() != dtype {
-                        return Err(Error::schema(
-                            &p,
-                            format!(
-                                "tensor {name} is {:?} {:?}, the index says {dtype:?} {want:?}",
-                                t.dtype(),
-                                t.shape()
-                            ),
-                        ));
-                    }
-                    let start = t.data().as_ptr() as usize - map.as_ptr() as usize;
-                    Ok(start..start + t.data().len())
-                };
-            let t = index.frames;
-            let poses = range_of("poses", Dtype::F32, vec![s.count, condition.np, t, 15, 3])?;
-            let corners = range_of("corners", Dtype::F32, vec![s.count, condition.k, t, 8, 3])?;
-            let offset = range_of("offset", Dtype::F64, vec![s.count, 3])?;
-            drop(st);
-            shards.push(MappedShard {
-                map,
-                poses,
-                corners,
-                offset,
-                first,
-                keys_path: dir.join(&s.keys),
-            });
-            first += s.count;
-        }
-        if first != index.count {
-            return Err(Error::schema(
-                &path,
+                &ipath,
                 format!(
-                    "shards hold {first} samples but the index says {}",
-                    index.count
+                    "not a vehpose sample index of version 2 ({:?} version {}); segment the scenes again",
+                    index.format, index.version
                 ),
             ));
         }
-        Ok(Self { dir, index, shards })
+        if index.condition != condition || index.split != split {
+            return Err(Error::schema(
+                &ipath,
+                format!(
+                    "holds {} {} instead of {condition} {split}",
+                    index.condition, index.split
+                ),
+            ));
+        }
+        let rel = Path::new(&index.windows);
+        if rel.is_absolute() || rel.components().any(|c| c.as_os_str() == "..") {
+            return Err(Error::schema(
+                &ipath,
+                format!(
+                    "window store {:?} is outside the sample folder",
+                    index.windows
+                ),
+            ));
+        }
+        let store = WindowStore::open(&root.join(rel))?;
+        if store.index.frames != index.frames {
+            return Err(Error::schema(
+                &ipath,
+                format!(
+                    "samples of {} frames refer to windows of {}",
+                    index.frames, store.index.frames
+                ),
+            ));
+        }
+        let path = dir.join(&index.file);
+        let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+        let st = SafeTensors::deserialize(&bytes).map_err(st_err(&path))?;
+        let (n, c) = (index.count, condition);
+        let windows: Vec<u32> = tensor_vec(&path, &st, "window", Dtype::U32, &[n])?;
+        let pedestrians = tensor_vec(&path, &st, "pedestrians", Dtype::U32, &[n, c.np])?;
+        let vehicles = tensor_vec(&path, &st, "vehicles", Dtype::U32, &[n, c.k])?;
+        let offsets = tensor_vec(&path, &st, "offset", Dtype::F64, &[n, 3])?;
+        for (i, &w) in windows.iter().enumerate() {
+            let bad = |m: String| Err(Error::record(&path, format!("sample {i}"), m));
+            if w as usize >= store.len() {
+                return bad(format!(
+                    "window {w} is not in the store ({} windows)",
+                    store.len()
+                ));
+            }
+            let (np, nv) = store.agents(w as usize);
+            if let Some(p) = pedestrians[i * c.np..(i + 1) * c.np]
+                .iter()
+                .find(|&&p| p as usize >= np)
+            {
+                return bad(format!("pedestrian {p} of window {w}, which has {np}"));
+            }
+            if let Some(v) = vehicles[i * c.k..(i + 1) * c.k]
+                .iter()
+                .find(|&&v| v as usize >= nv)
+            {
+                return bad(format!("vehicle {v} of window {w}, which has {nv}"));
+            }
+        }
+        Ok(Self {
+            dir,
+            index,
+            store,
+            windows,
+            pedestrians,
+            vehicles,
+            offsets,
+        })
     }
 
     /// The index read at open.
@@ -341,7 +815,7 @@ impl SampleSet {
         &self.dir
     }
 
-    fn locate(&self, i: usize) -> Result<(&MappedShard, usize)> {
+    fn check(&self, i: usize) -> Result<()> {
         if i >= self.len() {
             return Err(Error::Invalid(format!(
                 "sample {i} out of range: {} has {} samples",
@@ -349,43 +823,68 @@ impl SampleSet {
                 self.len()
             )));
         }
-        let s = match self.shards.binary_search_by(|s| s.first.cmp(&i)) {
-            Ok(k) => k,
-            Err(k) => k - 1,
-        };
-        Ok((&self.shards[s], i - self.shards[s].first))
+        Ok(())
     }
 
-    /// Appends row `row` (of `row_len` values) of a tensor to `out`.
-    fn copy_row<T: bytemuck::Pod>(
-        shard: &MappedShard,
-        range: &std::ops::Range<usize>,
-        row: usize,
-        row_len: usize,
-        out: &mut Vec<T>,
+    /// Appends sample `i` (< len), normalised, to the output buffers.
+    fn append(
+        &self,
+        i: usize,
+        poses: &mut Vec<f32>,
+        corners: &mut Vec<f32>,
+        offsets: &mut Vec<f64>,
     ) {
-        let size = std::mem::size_of::<T>();
-        let bytes = &shard.map
-            [range.start + row * row_len * size..range.start + (row + 1) * row_len * size];
-        // The tensor data need not be aligned for T inside the file: read unaligned.
-        out.extend(
-            bytes
-                .chunks_exact(size)
-                .map(bytemuck::pod_read_unaligned::<T>),
-        );
+        let c = self.index.condition;
+        let t = self.index.frames;
+        let w = self.windows[i] as usize;
+        let (shard, l) = self.store.locate(w);
+        let offset = [
+            self.offsets[3 * i],
+            self.offsets[3 * i + 1],
+            self.offsets[3 * i + 2],
+        ];
+        // Stored values are relative to the window origin; samples to the offset.
+        let delta: [f64; 3] = std::array::from_fn(|a| shard.origin[3 * l + a] - offset[a]);
+        let row = |range: &std::ops::Range<usize>, r: usize, len: usize| -> Vec<f32> {
+            read_values(&shard.map[range.start + r * len * 4..range.start + (r + 1) * len * 4])
+        };
+        for &p in &self.pedestrians[i * c.np..(i + 1) * c.np] {
+            let r = shard.ped_first[l] as usize + p as usize;
+            let values = row(&shard.poses, r, t * POSE_VALUES);
+            poses.extend(
+                values
+                    .iter()
+                    .enumerate()
+                    .map(|(j, &v)| (v as f64 + delta[j % 3]) as f32),
+            );
+        }
+        for &v in &self.vehicles[i * c.k..(i + 1) * c.k] {
+            let r = shard.veh_first[l] as usize + v as usize;
+            let values = row(&shard.boxes, r, t * BOX_VALUES);
+            for b in values.chunks_exact(BOX_VALUES) {
+                let vb = VehicleBox {
+                    center: std::array::from_fn(|a| b[a] as f64 + delta[a]),
+                    length: b[3] as f64,
+                    width: b[4] as f64,
+                    height: b[5] as f64,
+                    heading: b[6] as f64,
+                };
+                corners.extend(vb.corners().iter().flatten().map(|&x| x as f32));
+            }
+        }
+        debug_assert_eq!(CORNER_VALUES, 24);
+        offsets.extend_from_slice(&offset);
     }
 
     /// Sample `i`.
     pub fn get(&self, i: usize) -> Result<SampleData> {
-        let (shard, row) = self.locate(i)?;
+        self.check(i)?;
         let c = self.index.condition;
         let t = self.index.frames;
-        let mut poses = Vec::with_capacity(c.np * t * 45);
-        let mut corners = Vec::with_capacity(c.k * t * 24);
+        let mut poses = Vec::with_capacity(c.np * t * POSE_VALUES);
+        let mut corners = Vec::with_capacity(c.k * t * CORNER_VALUES);
         let mut offset = Vec::with_capacity(3);
-        Self::copy_row(shard, &shard.poses, row, c.np * t * 45, &mut poses);
-        Self::copy_row(shard, &shard.corners, row, c.k * t * 24, &mut corners);
-        Self::copy_row(shard, &shard.offset, row, 3, &mut offset);
+        self.append(i, &mut poses, &mut corners, &mut offset);
         Ok(SampleData {
             poses,
             corners,
@@ -401,29 +900,33 @@ impl SampleSet {
             size: indices.len(),
             condition: c,
             frames: t,
-            poses: Vec::with_capacity(indices.len() * c.np * t * 45),
-            corners: Vec::with_capacity(indices.len() * c.k * t * 24),
+            poses: Vec::with_capacity(indices.len() * c.np * t * POSE_VALUES),
+            corners: Vec::with_capacity(indices.len() * c.k * t * CORNER_VALUES),
             offsets: Vec::with_capacity(indices.len() * 3),
         };
         for &i in indices {
-            let (shard, row) = self.locate(i)?;
-            Self::copy_row(shard, &shard.poses, row, c.np * t * 45, &mut b.poses);
-            Self::copy_row(shard, &shard.corners, row, c.k * t * 24, &mut b.corners);
-            Self::copy_row(shard, &shard.offset, row, 3, &mut b.offsets);
+            self.check(i)?;
+            self.append(i, &mut b.poses, &mut b.corners, &mut b.offsets);
         }
         Ok(b)
     }
 
     /// Where sample `i` came from.
     pub fn key(&self, i: usize) -> Result<SampleKey> {
-        let (shard, row) = self.locate(i)?;
-        let bytes = std::fs::read(&shard.keys_path).map_err(|e| Error::io(&shard.keys_path, e))?;
-        let keys: Vec<SampleKey> = serde_json::from_slice(&bytes).map_err(|e| Error::Format {
-            path: shard.keys_path.clone(),
-            message: e.to_string(),
-        })?;
-        keys.into_iter().nth(row).ok_or_else(|| {
-            Error::schema(&shard.keys_path, format!("has fewer than {} keys", row + 1))
+        self.check(i)?;
+        let c = self.index.condition;
+        let w = self.store.key(self.windows[i] as usize)?;
+        Ok(SampleKey {
+            pedestrians: self.pedestrians[i * c.np..(i + 1) * c.np]
+                .iter()
+                .map(|&p| w.pedestrians[p as usize].clone())
+                .collect(),
+            vehicles: self.vehicles[i * c.k..(i + 1) * c.k]
+                .iter()
+                .map(|&v| w.vehicles[v as usize].clone())
+                .collect(),
+            scene: w.scene,
+            start: w.start,
         })
     }
 }

@@ -64,6 +64,26 @@ pub struct VehicleTrack {
     pub boxes: Vec<Option<VehicleBox>>,
 }
 
+/// A scene reduced to what segmentation needs: each pedestrian's root (pelvis) trajectory
+/// and the vehicle tracks, on the scene's time base (see `Scene::roots`,
+/// `SceneSet::read_scene_roots`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneRoots {
+    pub id: String,
+    pub split: Option<Split>,
+    pub timestamps_us: Vec<i64>,
+    /// (pedestrian id, root position per frame or `None` where absent).
+    pub pedestrians: Vec<(String, Vec<Option<[f64; 3]>>)>,
+    pub vehicles: Vec<VehicleTrack>,
+}
+
+impl SceneRoots {
+    /// Number of frames of the time base.
+    pub fn num_frames(&self) -> usize {
+        self.timestamps_us.len()
+    }
+}
+
 /// A scene: one recording (or one synthetic episode) on a single time base.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scene {
@@ -121,6 +141,24 @@ impl Scene {
     /// Number of frames of the time base.
     pub fn num_frames(&self) -> usize {
         self.timestamps_us.len()
+    }
+
+    /// The root trajectories and vehicle tracks of the scene.
+    pub fn roots(&self) -> SceneRoots {
+        SceneRoots {
+            id: self.id.clone(),
+            split: self.split,
+            timestamps_us: self.timestamps_us.clone(),
+            pedestrians: self
+                .pedestrians
+                .iter()
+                .map(|t| {
+                    let roots = t.poses.iter().map(|p| p.map(|p| p[ROOT])).collect();
+                    (t.id.clone(), roots)
+                })
+                .collect(),
+            vehicles: self.vehicles.clone(),
+        }
     }
 
     /// Duration from first to last frame, in seconds.

@@ -6,7 +6,7 @@
 //! of every vehicle, so counts for any threshold `th` (Figure 3) need no second pass.
 
 use crate::error::{Error, Result};
-use crate::scene::Scene;
+use crate::scene::{Scene, SceneRoots};
 use crate::skeleton::ROOT;
 use kiddo::{KdTree, SquaredEuclidean};
 use serde::{Deserialize, Serialize};
@@ -162,6 +162,11 @@ impl Group {
 /// The scene must already be at the protocol's frame rate (see `resample`). A pedestrian or
 /// vehicle counts in a window only when present at every frame of it.
 pub fn scene_groups(scene: &Scene, cfg: &SegmentConfig) -> Vec<Group> {
+    root_groups(&scene.roots(), cfg)
+}
+
+/// `scene_groups` on the root trajectories alone (what `SceneSet::read_scene_roots` reads).
+pub fn root_groups(scene: &SceneRoots, cfg: &SegmentConfig) -> Vec<Group> {
     let w = cfg.protocol.window();
     let n = scene.num_frames();
     let mut out = Vec::new();
@@ -170,36 +175,53 @@ pub fn scene_groups(scene: &Scene, cfg: &SegmentConfig) -> Vec<Group> {
     }
     let mut roots: Vec<[f64; 3]> = Vec::new(); // [ped][t] flattened, present peds only
     let mut centers: Vec<[f64; 3]> = Vec::new();
-    let mut start = 0;
-    while start + w <= n {
-        let window = start..start + w;
-        // Pedestrians present throughout, with their root trajectories.
-        roots.clear();
-        let mut peds = Vec::new();
-        for (p, track) in scene.pedestrians.iter().enumerate() {
-            if track.poses[window.clone()].iter().all(Option::is_some) {
-                peds.push(p);
-                roots.extend(track.poses[window.clone()].iter().map(|x| x.unwrap()[ROOT]));
+    SCRATCH.with_borrow_mut(|scratch| {
+        let mut start = 0;
+        while start + w <= n {
+            let window = start..start + w;
+            // Pedestrians present throughout, with their root trajectories.
+            roots.clear();
+            let mut peds = Vec::new();
+            for (p, (_, track)) in scene.pedestrians.iter().enumerate() {
+                if track[window.clone()].iter().all(Option::is_some) {
+                    peds.push(p);
+                    roots.extend(track[window.clone()].iter().map(|x| x.unwrap()));
+                }
             }
-        }
-        centers.clear();
-        let mut vehs = Vec::new();
-        for (v, track) in scene.vehicles.iter().enumerate() {
-            if track.boxes[window.clone()].iter().all(Option::is_some) {
-                vehs.push(v);
-                centers.extend(
-                    track.boxes[window.clone()]
-                        .iter()
-                        .map(|b| b.unwrap().center),
+            centers.clear();
+            let mut vehs = Vec::new();
+            for (v, track) in scene.vehicles.iter().enumerate() {
+                if track.boxes[window.clone()].iter().all(Option::is_some) {
+                    vehs.push(v);
+                    centers.extend(
+                        track.boxes[window.clone()]
+                            .iter()
+                            .map(|b| b.unwrap().center),
+                    );
+                }
+            }
+            if !peds.is_empty() {
+                window_groups(
+                    start, w, &peds, &roots, &vehs, &centers, cfg, scratch, &mut out,
                 );
             }
+            start += cfg.stride;
         }
-        if !peds.is_empty() {
-            window_groups(start, w, &peds, &roots, &vehs, &centers, cfg, &mut out);
-        }
-        start += cfg.stride;
-    }
+    });
     out
+}
+
+/// Distance buffers reused from window to window and scene to scene on each thread (they
+/// are large enough that fresh ones would cost page faults every time).
+#[derive(Default)]
+struct Scratch {
+    pair: Vec<f64>,
+    to_veh: Vec<f64>,
+    nearest: Vec<f64>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -211,15 +233,46 @@ fn window_groups(
     vehs: &[usize],
     centers: &[[f64; 3]],
     cfg: &SegmentConfig,
+    scratch: &mut Scratch,
     out: &mut Vec<Group>,
 ) {
+    let np_all = peds.len();
     let traj = |i: usize| &roots[i * w..(i + 1) * w];
-    let means: Vec<[f64; 3]> = (0..peds.len()).map(|i| mean(traj(i))).collect();
-    let mut tree: KdTree<f64, 3> = KdTree::with_capacity(peds.len());
+    let means: Vec<[f64; 3]> = (0..np_all).map(|i| mean(traj(i))).collect();
+    // Distances computed once per window and shared by every group of it:
+    // pedestrian pairs [i][j][t] and vehicle to pedestrian [v][i][t]. Every entry that is
+    // read is written here first (the diagonal of `pair` is never read).
+    let Scratch {
+        pair,
+        to_veh,
+        nearest,
+    } = scratch;
+    pair.resize(np_all * np_all * w, 0.0);
+    to_veh.resize(vehs.len() * np_all * w, 0.0);
+    nearest.resize(w, 0.0);
+    for i in 0..np_all {
+        for j in i + 1..np_all {
+            for t in 0..w {
+                let d = dist(traj(i)[t], traj(j)[t]);
+                pair[(i * np_all + j) * w + t] = d;
+                pair[(j * np_all + i) * w + t] = d;
+            }
+        }
+    }
+    for k in 0..vehs.len() {
+        let c = &centers[k * w..(k + 1) * w];
+        for i in 0..np_all {
+            let row = &mut to_veh[(k * np_all + i) * w..(k * np_all + i + 1) * w];
+            for ((d, &r), &ct) in row.iter_mut().zip(traj(i)).zip(c) {
+                *d = dist(r, ct);
+            }
+        }
+    }
+    let mut tree: KdTree<f64, 3> = KdTree::with_capacity(np_all);
     for (i, m) in means.iter().enumerate() {
         tree.add(m, i as u64);
     }
-    for np in 1..=cfg.max_peds.min(peds.len()) {
+    for np in 1..=cfg.max_peds.min(np_all) {
         let mut seen: BTreeSet<Vec<usize>> = BTreeSet::new();
         for (i, m) in means.iter().enumerate() {
             // The pedestrian itself and its np − 1 nearest neighbours; ties broken by index.
@@ -237,7 +290,7 @@ fn window_groups(
             if !seen.insert(members.clone()) {
                 continue;
             }
-            let radius = group_radius(&members, w, &traj);
+            let radius = group_radius(&members, w, |i, j| &pair[(i * np_all + j) * w..][..w]);
             if radius >= cfg.group_radius {
                 continue;
             }
@@ -245,16 +298,15 @@ fn window_groups(
                 .iter()
                 .enumerate()
                 .map(|(k, &v)| {
-                    let c = &centers[k * w..(k + 1) * w];
-                    let mut sum = 0.0;
-                    for (t, &ct) in c.iter().enumerate() {
-                        let d = members
-                            .iter()
-                            .map(|&p| dist(traj(p)[t], ct))
-                            .fold(f64::INFINITY, f64::min);
-                        sum += d;
+                    // Per frame, the distance to the nearest member; then the mean.
+                    let row = |i: usize| &to_veh[(k * np_all + i) * w..][..w];
+                    nearest.copy_from_slice(row(members[0]));
+                    for &p in &members[1..] {
+                        for (n, &d) in nearest.iter_mut().zip(row(p)) {
+                            *n = n.min(d);
+                        }
                     }
-                    (v, sum / w as f64)
+                    (v, nearest.iter().sum::<f64>() / w as f64)
                 })
                 .collect();
             vd.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
@@ -269,21 +321,20 @@ fn window_groups(
 }
 
 /// R = min over t of the max pairwise root distance (paper Eq. 1); 0 for one pedestrian.
-fn group_radius<'a>(members: &[usize], w: usize, traj: &impl Fn(usize) -> &'a [[f64; 3]]) -> f64 {
+/// `pair(i, j)` gives the distances of members i and j over the window's frames.
+fn group_radius<'a>(members: &[usize], w: usize, pair: impl Fn(usize, usize) -> &'a [f64]) -> f64 {
     if members.len() < 2 {
         return 0.0;
     }
-    let mut r = f64::INFINITY;
-    for t in 0..w {
-        let mut m: f64 = 0.0;
-        for (a, &i) in members.iter().enumerate() {
-            for &j in &members[a + 1..] {
-                m = m.max(dist(traj(i)[t], traj(j)[t]));
+    let mut widest = vec![0.0f64; w];
+    for (a, &i) in members.iter().enumerate() {
+        for &j in &members[a + 1..] {
+            for (m, &d) in widest.iter_mut().zip(pair(i, j)) {
+                *m = m.max(d);
             }
         }
-        r = r.min(m);
     }
-    r
+    widest.into_iter().fold(f64::INFINITY, f64::min)
 }
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -383,6 +434,82 @@ pub fn build_sample(
     })
 }
 
+/// A sample as a reference into its window (see `samples`): pedestrians and vehicles by
+/// position in the window's stored agents.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampleRef {
+    pub condition: crate::samples::Condition,
+    pub pedestrians: Vec<u32>,
+    pub vehicles: Vec<u32>,
+    /// The normalising translation, as in `build_sample`.
+    pub offset: [f64; 3],
+}
+
+/// The windows of `scene` that hold samples at threshold `th`, each with the agents its
+/// samples use (stored once) and the samples of every condition (N_p, K ≤ `max_vehicles`)
+/// as references into it. The same samples as `build_sample` on every group and K.
+pub fn window_samples(
+    scene: &Scene,
+    groups: &[Group],
+    th: f64,
+    max_vehicles: usize,
+    protocol: &Protocol,
+) -> Vec<(crate::samples::WindowData, Vec<SampleRef>)> {
+    use crate::samples::{Condition, WindowData};
+    let mut out = Vec::new();
+    let last_obs = protocol.t_in - 1;
+    for window in groups.chunk_by(|a, b| a.start == b.start) {
+        let start = window[0].start;
+        let mut peds: Vec<usize> = window
+            .iter()
+            .flat_map(|g| g.pedestrians.iter().copied())
+            .collect();
+        peds.sort_unstable();
+        peds.dedup();
+        let mut vehs: Vec<usize> = window
+            .iter()
+            .flat_map(|g| g.selected(th).take(max_vehicles))
+            .collect();
+        vehs.sort_unstable();
+        vehs.dedup();
+        let local =
+            |all: &[usize], x: usize| all.binary_search(&x).expect("agent of the window") as u32;
+        let mut refs = Vec::new();
+        for g in window {
+            let mut offset = [0.0; 3];
+            for &p in &g.pedestrians {
+                let r =
+                    scene.pedestrians[p].poses[start + last_obs].expect("present in window")[ROOT];
+                for a in 0..3 {
+                    offset[a] += r[a] / g.pedestrians.len() as f64;
+                }
+            }
+            let pedestrians: Vec<u32> = g.pedestrians.iter().map(|&p| local(&peds, p)).collect();
+            let selected: Vec<u32> = g
+                .selected(th)
+                .take(max_vehicles)
+                .map(|v| local(&vehs, v))
+                .collect();
+            for k in 0..=selected.len() {
+                refs.push(SampleRef {
+                    condition: Condition {
+                        np: g.pedestrians.len(),
+                        k,
+                    },
+                    pedestrians: pedestrians.clone(),
+                    vehicles: selected[..k].to_vec(),
+                    offset,
+                });
+            }
+        }
+        out.push((
+            WindowData::from_scene(scene, start, protocol.window(), &peds, &vehs),
+            refs,
+        ));
+    }
+    out
+}
+
 /// Assigns every scene id to a split, by scene (never by window), with a seeded shuffle:
 /// the first `fractions[0]` of the shuffled ids go to train, the next `fractions[1]` to
 /// validation, the rest to test. The same ids and seed always give the same assignment,
@@ -471,8 +598,10 @@ pub struct SegmentSetOptions {
     pub split_fractions: [f64; 2],
     /// Replace an existing output folder.
     pub overwrite: bool,
-    /// Buffered bytes per (condition, split) before a shard is written.
+    /// Buffered bytes per split before a window shard is written.
     pub shard_bytes: usize,
+    /// Count the samples (segmentation.json) without writing them.
+    pub counts_only: bool,
 }
 
 impl Default for SegmentSetOptions {
@@ -481,24 +610,24 @@ impl Default for SegmentSetOptions {
             split_seed: 0,
             split_fractions: [0.7, 0.15],
             overwrite: false,
-            shard_bytes: 4 << 20,
+            shard_bytes: 32 << 20,
+            counts_only: false,
         }
     }
 }
 
 /// Segments every scene of `set` into the sample sets of all conditions (N_p 1..=max_peds,
 /// K 0..=max_vehicles) and splits, writing them under `out` (atomically: staged, then
-/// renamed). Scenes are processed in parallel, a bounded chunk at a time, and appended in
-/// scene order, so the output does not depend on the thread count.
+/// renamed). Scenes are processed in parallel (at most two per thread waiting to be
+/// written) and appended in scene order, so the output does not depend on the thread count.
 pub fn segment_set(
     set: &crate::format::SceneSet,
     cfg: &SegmentConfig,
     out: &std::path::Path,
     opts: &SegmentSetOptions,
 ) -> Result<SegmentationReport> {
-    use crate::samples::{Condition, SampleIndex, ShardWriter};
+    use crate::samples::{Condition, SampleIndex, SampleWriter, WINDOWS_DIR, WindowWriter};
     use crate::scene::Split;
-    use rayon::prelude::*;
     use std::collections::BTreeMap;
     cfg.validate()?;
     if set.is_empty() {
@@ -512,28 +641,39 @@ pub fn segment_set(
     let assigned = assign_splits(&ids, opts.split_seed, opts.split_fractions);
     let p = &cfg.protocol;
     let frames = p.window();
-    let mut writers: BTreeMap<(Condition, Split), ShardWriter> = BTreeMap::new();
-    for np in 1..=cfg.max_peds {
-        for k in 0..=cfg.max_vehicles {
-            for split in [Split::Train, Split::Validation, Split::Test] {
-                let c = Condition { np, k };
-                let dir = staging.path().join(c.dir_name()).join(split.as_str());
-                let index = SampleIndex {
-                    format: "vehpose-samples".into(),
-                    version: 1,
-                    condition: c,
-                    split,
-                    count: 0,
-                    frames,
-                    protocol: p.clone(),
-                    group_radius: cfg.group_radius,
-                    vehicle_radius: cfg.vehicle_radius,
-                    stride: cfg.stride,
-                    source_manifest_hash: set.manifest().content_hash.clone(),
-                    shards: Vec::new(),
-                };
-                let per_shard = (opts.shard_bytes / ((np * 45 + k * 24) * frames * 4)).max(1);
-                writers.insert((c, split), ShardWriter::new(dir, index, per_shard)?);
+    let splits = [Split::Train, Split::Validation, Split::Test];
+    let hash = &set.manifest().content_hash;
+    let mut windows: BTreeMap<Split, WindowWriter> = BTreeMap::new();
+    let mut writers: BTreeMap<(Condition, Split), SampleWriter> = BTreeMap::new();
+    if !opts.counts_only {
+        for split in splits {
+            let rel = format!("{WINDOWS_DIR}/{}", split.as_str());
+            let dir = staging.path().join(&rel);
+            windows.insert(
+                split,
+                WindowWriter::new(dir, split, frames, hash.clone(), opts.shard_bytes)?,
+            );
+            for np in 1..=cfg.max_peds {
+                for k in 0..=cfg.max_vehicles {
+                    let c = Condition { np, k };
+                    let dir = staging.path().join(c.dir_name()).join(split.as_str());
+                    let index = SampleIndex {
+                        format: "vehpose-samples".into(),
+                        version: 2,
+                        condition: c,
+                        split,
+                        count: 0,
+                        frames,
+                        protocol: p.clone(),
+                        group_radius: cfg.group_radius,
+                        vehicle_radius: cfg.vehicle_radius,
+                        stride: cfg.stride,
+                        source_manifest_hash: hash.clone(),
+                        windows: rel.clone(),
+                        file: "samples.safetensors".into(),
+                    };
+                    writers.insert((c, split), SampleWriter::new(dir, index)?);
+                }
             }
         }
     }
@@ -545,76 +685,88 @@ pub fn segment_set(
     let mut scenes_per_split: BTreeMap<String, usize> = BTreeMap::new();
     let (mut too_short, mut no_peds, mut longest) = (0usize, 0usize, 0usize);
     let resample = crate::resample::ResampleOptions::new(p.fps);
-    let chunk = (rayon::current_num_threads() * 2).max(2);
-    for first in (0..set.len()).step_by(chunk) {
-        let last = (first + chunk).min(set.len());
-        type SceneOut = (Split, usize, usize, Vec<Group>, Vec<(Condition, Sample)>);
-        let results: Vec<Result<SceneOut>> = (first..last)
-            .into_par_iter()
-            .map(|i| {
-                let scene = set.read_scene(i)?;
-                let split = scene
-                    .split
-                    .unwrap_or_else(|| assigned.get(&scene.id).copied().unwrap_or(Split::Train));
-                let scene = if needs_resampling(&scene, p.fps) {
-                    crate::resample::resample_scene(&scene, &resample)?
-                } else {
-                    scene
-                };
-                let groups = scene_groups(&scene, cfg);
-                let mut samples = Vec::new();
-                for g in &groups {
-                    for k in 0..=cfg.max_vehicles {
-                        match build_sample(&scene, g, k, cfg.vehicle_radius, p) {
-                            Some(s) => samples.push((
-                                Condition {
-                                    np: g.pedestrians.len(),
-                                    k,
-                                },
-                                s,
-                            )),
-                            None => break,
-                        }
-                    }
-                }
-                Ok((
-                    split,
-                    scene.num_frames(),
-                    scene.pedestrians.len(),
-                    groups,
-                    samples,
-                ))
-            })
-            .collect();
-        for r in results {
-            let (split, n_frames, n_peds, groups, samples) = r?;
-            *scenes_per_split
-                .entry(split.as_str().to_owned())
-                .or_default() += 1;
-            longest = longest.max(n_frames);
-            if n_frames < frames {
-                too_short += 1;
-            }
-            if n_peds == 0 {
-                no_peds += 1;
-            }
-            for g in &groups {
-                for &th in &thresholds {
-                    let sel = g.selected_count(th);
-                    for k in 0..=cfg.max_vehicles.min(sel) {
-                        *counts
-                            .entry((g.pedestrians.len(), k, split, th.to_bits()))
-                            .or_default() += 1;
-                    }
-                }
-            }
-            for (c, s) in &samples {
-                writers
-                    .get_mut(&(*c, split))
-                    .expect("writer per condition")
-                    .push(s)?;
+    type SceneOut = (
+        Split,
+        usize,
+        usize,
+        Vec<Group>,
+        Vec<(crate::samples::WindowData, Vec<SampleRef>)>,
+    );
+    let split_of = |id: &str, split: Option<Split>| {
+        split.unwrap_or_else(|| assigned.get(id).copied().unwrap_or(Split::Train))
+    };
+    let work = |i: usize| -> Result<SceneOut> {
+        if opts.counts_only {
+            // Counting needs only the root trajectories and the boxes, unless the scene has
+            // to be resampled first.
+            let roots = set.read_scene_roots(i)?;
+            if !needs_resampling(&roots.timestamps_us, p.fps) {
+                let groups = root_groups(&roots, cfg);
+                let split = split_of(&roots.id, roots.split);
+                let (frames, peds) = (roots.num_frames(), roots.pedestrians.len());
+                return Ok((split, frames, peds, groups, Vec::new()));
             }
         }
+        let scene = set.read_scene(i)?;
+        let split = split_of(&scene.id, scene.split);
+        let scene = if needs_resampling(&scene.timestamps_us, p.fps) {
+            crate::resample::resample_scene(&scene, &resample)?
+        } else {
+            scene
+        };
+        let groups = scene_groups(&scene, cfg);
+        let samples = if opts.counts_only {
+            Vec::new()
+        } else {
+            window_samples(&scene, &groups, cfg.vehicle_radius, cfg.max_vehicles, p)
+        };
+        Ok((
+            split,
+            scene.num_frames(),
+            scene.pedestrians.len(),
+            groups,
+            samples,
+        ))
+    };
+    let threads = rayon::current_num_threads();
+    crate::parallel::ordered_map(set.len(), threads, 2 * threads, work, |r| {
+        let (split, n_frames, n_peds, groups, samples) = r?;
+        *scenes_per_split
+            .entry(split.as_str().to_owned())
+            .or_default() += 1;
+        longest = longest.max(n_frames);
+        if n_frames < frames {
+            too_short += 1;
+        }
+        if n_peds == 0 {
+            no_peds += 1;
+        }
+        for g in &groups {
+            for &th in &thresholds {
+                let sel = g.selected_count(th);
+                for k in 0..=cfg.max_vehicles.min(sel) {
+                    *counts
+                        .entry((g.pedestrians.len(), k, split, th.to_bits()))
+                        .or_default() += 1;
+                }
+            }
+        }
+        for (window, refs) in samples {
+            let id = windows
+                .get_mut(&split)
+                .expect("store per split")
+                .push(window)?;
+            for r in refs {
+                writers
+                    .get_mut(&(r.condition, split))
+                    .expect("writer per condition")
+                    .push(id, &r.pedestrians, &r.vehicles, r.offset)?;
+            }
+        }
+        Ok(())
+    })?;
+    for (_, w) in std::mem::take(&mut windows) {
+        w.finish()?;
     }
     for (_, w) in std::mem::take(&mut writers) {
         w.finish()?;
@@ -675,10 +827,9 @@ pub fn segment_set(
 }
 
 /// Whether a scene's time base differs from a regular grid at `fps` (then it is resampled).
-fn needs_resampling(scene: &Scene, fps: f64) -> bool {
+fn needs_resampling(timestamps_us: &[i64], fps: f64) -> bool {
     let step = 1e6 / fps;
-    scene
-        .timestamps_us
+    timestamps_us
         .windows(2)
         .any(|w| ((w[1] - w[0]) as f64 - step).abs() > 1.0)
 }

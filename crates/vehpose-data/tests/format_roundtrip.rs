@@ -220,6 +220,20 @@ fn one_scene_reads_alone() {
 }
 
 #[test]
+fn root_only_reads_keep_roots_boxes_and_presence() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("set");
+    let input = scenes();
+    write_scenes(&dir, &input, opts(3)).unwrap();
+    let set = SceneSet::open(&dir).unwrap();
+    for (i, want) in input.iter().enumerate() {
+        let got = set.read_scene_roots(i).unwrap();
+        assert_eq!(got, want.roots(), "scene {i}");
+        assert_eq!(got.pedestrians.len(), want.pedestrians.len());
+    }
+}
+
+#[test]
 fn concurrent_writer_and_missing_shard() {
     let tmp = tempfile::tempdir().unwrap();
     let input = scenes();

@@ -7,8 +7,8 @@ use vehpose_data::geometry::VehicleBox;
 use vehpose_data::samples::{Condition, SampleSet};
 use vehpose_data::scene::{PedestrianTrack, Scene, Split, VehicleTrack};
 use vehpose_data::segment::{
-    Protocol, SegmentConfig, SegmentSetOptions, read_report, segment_set, table1_csv,
-    table1_markdown,
+    Protocol, SegmentConfig, SegmentSetOptions, build_sample, read_report, scene_groups,
+    segment_set, table1_csv, table1_markdown,
 };
 use vehpose_data::skeleton::Pose;
 
@@ -138,6 +138,28 @@ fn samples_are_written_read_back_and_counted() {
                     let key = s.key(i).unwrap();
                     assert_eq!(key.pedestrians.len(), np);
                     assert_eq!(key.vehicles.len(), k);
+                    // The sample built from the window store is the one `build_sample`
+                    // makes from the scene directly.
+                    let sc = scenes.iter().find(|x| x.id == key.scene).unwrap();
+                    let ids = |g: &vehpose_data::segment::Group| -> Vec<String> {
+                        g.pedestrians
+                            .iter()
+                            .map(|&p| sc.pedestrians[p].id.clone())
+                            .collect()
+                    };
+                    let groups = scene_groups(sc, &cfg());
+                    let g = groups
+                        .iter()
+                        .find(|g| g.start == key.start && ids(g) == key.pedestrians)
+                        .unwrap();
+                    let want = build_sample(sc, g, k, 15.0, &tiny()).unwrap();
+                    assert_eq!(want.vehicles, key.vehicles);
+                    assert_eq!(want.offset, d.offset);
+                    let close = |a: &[f32], b: &[f32]| {
+                        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-5)
+                    };
+                    assert!(close(&want.poses, &d.poses), "poses of sample {i}");
+                    assert!(close(&want.corners, &d.corners), "corners of sample {i}");
                 }
                 if s.len() >= 2 {
                     let b = s.batch(&[1, 0]).unwrap();
@@ -152,6 +174,86 @@ fn samples_are_written_read_back_and_counted() {
     assert!(md.contains("| K \\ N_p |") && md.contains(" + "), "{md}");
     let csv = table1_csv(&report);
     assert_eq!(csv.lines().count(), 1 + 3 * 3);
+}
+
+#[test]
+fn counting_only_gives_the_same_report_and_writes_no_samples() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenes: Vec<Scene> = (0..4)
+        .map(|i| {
+            scene(
+                &format!("s{i}"),
+                12,
+                &[0.0, 1.0, 2.5, 30.0],
+                &[3.0, 12.0, 40.0],
+            )
+        })
+        .collect();
+    let dir = tmp.path().join("scenes");
+    write_scenes(&dir, &scenes, WriteOptions::default()).unwrap();
+    let set = SceneSet::open(&dir).unwrap();
+    let full = segment_set(
+        &set,
+        &cfg(),
+        &tmp.path().join("full"),
+        &SegmentSetOptions::default(),
+    )
+    .unwrap();
+    let opts = SegmentSetOptions {
+        counts_only: true,
+        ..SegmentSetOptions::default()
+    };
+    let counted = segment_set(&set, &cfg(), &tmp.path().join("counted"), &opts).unwrap();
+    assert_eq!(full, counted);
+    assert!(full.counts.iter().any(|c| c.count > 0));
+    let names: Vec<String> = std::fs::read_dir(tmp.path().join("counted"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["segmentation.json"]);
+}
+
+#[test]
+fn damaged_sample_sets_give_errors_that_name_the_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenes: Vec<Scene> = (0..2)
+        .map(|i| scene(&format!("s{i}"), 12, &[0.0, 1.0], &[3.0]))
+        .collect();
+    let dir = tmp.path().join("scenes");
+    write_scenes(&dir, &scenes, WriteOptions::default()).unwrap();
+    let set = SceneSet::open(&dir).unwrap();
+    let out = tmp.path().join("samples");
+    let opts = SegmentSetOptions {
+        split_fractions: [1.0, 0.0],
+        ..SegmentSetOptions::default()
+    };
+    segment_set(&set, &cfg(), &out, &opts).unwrap();
+    let c = Condition { np: 2, k: 1 };
+    let n = SampleSet::open(&out, c, Split::Train).unwrap().len();
+    assert!(n > 0);
+    // An index that claims more samples than its file holds.
+    let index = out.join("np2_k1/train/index.json");
+    let text = std::fs::read_to_string(&index).unwrap();
+    let bad = text.replace(&format!("\"count\": {n}"), &format!("\"count\": {}", n + 1));
+    assert_ne!(bad, text);
+    std::fs::write(&index, bad).unwrap();
+    let e = SampleSet::open(&out, c, Split::Train)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("samples.safetensors") && e.contains("window"),
+        "{e}"
+    );
+    std::fs::write(&index, &text).unwrap();
+    // A window store whose shard is missing.
+    let shard = out.join("windows/train/shard-00000.safetensors");
+    std::fs::remove_file(&shard).unwrap();
+    let e = SampleSet::open(&out, c, Split::Train)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("shard-00000.safetensors"), "{e}");
 }
 
 #[test]

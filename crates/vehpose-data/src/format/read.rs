@@ -11,8 +11,8 @@ use super::schema::{
 };
 use crate::error::{Error, Result};
 use crate::geometry::VehicleBox;
-use crate::scene::{PedestrianTrack, Scene, US_PER_S, VehicleTrack};
-use crate::skeleton::{NUM_JOINTS, Pose};
+use crate::scene::{PedestrianTrack, Scene, SceneRoots, US_PER_S, VehicleTrack};
+use crate::skeleton::{NUM_JOINTS, Pose, ROOT};
 use arrow::array::{Array, ArrayRef, AsArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use arrow::compute::cast;
 use arrow::datatypes::{DataType, Float64Type, Int64Type};
@@ -291,58 +291,63 @@ impl SceneSet {
                 let loaded = set.load(fi)?.clone();
                 let path = set.files[fi].path.clone();
                 for rg in 0..loaded.row_offsets.len() {
-                    set.for_each_batch(fi, rg, true, |batch, first_row| {
-                        let keys = KeyColumns::of(&path, batch, t != 2)?;
-                        for r in 0..batch.num_rows() {
-                            let row = first_row + r as u64;
-                            let sid = keys.scene(&path, r, row)?;
-                            let k = match index.get(sid) {
-                                Some(&k) => k,
-                                None => {
-                                    index.insert(sid.to_string(), scenes.len());
-                                    order.push(sid.to_string());
-                                    scenes.push(ScanScene::default());
-                                    scenes.len() - 1
+                    set.for_each_batch(
+                        fi,
+                        rg,
+                        Some(loaded.layout.key_columns()),
+                        |batch, first_row| {
+                            let keys = KeyColumns::of(&path, batch, t != 2)?;
+                            for r in 0..batch.num_rows() {
+                                let row = first_row + r as u64;
+                                let sid = keys.scene(&path, r, row)?;
+                                let k = match index.get(sid) {
+                                    Some(&k) => k,
+                                    None => {
+                                        index.insert(sid.to_string(), scenes.len());
+                                        order.push(sid.to_string());
+                                        scenes.push(ScanScene::default());
+                                        scenes.len() - 1
+                                    }
+                                };
+                                let s = &mut scenes[k];
+                                let ts = keys.time(&path, r, row, sid)?;
+                                let parts = &mut s.loc.parts[t];
+                                if parts.last() != Some(&(fi, rg)) {
+                                    parts.push((fi, rg));
                                 }
-                            };
-                            let s = &mut scenes[k];
-                            let ts = keys.time(&path, r, row, sid)?;
-                            let parts = &mut s.loc.parts[t];
-                            if parts.last() != Some(&(fi, rg)) {
-                                parts.push((fi, rg));
-                            }
-                            if t == 2 {
-                                if let Some(&prev) = s.frames.last()
-                                    && ts <= prev
-                                {
-                                    return Err(Error::record(
-                                        &path,
-                                        format!("row {row} (scene {sid:?}, timestamp_us {ts})"),
-                                        format!(
-                                            "frame timestamps of a scene must be strictly \
+                                if t == 2 {
+                                    if let Some(&prev) = s.frames.last()
+                                        && ts <= prev
+                                    {
+                                        return Err(Error::record(
+                                            &path,
+                                            format!("row {row} (scene {sid:?}, timestamp_us {ts})"),
+                                            format!(
+                                                "frame timestamps of a scene must be strictly \
                                              increasing, but {ts} follows {prev}{}",
-                                            if ts == prev { " (duplicate)" } else { "" }
-                                        ),
-                                    ));
-                                }
-                                s.frames.push(ts);
-                            } else {
-                                let agent = keys.agent(&path, r, row, sid)?;
-                                if !s.agents[t].contains(agent) {
-                                    s.agents[t].insert(agent.to_string());
-                                }
-                                if !has_frames {
-                                    s.times.insert(ts);
+                                                if ts == prev { " (duplicate)" } else { "" }
+                                            ),
+                                        ));
+                                    }
+                                    s.frames.push(ts);
+                                } else {
+                                    let agent = keys.agent(&path, r, row, sid)?;
+                                    if !s.agents[t].contains(agent) {
+                                        s.agents[t].insert(agent.to_string());
+                                    }
+                                    if !has_frames {
+                                        s.times.insert(ts);
+                                    }
                                 }
                             }
-                        }
-                        match t {
-                            0 => counts.pedestrian_rows += batch.num_rows() as u64,
-                            1 => counts.vehicle_rows += batch.num_rows() as u64,
-                            _ => {}
-                        }
-                        Ok(())
-                    })?;
+                            match t {
+                                0 => counts.pedestrian_rows += batch.num_rows() as u64,
+                                1 => counts.vehicle_rows += batch.num_rows() as u64,
+                                _ => {}
+                            }
+                            Ok(())
+                        },
+                    )?;
                 }
             }
         }
@@ -432,6 +437,50 @@ impl SceneSet {
     /// Reads scene `i` alone (its row groups only: memory bounded by the scene), checking
     /// every row.
     pub fn read_scene(&self, i: usize) -> Result<Scene> {
+        let (entry, acc) = self.read_scene_acc::<Pose>(i, false)?;
+        self.finish_scene(entry, &self.locations[i], acc)
+    }
+
+    /// Reads scene `i` with only the root (pelvis) trajectory of each pedestrian: just the
+    /// key, root and box columns are read and checked (a 15× smaller read where only root
+    /// trajectories matter, as for counting segments). Files with a `joints` list column are
+    /// read whole.
+    pub fn read_scene_roots(&self, i: usize) -> Result<SceneRoots> {
+        let (entry, acc) = self.read_scene_acc::<[f64; 3]>(i, true)?;
+        if self.native && acc.peds.list.len() != entry.pedestrians {
+            return Err(fmt_err(
+                &self.dir.join(MANIFEST_FILE),
+                format!(
+                    "scene {:?} should have {} pedestrian tracks, but its files hold {}",
+                    entry.id,
+                    entry.pedestrians,
+                    acc.peds.list.len()
+                ),
+            ));
+        }
+        Ok(SceneRoots {
+            id: entry.id.clone(),
+            split: entry.split,
+            timestamps_us: acc.time_base,
+            pedestrians: acc.peds.list.into_iter().map(|a| (a.id, a.slots)).collect(),
+            vehicles: acc
+                .vehs
+                .list
+                .into_iter()
+                .map(|a| VehicleTrack {
+                    id: a.id,
+                    category: a.category,
+                    boxes: a.slots,
+                })
+                .collect(),
+        })
+    }
+
+    fn read_scene_acc<P: PedValue>(
+        &self,
+        i: usize,
+        roots_only: bool,
+    ) -> Result<(&SceneEntry, SceneAcc<P>)> {
         let entry = self.manifest.scenes.get(i).ok_or_else(|| {
             Error::Invalid(format!(
                 "scene index {i} out of range ({} scenes)",
@@ -450,11 +499,10 @@ impl SceneSet {
         };
         for t in 0..2 {
             for &(fi, rg) in &loc.parts[t] {
-                self.decode_row_group(fi, rg, &router, &mut accs)?;
+                self.decode_row_group(fi, rg, &router, &mut accs, roots_only)?;
             }
         }
-        let acc = accs.pop().expect("one accumulator");
-        self.finish_scene(entry, loc, acc)
+        Ok((entry, accs.pop().expect("one accumulator")))
     }
 
     /// Reads every scene, in set order (scenes in parallel for a native set; one pass over
@@ -466,7 +514,7 @@ impl SceneSet {
                 .map(|i| self.read_scene(i))
                 .collect();
         }
-        let mut accs: Vec<SceneAcc> = self
+        let mut accs: Vec<SceneAcc<Pose>> = self
             .locations
             .iter()
             .map(|l| SceneAcc::new(l.time_base.clone().unwrap_or_default()))
@@ -487,7 +535,7 @@ impl SceneSet {
             }
             let groups = self.load(fi)?.row_offsets.len();
             for rg in 0..groups {
-                self.decode_row_group(fi, rg, &router, &mut accs)?;
+                self.decode_row_group(fi, rg, &router, &mut accs, false)?;
             }
         }
         accs.into_iter()
@@ -533,12 +581,12 @@ impl SceneSet {
     }
 
     /// Calls `f(batch, index of the batch's first row in the file)` for each batch of row
-    /// group `rg` of file `fi`; `keys_only` reads just the key columns.
+    /// group `rg` of file `fi`; `columns` (file column indices) reads just those.
     fn for_each_batch(
         &self,
         fi: usize,
         rg: usize,
-        keys_only: bool,
+        columns: Option<Vec<usize>>,
         mut f: impl FnMut(&RecordBatch, u64) -> Result<()>,
     ) -> Result<()> {
         let loaded = self.load(fi)?;
@@ -557,9 +605,8 @@ impl SceneSet {
             ParquetRecordBatchReaderBuilder::new_with_metadata(file, loaded.meta.clone())
                 .with_row_groups(vec![rg])
                 .with_batch_size(BATCH_ROWS);
-        if keys_only {
-            let mask =
-                ProjectionMask::roots(loaded.meta.parquet_schema(), loaded.layout.key_columns());
+        if let Some(columns) = columns {
+            let mask = ProjectionMask::roots(loaded.meta.parquet_schema(), columns);
             builder = builder.with_projection(mask);
         }
         let reader = builder.build().map_err(|e| fmt_err(path, e))?;
@@ -577,7 +624,7 @@ impl SceneSet {
         let mut out = Vec::with_capacity(entry.frames);
         for &(fi, rg) in &loc.parts[2] {
             let path = &self.files[fi].path;
-            self.for_each_batch(fi, rg, false, |batch, first_row| {
+            self.for_each_batch(fi, rg, None, |batch, first_row| {
                 let keys = KeyColumns::of(path, batch, false)?;
                 for r in 0..batch.num_rows() {
                     let row = first_row + r as u64;
@@ -607,19 +654,37 @@ impl SceneSet {
         Ok(out)
     }
 
-    /// Decodes row group `rg` of pedestrians/vehicles file `fi` into the accumulators.
-    fn decode_row_group(
+    /// Decodes row group `rg` of pedestrians/vehicles file `fi` into the accumulators;
+    /// `roots_only` reads just the root joint's columns of a flat pedestrian table and puts
+    /// the root at every joint.
+    fn decode_row_group<P: PedValue>(
         &self,
         fi: usize,
         rg: usize,
         router: &Router<'_>,
-        accs: &mut [SceneAcc],
+        accs: &mut [SceneAcc<P>],
+        roots_only: bool,
     ) -> Result<()> {
         let table = self.files[fi].table;
         let path = &self.files[fi].path;
-        let layout = self.load(fi)?.layout.clone();
+        let mut layout = self.load(fi)?.layout.clone();
+        let mut columns = None;
+        if roots_only
+            && table == Table::Pedestrians
+            && let Some(JointColumns::Flat(idx)) = &layout.joints
+        {
+            let root = &idx[ROOT * 3..ROOT * 3 + 3];
+            let mut selected = layout.key_columns();
+            selected.extend_from_slice(root);
+            selected.sort_unstable();
+            selected.dedup();
+            // Column positions in the projected batch.
+            let pos = |c: usize| selected.binary_search(&c).expect("selected column");
+            layout.joints = Some(JointColumns::Flat(root.iter().map(|&c| pos(c)).collect()));
+            columns = Some(selected);
+        }
         let frames_path = self.frames_hint(fi);
-        self.for_each_batch(fi, rg, false, |batch, first_row| match table {
+        self.for_each_batch(fi, rg, columns, |batch, first_row| match table {
             Table::Pedestrians => {
                 decode_pedestrians(path, &frames_path, &layout, batch, first_row, router, accs)
             }
@@ -643,7 +708,12 @@ impl SceneSet {
     }
 
     /// Turns an accumulator into the scene, checking it against the manifest entry.
-    fn finish_scene(&self, entry: &SceneEntry, loc: &Location, acc: SceneAcc) -> Result<Scene> {
+    fn finish_scene(
+        &self,
+        entry: &SceneEntry,
+        loc: &Location,
+        acc: SceneAcc<Pose>,
+    ) -> Result<Scene> {
         let scene = Scene {
             id: entry.id.clone(),
             source: entry.source.clone(),
@@ -851,14 +921,38 @@ impl<T: Clone> Agents<T> {
     }
 }
 
-/// One scene being read.
-struct SceneAcc {
+/// One scene being read, with pedestrian rows decoded into `P`.
+struct SceneAcc<P> {
     time_base: Vec<i64>,
-    peds: Agents<Pose>,
+    peds: Agents<P>,
     vehs: Agents<VehicleBox>,
 }
 
-impl SceneAcc {
+/// What a pedestrian row is decoded into: a whole pose, or its root joint only.
+trait PedValue: Clone {
+    /// Values used per row: the first `VALUES` of the row's joint values (the root joint's
+    /// come first).
+    const VALUES: usize;
+    fn from_values(v: &[f64; POSE_VALUES]) -> Self;
+}
+
+const _: () = assert!(ROOT == 0, "the root joint's columns come first");
+
+impl PedValue for Pose {
+    const VALUES: usize = POSE_VALUES;
+    fn from_values(v: &[f64; POSE_VALUES]) -> Self {
+        std::array::from_fn(|j| [v[3 * j], v[3 * j + 1], v[3 * j + 2]])
+    }
+}
+
+impl PedValue for [f64; 3] {
+    const VALUES: usize = 3;
+    fn from_values(v: &[f64; POSE_VALUES]) -> Self {
+        [v[0], v[1], v[2]]
+    }
+}
+
+impl<P: PedValue> SceneAcc<P> {
     fn new(time_base: Vec<i64>) -> Self {
         SceneAcc {
             time_base,
@@ -954,9 +1048,10 @@ fn float64s(path: &Path, name: &str, a: &ArrayRef) -> Result<Float64Array> {
     Ok(c.as_primitive::<Float64Type>().clone())
 }
 
-/// Checks one row's values (named by `name(k)`): all null → `None` (absent), some null →
-/// error naming the first, any NaN/infinite → error naming it.
+/// Checks one row's first `n` values (named by `name(k)`): all null → `None` (absent), some
+/// null → error naming the first, any NaN/infinite → error naming it.
 fn complete_row<const N: usize>(
+    n: usize,
     get: impl Fn(usize) -> Option<f64>,
     name: &dyn Fn(usize) -> String,
     path: &Path,
@@ -966,7 +1061,7 @@ fn complete_row<const N: usize>(
     let mut out = [0.0; N];
     let mut first_null = None;
     let mut nulls = 0;
-    for (k, slot) in out.iter_mut().enumerate() {
+    for (k, slot) in out[..n].iter_mut().enumerate() {
         match get(k) {
             Some(v) => *slot = v,
             None => {
@@ -975,7 +1070,7 @@ fn complete_row<const N: usize>(
             }
         }
     }
-    if nulls == N {
+    if nulls == n {
         return Ok(None);
     }
     if let Some(k) = first_null {
@@ -986,13 +1081,13 @@ fn complete_row<const N: usize>(
                 "{} is null but {} other value{} of the row {} set: a {what} is either complete \
                  or absent (all values null)",
                 name(k),
-                N - nulls,
-                if N - nulls == 1 { "" } else { "s" },
-                if N - nulls == 1 { "is" } else { "are" },
+                n - nulls,
+                if n - nulls == 1 { "" } else { "s" },
+                if n - nulls == 1 { "is" } else { "are" },
             ),
         ));
     }
-    if let Some(k) = out.iter().position(|v| !v.is_finite()) {
+    if let Some(k) = out[..n].iter().position(|v| !v.is_finite()) {
         return Err(non_finite(path, record, &name(k), out[k]));
     }
     Ok(Some(out))
@@ -1073,14 +1168,14 @@ fn record_of(row: u64, sid: &str, agent: &str, ts: i64) -> String {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn decode_pedestrians(
+fn decode_pedestrians<P: PedValue>(
     path: &Path,
     frames_hint: &str,
     layout: &Layout,
     batch: &RecordBatch,
     first_row: u64,
     router: &Router<'_>,
-    accs: &mut [SceneAcc],
+    accs: &mut [SceneAcc<P>],
 ) -> Result<()> {
     let keys = KeyColumns::of(path, batch, true)?;
     let joints = joint_data(
@@ -1104,8 +1199,11 @@ fn decode_pedestrians(
         let record = || record_of(row, sid, agent, ts);
         let values: Option<[f64; POSE_VALUES]> = match &joints {
             JointData::Flat(cols) if !flat_nulls => {
-                let v: [f64; POSE_VALUES] = std::array::from_fn(|c| cols[c].values()[r]);
-                if let Some(c) = v.iter().position(|x| !x.is_finite()) {
+                let mut v = [0.0; POSE_VALUES];
+                for (x, col) in v.iter_mut().zip(cols) {
+                    *x = col.values()[r];
+                }
+                if let Some(c) = v[..P::VALUES].iter().position(|x| !x.is_finite()) {
                     return Err(non_finite(
                         path,
                         &record,
@@ -1116,6 +1214,7 @@ fn decode_pedestrians(
                 Some(v)
             }
             JointData::Flat(cols) => complete_row(
+                P::VALUES,
                 |c| get(&cols[c], r),
                 &|c| format!("column `{}`", JOINT_COLUMNS[c]),
                 path,
@@ -1136,6 +1235,7 @@ fn decode_pedestrians(
                         ));
                     }
                     complete_row(
+                        P::VALUES,
                         |c| get(values, start + c),
                         &|c| format!("column `{JOINTS_LIST}` value {c} ({})", JOINT_COLUMNS[c]),
                         path,
@@ -1150,25 +1250,21 @@ fn decode_pedestrians(
             acc.peds
                 .place(&acc.time_base, agent, ts, row, path, &record, frames_hint)?;
         if let Some(v) = values {
-            let mut pose: Pose = [[0.0; 3]; NUM_JOINTS];
-            for (j, p) in pose.iter_mut().enumerate() {
-                p.copy_from_slice(&v[j * 3..j * 3 + 3]);
-            }
-            a.slots[frame] = Some(pose);
+            a.slots[frame] = Some(P::from_values(&v));
         }
     }
     Ok(())
 }
 
 #[allow(clippy::too_many_arguments)]
-fn decode_vehicles(
+fn decode_vehicles<P>(
     path: &Path,
     frames_hint: &str,
     layout: &Layout,
     batch: &RecordBatch,
     first_row: u64,
     router: &Router<'_>,
-    accs: &mut [SceneAcc],
+    accs: &mut [SceneAcc<P>],
 ) -> Result<()> {
     let keys = KeyColumns::of(path, batch, true)?;
     let category = layout
@@ -1191,6 +1287,7 @@ fn decode_vehicles(
         let ts = keys.time(path, r, row, sid)?;
         let record = || record_of(row, sid, agent, ts);
         let values: Option<[f64; 7]> = complete_row(
+            7,
             |c| get(&cols[c], r),
             &|c| format!("column `{}`", BOX_COLUMNS[c]),
             path,
