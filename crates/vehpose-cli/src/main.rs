@@ -13,10 +13,20 @@ use vehpose_data::segment::{
 };
 use vehpose_data::synth::{SynthConfig, generate_set};
 
-// Scenes are read into many short-lived buffers of a few hundred KiB; glibc's allocator maps
-// and unmaps each of them (page faults dominated the segmentation's system time).
+// Scenes are read into many short-lived buffers of a few hundred KiB, and training makes
+// tensors of up to a GiB every step; glibc's allocator maps and unmaps each of them, and the
+// page faults cost more than the work (see `keep_freed_memory`).
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+/// Tells mimalloc to keep freed memory committed (its `purge_delay` option, number 15 of
+/// `mi_option_t` in mimalloc 2 and 3, set to -1), so that the next buffer of the same size
+/// reuses those pages instead of faulting in fresh zeroed ones.
+fn keep_freed_memory() {
+    const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+    // SAFETY: setting an allocator option is allowed at any time.
+    unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, -1) };
+}
 
 /// Vehicle-conditioned 3D pedestrian pose forecasting.
 #[derive(Parser, Debug)]
@@ -41,6 +51,8 @@ enum Command {
     Segment(SegmentArgs),
     /// Print and write the paper's Table 1 and draw its Figure 3 from a sample folder.
     Stats(StatsArgs),
+    /// Print the architecture summary and parameter count of the network variants (paper §3).
+    Model(ModelArgs),
     /// The main job on built-in synthetic data (today: synth → inspect → segment → stats).
     Demo(DemoArgs),
 }
@@ -119,6 +131,22 @@ struct ResampleArgs {
 }
 
 #[derive(Args, Debug)]
+struct ModelArgs {
+    /// Variant: tbiformer, vehicle-center, no-trpe, full, or all.
+    #[arg(long, default_value = "all")]
+    variant: String,
+    /// Protocol lengths: `paper` (50 → 25 frames) or `native10hz` (20 → 10).
+    #[arg(long, default_value = "paper")]
+    protocol: String,
+    /// Vehicle corner groups B_V: 1, 2, 4, 6, 8 or 12 (vehicle branch only).
+    #[arg(long, default_value_t = 12)]
+    groups: usize,
+    /// A model configuration (JSON, as saved beside a checkpoint) instead of the above.
+    #[arg(long, conflicts_with_all = ["variant", "protocol", "groups"])]
+    config: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
 struct DemoArgs {
     /// Working folder for the demo's outputs.
     #[arg(long, default_value = "out/demo")]
@@ -129,6 +157,7 @@ struct DemoArgs {
 }
 
 fn main() {
+    keep_freed_memory();
     let cli = Cli::parse();
     init_logging(cli.verbose);
     if let Err(e) = run(cli) {
@@ -159,6 +188,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Resample(a) => resample(&a),
         Command::Segment(a) => segment(&a),
         Command::Stats(a) => stats(&a),
+        Command::Model(a) => model(&a),
         Command::Demo(a) => demo(&a),
     }
 }
@@ -351,6 +381,53 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = path.with_extension("partial");
     std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+fn model(a: &ModelArgs) -> Result<()> {
+    use vehpose_model::{ModelConfig, Variant};
+    let configs: Vec<ModelConfig> = if let Some(path) = &a.config {
+        let cfg = ModelConfig::load(path).with_context(|| format!("reading {}", path.display()))?;
+        vec![cfg]
+    } else {
+        let variants: Vec<Variant> = if a.variant == "all" {
+            Variant::ALL.to_vec()
+        } else {
+            match Variant::from_name(&a.variant) {
+                Some(v) => vec![v],
+                None => bail!(
+                    "unknown variant {:?}: use one of {}, or all",
+                    a.variant,
+                    Variant::ALL.map(Variant::name).join(", ")
+                ),
+            }
+        };
+        let Some(grouping) = vehpose_data::CornerGrouping::from_count(a.groups) else {
+            bail!("--groups must be 1, 2, 4, 6, 8 or 12, got {}", a.groups);
+        };
+        variants
+            .into_iter()
+            .map(|v| {
+                let base = match a.protocol.as_str() {
+                    "paper" => Ok(ModelConfig::paper(v)),
+                    "native10hz" => Ok(ModelConfig::native(v)),
+                    other => Err(anyhow::anyhow!(
+                        "unknown protocol {other:?}: use `paper` or `native10hz`"
+                    )),
+                }?;
+                Ok(ModelConfig { grouping, ..base })
+            })
+            .collect::<Result<_>>()?
+    };
+    for (i, cfg) in configs.iter().enumerate() {
+        if let Err(e) = cfg.validate() {
+            bail!("invalid model configuration: {e}");
+        }
+        if i > 0 {
+            println!();
+        }
+        print!("{}", vehpose_model::summary::summary_for(cfg));
+    }
     Ok(())
 }
 

@@ -157,3 +157,25 @@ fn demo_quick_runs() {
     assert!(o.status.success(), "{}", text(&o));
     assert!(out.join("scenes").join("manifest.json").is_file());
 }
+
+#[test]
+fn model_prints_each_variant_and_its_parameter_count() {
+    let o = vehpose(&["model"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let t = text(&o);
+    for (name, params) in [
+        ("tbiformer", 1_336_037),
+        ("vehicle-center", 1_340_005),
+        ("no-trpe", 1_422_821),
+        ("full", 1_424_101),
+    ] {
+        assert!(t.contains(&format!("variant: {name}\n")), "{t}");
+        assert!(t.contains(&format!("parameters: {params}\n")), "{t}");
+    }
+    let o = vehpose(&["model", "--variant", "full", "--groups", "5"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("--groups"), "{}", text(&o));
+    let o = vehpose(&["model", "--variant", "transformer"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("unknown variant"), "{}", text(&o));
+}

@@ -6,6 +6,12 @@
 
 use std::time::Instant;
 
+// As in the `vehpose` binary: mimalloc, keeping freed memory committed (option 15,
+// `purge_delay`, = -1), so that each step's large tensors reuse pages instead of faulting in
+// fresh zeroed ones (page faults took 80 % of the step's time with glibc's allocator).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use burn::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -44,6 +50,8 @@ fn median(mut f: impl FnMut(), reps: usize, warmup: usize) -> f64 {
 }
 
 fn main() {
+    // SAFETY: setting an allocator option is allowed at any time.
+    unsafe { libmimalloc_sys::mi_option_set(15, -1) };
     let args: Vec<String> = std::env::args().collect();
     let variant = args
         .get(1)

@@ -262,7 +262,7 @@ impl Batch {
             }
             // Vehicles.
             let mut vcenters = Vec::with_capacity(k_n);
-            for k in 0..k_n {
+            for (k, &veh_id) in veh_ids.iter().enumerate().take(k_n) {
                 let base = (s * raw.vehicles + k) * t_in * C3;
                 let v: Vec<f64> = raw.boxes[base..base + t_in * C3]
                     .iter()
@@ -293,7 +293,7 @@ impl Batch {
                             .collect();
                         push_windows(&seq, 3, kernel, l_n, &mut veh_windows);
                     }
-                    let code = ie(veh_ids[k]);
+                    let code = ie(veh_id);
                     for g in 0..g_n {
                         for (l, tp) in tpe.iter().enumerate() {
                             let tok = ((s * k_n + k) * g_n + g) * l_n + l;

@@ -185,7 +185,7 @@ impl ModelConfig {
                 self.n_in()
             ));
         }
-        if self.heads == 0 || self.d_model % self.heads != 0 {
+        if self.heads == 0 || !self.d_model.is_multiple_of(self.heads) {
             return Err("d_model must be a multiple of heads".into());
         }
         if !(0.0..1.0).contains(&self.dropout) {

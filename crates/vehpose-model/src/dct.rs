@@ -89,7 +89,8 @@ impl DctMatrix {
 
 /// The cached DCT matrix for `(n, keep)`.
 pub fn dct_matrix(n: usize, keep: usize) -> Arc<DctMatrix> {
-    static CACHE: OnceLock<Mutex<HashMap<(usize, usize), Arc<DctMatrix>>>> = OnceLock::new();
+    type Cache = Mutex<HashMap<(usize, usize), Arc<DctMatrix>>>;
+    static CACHE: OnceLock<Cache> = OnceLock::new();
     let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
     let mut guard = cache.lock().expect("DCT cache poisoned");
     guard

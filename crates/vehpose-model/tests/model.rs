@@ -198,10 +198,10 @@ fn positions_are_last_pose_plus_cumulative_displacements() {
         let last = &d.peds[(p * t_in + t_in - 1) * 45..(p * t_in + t_in) * 45];
         let mut acc = last.to_vec();
         for t in 0..cfg.t_out {
-            for c in 0..45 {
+            for (c, a) in acc.iter_mut().enumerate() {
                 let i = (p * cfg.t_out + t) * 45 + c;
-                acc[c] += disp[i];
-                assert!((acc[c] - pos[i]).abs() < 1e-4);
+                *a += disp[i];
+                assert!((*a - pos[i]).abs() < 1e-4);
             }
         }
     }
