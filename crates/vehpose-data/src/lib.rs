@@ -15,6 +15,7 @@ pub use scene::{PedestrianTrack, Scene, Split, VehicleTrack};
 pub use skeleton::{BONES, BodyPart, JOINT_NAMES, Joint, NUM_JOINTS, Pose};
 pub mod format;
 pub mod inspect;
+pub mod metrics;
 pub mod resample;
 pub mod samples;
 pub mod segment;

@@ -1,0 +1,336 @@
+//! Forecast metrics of the paper's evaluation (§4.3, SPEC §7) and the two baselines that
+//! are always reported beside the models.
+//!
+//! At each horizon frame `h` (1-based: frame 5 is the fifth predicted frame, 0.2 s at
+//! 25 fps, compared with the fifth ground-truth future frame; the reference script compared
+//! it with the fourth), in millimetres:
+//! - **JPE** (MPJPE): mean over the 15 joints of ‖p̂ − p‖;
+//! - **APE**: the same after subtracting each pose's own root joint (the root then adds 0,
+//!   and the mean is still over 15 joints, as in the MRT/TBIFormer code, so numbers compare);
+//! - **FDE**: ‖r̂ − r‖ of the root joint.
+//!
+//! Each is averaged over the persons of a sample, then over samples with equal weight per
+//! sample (never per batch, so a short last batch does not count more); "overall" is the
+//! mean over the horizon frames. Accumulators start at zero.
+
+use serde::{Deserialize, Serialize};
+
+const J: usize = crate::skeleton::NUM_JOINTS;
+const POSE: usize = J * 3;
+
+/// Metrics at one horizon frame, millimetres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HorizonMetrics {
+    /// 1-based future frame.
+    pub frame: usize,
+    /// Seconds after the last observed frame.
+    pub seconds: f64,
+    pub jpe: f64,
+    pub ape: f64,
+    pub fde: f64,
+}
+
+/// Mean errors over the horizon frames, millimetres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OverallMetrics {
+    pub jpe: f64,
+    pub ape: f64,
+    pub fde: f64,
+}
+
+/// The result of an evaluation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MetricReport {
+    pub samples: usize,
+    pub horizons: Vec<HorizonMetrics>,
+    /// Mean over the horizon frames.
+    pub overall: OverallMetrics,
+}
+
+/// Sums of the metrics over samples, at the horizon frames of a protocol.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MetricAccumulator {
+    horizons: Vec<usize>,
+    fps: f64,
+    t_out: usize,
+    /// [horizon][jpe, ape, fde] sums in metres.
+    sums: Vec<[f64; 3]>,
+    weight: f64,
+    samples: usize,
+}
+
+impl MetricAccumulator {
+    /// An empty accumulator for forecasts of `t_out` frames at `fps`, evaluated at the
+    /// 1-based `horizons` (each in 1..=t_out).
+    pub fn new(horizons: &[usize], t_out: usize, fps: f64) -> crate::Result<Self> {
+        if let Some(h) = horizons.iter().find(|&&h| h == 0 || h > t_out) {
+            return Err(crate::Error::Invalid(format!(
+                "horizon frame {h} is outside the {t_out} predicted frames"
+            )));
+        }
+        if horizons.is_empty() {
+            return Err(crate::Error::Invalid("no horizon frame to evaluate".into()));
+        }
+        Ok(Self {
+            horizons: horizons.to_vec(),
+            fps,
+            t_out,
+            sums: vec![[0.0; 3]; horizons.len()],
+            weight: 0.0,
+            samples: 0,
+        })
+    }
+
+    /// Adds one sample: `pred` and `truth` are `[P][t_out][15][3]` in metres.
+    pub fn add(&mut self, pred: &[f32], truth: &[f32], persons: usize) -> crate::Result<()> {
+        let n = persons * self.t_out * POSE;
+        if persons == 0 || pred.len() != n || truth.len() != n {
+            return Err(crate::Error::Invalid(format!(
+                "a forecast of {persons} persons × {} frames needs {n} values, got {} predicted and {} true",
+                self.t_out,
+                pred.len(),
+                truth.len()
+            )));
+        }
+        if let Some(i) = pred.iter().chain(truth).position(|v| !v.is_finite()) {
+            let which = if i < n { "prediction" } else { "ground truth" };
+            return Err(crate::Error::Invalid(format!(
+                "the {which} holds a non-finite value at position {}",
+                i % n
+            )));
+        }
+        for (k, &h) in self.horizons.iter().enumerate() {
+            let mut s = [0.0; 3];
+            for p in 0..persons {
+                let at = (p * self.t_out + h - 1) * POSE;
+                let e = pose_errors(&pred[at..at + POSE], &truth[at..at + POSE]);
+                for (a, b) in s.iter_mut().zip(e) {
+                    *a += b / persons as f64;
+                }
+            }
+            for (a, b) in self.sums[k].iter_mut().zip(s) {
+                *a += b;
+            }
+        }
+        self.weight += 1.0;
+        self.samples += 1;
+        Ok(())
+    }
+
+    /// Adds every sample of another accumulator of the same protocol.
+    pub fn merge(&mut self, other: &Self) {
+        assert_eq!(self.horizons, other.horizons, "same horizons");
+        for (a, b) in self.sums.iter_mut().zip(&other.sums) {
+            for (x, y) in a.iter_mut().zip(b) {
+                *x += y;
+            }
+        }
+        self.weight += other.weight;
+        self.samples += other.samples;
+    }
+
+    /// Number of samples added.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// The means in millimetres (zeros when no sample was added).
+    pub fn report(&self) -> MetricReport {
+        let w = if self.weight > 0.0 { self.weight } else { 1.0 };
+        let horizons: Vec<HorizonMetrics> = self
+            .horizons
+            .iter()
+            .zip(&self.sums)
+            .map(|(&frame, s)| HorizonMetrics {
+                frame,
+                seconds: frame as f64 / self.fps,
+                jpe: 1000.0 * s[0] / w,
+                ape: 1000.0 * s[1] / w,
+                fde: 1000.0 * s[2] / w,
+            })
+            .collect();
+        let m = horizons.len() as f64;
+        let overall = OverallMetrics {
+            jpe: horizons.iter().map(|h| h.jpe).sum::<f64>() / m,
+            ape: horizons.iter().map(|h| h.ape).sum::<f64>() / m,
+            fde: horizons.iter().map(|h| h.fde).sum::<f64>() / m,
+        };
+        MetricReport {
+            samples: self.samples,
+            horizons,
+            overall,
+        }
+    }
+}
+
+/// (JPE, APE, FDE) of one pose against the truth, metres.
+fn pose_errors(pred: &[f32], truth: &[f32]) -> [f64; 3] {
+    let root = crate::skeleton::ROOT * 3;
+    let at = |v: &[f32], j: usize, a: usize| v[j * 3 + a] as f64;
+    let (mut jpe, mut ape) = (0.0, 0.0);
+    for j in 0..J {
+        let (mut d, mut da) = (0.0, 0.0);
+        for a in 0..3 {
+            let e = at(pred, j, a) - at(truth, j, a);
+            let ea = e - (pred[root + a] as f64 - truth[root + a] as f64);
+            d += e * e;
+            da += ea * ea;
+        }
+        jpe += d.sqrt();
+        ape += da.sqrt();
+    }
+    let fde = (0..3)
+        .map(|a| (pred[root + a] as f64 - truth[root + a] as f64).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    [jpe / J as f64, ape / J as f64, fde]
+}
+
+/// Zero-velocity baseline: every future frame repeats the last observed pose.
+/// `observed` is `[P][t_in][15][3]`; returns `[P][t_out][15][3]`.
+pub fn zero_velocity(observed: &[f32], persons: usize, t_in: usize, t_out: usize) -> Vec<f32> {
+    constant(observed, persons, t_in, t_out, 0.0)
+}
+
+/// Constant-velocity baseline: the last observed displacement (per joint, per frame) carried
+/// on: frame k after the last observation is `last + k · (last − previous)`.
+pub fn constant_velocity(observed: &[f32], persons: usize, t_in: usize, t_out: usize) -> Vec<f32> {
+    constant(observed, persons, t_in, t_out, 1.0)
+}
+
+fn constant(observed: &[f32], persons: usize, t_in: usize, t_out: usize, v: f64) -> Vec<f32> {
+    assert!(
+        t_in >= 2 && observed.len() == persons * t_in * POSE,
+        "observed shape"
+    );
+    let mut out = Vec::with_capacity(persons * t_out * POSE);
+    for p in 0..persons {
+        let last = &observed[(p * t_in + t_in - 1) * POSE..][..POSE];
+        let prev = &observed[(p * t_in + t_in - 2) * POSE..][..POSE];
+        for k in 1..=t_out {
+            out.extend(
+                last.iter()
+                    .zip(prev)
+                    .map(|(&l, &q)| (l as f64 + v * k as f64 * (l as f64 - q as f64)) as f32),
+            );
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shifted(base: &[f32], frame: usize, joint: usize, d: [f32; 3]) -> Vec<f32> {
+        let mut v = base.to_vec();
+        for a in 0..3 {
+            v[frame * POSE + joint * 3 + a] += d[a];
+        }
+        v
+    }
+
+    #[test]
+    fn hand_computed_values() {
+        // One person, 3 future frames, all joints at the origin in the truth.
+        let truth = vec![0.0f32; 3 * POSE];
+        // Prediction: at frame 2 (index 1) every joint is off by (0.03, 0.04, 0) = 5 cm,
+        // and the root by 12 cm along z in addition.
+        let mut pred = truth.clone();
+        for j in 0..J {
+            pred[POSE + j * 3] = 0.03;
+            pred[POSE + j * 3 + 1] = 0.04;
+        }
+        pred[POSE + 2] = 0.12; // root z
+        let mut acc = MetricAccumulator::new(&[1, 2, 3], 3, 25.0).unwrap();
+        acc.add(&pred, &truth, 1).unwrap();
+        let r = acc.report();
+        assert_eq!(r.samples, 1);
+        let h2 = r.horizons[1];
+        assert_eq!(h2.frame, 2);
+        // JPE: 14 joints at 50 mm and the root at sqrt(30² + 40² + 120²) = 130 mm.
+        assert!(
+            (h2.jpe - (14.0 * 50.0 + 130.0) / 15.0).abs() < 1e-4,
+            "{h2:?}"
+        );
+        // APE: after subtracting the roots, 14 joints are off by (0, 0, −120) mm.
+        assert!((h2.ape - 14.0 * 120.0 / 15.0).abs() < 1e-4, "{h2:?}");
+        assert!((h2.fde - 130.0).abs() < 1e-4);
+        assert_eq!(r.horizons[0].jpe, 0.0);
+        assert_eq!(r.horizons[2].jpe, 0.0);
+        assert!((r.overall.jpe - h2.jpe / 3.0).abs() < 1e-9);
+        assert!((h2.seconds - 0.08).abs() < 1e-12);
+    }
+
+    #[test]
+    fn horizon_frame_5_is_compared_with_true_frame_5() {
+        let t_out = 25;
+        let truth = vec![0.0f32; t_out * POSE];
+        // Only the fifth future frame (index 4) differs, by 1 m on the root.
+        let pred = shifted(&truth, 4, 0, [1.0, 0.0, 0.0]);
+        let mut acc = MetricAccumulator::new(&[4, 5, 6], t_out, 25.0).unwrap();
+        acc.add(&pred, &truth, 1).unwrap();
+        let r = acc.report();
+        assert_eq!(r.horizons[0].fde, 0.0);
+        assert!((r.horizons[1].fde - 1000.0).abs() < 1e-6);
+        assert_eq!(r.horizons[2].fde, 0.0);
+        assert!((r.horizons[1].seconds - 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn samples_weigh_equally_whatever_the_batches() {
+        let t_out = 2;
+        let truth = vec![0.0f32; 2 * t_out * POSE];
+        // Sample A (2 persons): person 0 off by 10 cm at every joint of frame 1, person 1
+        // exact → its JPE at frame 1 is 50 mm. Samples B, C (1 person) exact.
+        let mut a = truth.clone();
+        for j in 0..J {
+            a[j * 3] = 0.1;
+        }
+        let one = vec![0.0f32; t_out * POSE];
+        let mut whole = MetricAccumulator::new(&[1], t_out, 10.0).unwrap();
+        whole.add(&a, &truth, 2).unwrap();
+        whole.add(&one, &one, 1).unwrap();
+        whole.add(&one, &one, 1).unwrap();
+        // The mean over 3 samples: 50 / 3 mm.
+        assert!((whole.report().horizons[0].jpe - 50.0 / 3.0).abs() < 1e-6);
+        // The same samples in batches of 1 and 2, merged: the same numbers (a mean of the
+        // batch means would give (50 + 0) / 2).
+        let mut b1 = MetricAccumulator::new(&[1], t_out, 10.0).unwrap();
+        b1.add(&a, &truth, 2).unwrap();
+        let mut b2 = MetricAccumulator::new(&[1], t_out, 10.0).unwrap();
+        b2.add(&one, &one, 1).unwrap();
+        b2.add(&one, &one, 1).unwrap();
+        b1.merge(&b2);
+        assert_eq!(b1.report(), whole.report());
+    }
+
+    #[test]
+    fn baselines_by_hand() {
+        // One person, joint values t at observed frame t (2 frames), so velocity 1 per frame.
+        let obs: Vec<f32> = (0..2).flat_map(|t| vec![t as f32; POSE]).collect();
+        let zv = zero_velocity(&obs, 1, 2, 3);
+        assert!(zv.iter().all(|&v| v == 1.0));
+        let cv = constant_velocity(&obs, 1, 2, 3);
+        for k in 0..3 {
+            assert!(
+                cv[k * POSE..(k + 1) * POSE]
+                    .iter()
+                    .all(|&v| v == 2.0 + k as f32)
+            );
+        }
+    }
+
+    #[test]
+    fn bad_input_is_an_error() {
+        assert!(MetricAccumulator::new(&[0], 5, 25.0).is_err());
+        assert!(MetricAccumulator::new(&[6], 5, 25.0).is_err());
+        let mut acc = MetricAccumulator::new(&[1], 1, 25.0).unwrap();
+        assert!(acc.add(&[0.0; 10], &[0.0; 10], 1).is_err());
+        let mut nan = vec![0.0f32; POSE];
+        nan[3] = f32::NAN;
+        let e = acc.add(&nan, &[0.0; POSE], 1).unwrap_err().to_string();
+        assert!(e.contains("prediction") && e.contains("position 3"), "{e}");
+        assert_eq!(acc.samples(), 0, "nothing was added");
+    }
+}
