@@ -30,7 +30,6 @@ use crate::error::{Error, Result};
 use crate::geometry::VehicleBox;
 use crate::scene::{Scene, Split};
 use crate::segment::Protocol;
-use crate::skeleton::ROOT;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -100,13 +99,7 @@ impl WindowData {
         vehicles: &[usize],
     ) -> Self {
         let range = start..start + frames;
-        let mut origin = [0.0; 3];
-        for &p in pedestrians {
-            let r = scene.pedestrians[p].poses[start].expect("present in window")[ROOT];
-            for a in 0..3 {
-                origin[a] += r[a] / pedestrians.len() as f64;
-            }
-        }
+        let origin = scene.mean_root(pedestrians, start);
         let mut poses = Vec::with_capacity(pedestrians.len() * frames * POSE_VALUES);
         for &p in pedestrians {
             for pose in &scene.pedestrians[p].poses[range.clone()] {
@@ -127,14 +120,8 @@ impl WindowData {
             scene: scene.id.clone(),
             start,
             origin,
-            pedestrians: pedestrians
-                .iter()
-                .map(|&p| scene.pedestrians[p].id.clone())
-                .collect(),
-            vehicles: vehicles
-                .iter()
-                .map(|&v| scene.vehicles[v].id.clone())
-                .collect(),
+            pedestrians: scene.pedestrian_ids(pedestrians),
+            vehicles: scene.vehicle_ids(vehicles),
             poses,
             boxes,
         }

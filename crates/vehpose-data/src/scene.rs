@@ -143,6 +143,35 @@ impl Scene {
         self.timestamps_us.len()
     }
 
+    /// Mean root (pelvis) position of `pedestrians` (track indices, each present) at
+    /// `frame`: the normalising origin of a sample (SPEC §4).
+    pub fn mean_root(&self, pedestrians: &[usize], frame: usize) -> [f64; 3] {
+        let mut m = [0.0; 3];
+        for &p in pedestrians {
+            let r = self.pedestrians[p].poses[frame].expect("pedestrian present")[ROOT];
+            for a in 0..3 {
+                m[a] += r[a] / pedestrians.len() as f64;
+            }
+        }
+        m
+    }
+
+    /// Ids of the pedestrian tracks at `indices`.
+    pub fn pedestrian_ids(&self, indices: &[usize]) -> Vec<String> {
+        indices
+            .iter()
+            .map(|&p| self.pedestrians[p].id.clone())
+            .collect()
+    }
+
+    /// Ids of the vehicle tracks at `indices`.
+    pub fn vehicle_ids(&self, indices: &[usize]) -> Vec<String> {
+        indices
+            .iter()
+            .map(|&v| self.vehicles[v].id.clone())
+            .collect()
+    }
+
     /// The root trajectories and vehicle tracks of the scene.
     pub fn roots(&self) -> SceneRoots {
         SceneRoots {

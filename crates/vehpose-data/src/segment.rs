@@ -7,7 +7,6 @@
 
 use crate::error::{Error, Result};
 use crate::scene::{Scene, SceneRoots};
-use crate::skeleton::ROOT;
 use kiddo::{KdTree, SquaredEuclidean};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
@@ -387,13 +386,7 @@ pub fn build_sample(
     let w = protocol.window();
     let frames = group.start..group.start + w;
     let last_obs = group.start + protocol.t_in - 1;
-    let mut offset = [0.0; 3];
-    for &p in &group.pedestrians {
-        let r = scene.pedestrians[p].poses[last_obs].expect("present in window")[ROOT];
-        for a in 0..3 {
-            offset[a] += r[a] / group.pedestrians.len() as f64;
-        }
-    }
+    let offset = scene.mean_root(&group.pedestrians, last_obs);
     let mut poses = Vec::with_capacity(group.pedestrians.len() * w * 45);
     for &p in &group.pedestrians {
         for f in frames.clone() {
@@ -419,15 +412,8 @@ pub fn build_sample(
     Some(Sample {
         scene_id: scene.id.clone(),
         start: group.start,
-        pedestrians: group
-            .pedestrians
-            .iter()
-            .map(|&p| scene.pedestrians[p].id.clone())
-            .collect(),
-        vehicles: vehicles
-            .iter()
-            .map(|&v| scene.vehicles[v].id.clone())
-            .collect(),
+        pedestrians: scene.pedestrian_ids(&group.pedestrians),
+        vehicles: scene.vehicle_ids(&vehicles),
         poses,
         corners,
         offset,
@@ -476,14 +462,7 @@ pub fn window_samples(
             |all: &[usize], x: usize| all.binary_search(&x).expect("agent of the window") as u32;
         let mut refs = Vec::new();
         for g in window {
-            let mut offset = [0.0; 3];
-            for &p in &g.pedestrians {
-                let r =
-                    scene.pedestrians[p].poses[start + last_obs].expect("present in window")[ROOT];
-                for a in 0..3 {
-                    offset[a] += r[a] / g.pedestrians.len() as f64;
-                }
-            }
+            let offset = scene.mean_root(&g.pedestrians, start + last_obs);
             let pedestrians: Vec<u32> = g.pedestrians.iter().map(|&p| local(&peds, p)).collect();
             let selected: Vec<u32> = g
                 .selected(th)

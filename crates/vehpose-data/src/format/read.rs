@@ -463,16 +463,7 @@ impl SceneSet {
             split: entry.split,
             timestamps_us: acc.time_base,
             pedestrians: acc.peds.list.into_iter().map(|a| (a.id, a.slots)).collect(),
-            vehicles: acc
-                .vehs
-                .list
-                .into_iter()
-                .map(|a| VehicleTrack {
-                    id: a.id,
-                    category: a.category,
-                    boxes: a.slots,
-                })
-                .collect(),
+            vehicles: vehicle_tracks(acc.vehs),
         })
     }
 
@@ -728,16 +719,7 @@ impl SceneSet {
                     poses: a.slots,
                 })
                 .collect(),
-            vehicles: acc
-                .vehs
-                .list
-                .into_iter()
-                .map(|a| VehicleTrack {
-                    id: a.id,
-                    category: a.category,
-                    boxes: a.slots,
-                })
-                .collect(),
+            vehicles: vehicle_tracks(acc.vehs),
         };
         if self.native {
             let file = |t: usize| {
@@ -777,6 +759,18 @@ impl SceneSet {
         })?;
         Ok(scene)
     }
+}
+
+/// The vehicle tracks of a scene that was read, in order of first appearance.
+fn vehicle_tracks(vehs: Agents<VehicleBox>) -> Vec<VehicleTrack> {
+    vehs.list
+        .into_iter()
+        .map(|a| VehicleTrack {
+            id: a.id,
+            category: a.category,
+            boxes: a.slots,
+        })
+        .collect()
 }
 
 fn shard_files(s: &ShardFiles) -> [Option<&String>; 3] {
