@@ -1025,21 +1025,25 @@ fn strings(path: &Path, name: &str, a: &ArrayRef) -> Result<StringArray> {
 }
 
 fn int64s(path: &Path, name: &str, a: &ArrayRef) -> Result<Int64Array> {
-    if a.data_type() == &DataType::Int64 {
-        return Ok(a.as_primitive::<Int64Type>().clone());
-    }
-    let c =
-        cast(a, &DataType::Int64).map_err(|e| fmt_err(path, format!("column `{name}`: {e}")))?;
-    Ok(c.as_primitive::<Int64Type>().clone())
+    primitives::<Int64Type>(path, name, a)
 }
 
 fn float64s(path: &Path, name: &str, a: &ArrayRef) -> Result<Float64Array> {
-    if a.data_type() == &DataType::Float64 {
-        return Ok(a.as_primitive::<Float64Type>().clone());
+    primitives::<Float64Type>(path, name, a)
+}
+
+/// Column `a` as an array of `T`, cast when stored as another type (an error names the
+/// column when the cast is impossible).
+fn primitives<T: arrow::datatypes::ArrowPrimitiveType>(
+    path: &Path,
+    name: &str,
+    a: &ArrayRef,
+) -> Result<arrow::array::PrimitiveArray<T>> {
+    if a.data_type() == &T::DATA_TYPE {
+        return Ok(a.as_primitive::<T>().clone());
     }
-    let c =
-        cast(a, &DataType::Float64).map_err(|e| fmt_err(path, format!("column `{name}`: {e}")))?;
-    Ok(c.as_primitive::<Float64Type>().clone())
+    let c = cast(a, &T::DATA_TYPE).map_err(|e| fmt_err(path, format!("column `{name}`: {e}")))?;
+    Ok(c.as_primitive::<T>().clone())
 }
 
 /// Checks one row's first `n` values (named by `name(k)`): all null → `None` (absent), some
