@@ -17,6 +17,12 @@
 //!   `heading` (Float64). One row per present box.
 //! - `DIR/frames/part-NNNNN.parquet` — `scene_id`, `timestamp_us`: each scene's full time
 //!   base, so frames where no agent is present survive the round trip.
+//! - `DIR/box_tracks/part-NNNNN.parquet` (optional) — road users known only by a box, no
+//!   skeleton ([`BoxTrack`](crate::BoxTrack): the pedestrians and cyclists of a real
+//!   driving log): the vehicles table's columns, `category` `pedestrian` or `cyclist`.
+//!   Written only for a shard with such tracks; a shard without the file (every set written
+//!   before the table existed) has none. It comes last in the hash order, so older sets'
+//!   hashes are unchanged; the manifest's `box_tracks` counts are left out when zero.
 //!
 //! Each shard's three files hold the same whole scenes, **one row group per scene** (also
 //! for a scene without rows in a table: its row group is empty), so row group `i` is scene
@@ -88,7 +94,7 @@ pub use manifest::{
 };
 pub use read::{OpenOptions, SceneSet};
 pub use schema::{
-    AGENT_ID, BOX_COLUMNS, CATEGORY, FRAME_SCHEMA, JOINT_COLUMNS, JOINTS_LIST, PEDESTRIAN_SCHEMA,
-    POSE_VALUES, SCENE_ID, TIMESTAMP_US, Table, VEHICLE_SCHEMA,
+    AGENT_ID, BOX_COLUMNS, BOX_TRACK_SCHEMA, CATEGORY, FRAME_SCHEMA, JOINT_COLUMNS, JOINTS_LIST,
+    PEDESTRIAN_SCHEMA, POSE_VALUES, SCENE_ID, TIMESTAMP_US, Table, VEHICLE_SCHEMA,
 };
 pub use write::{COMPRESSION, CREATED_BY, SceneSetWriter, WriteOptions, write_scenes};

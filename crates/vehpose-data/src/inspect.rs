@@ -109,6 +109,11 @@ pub struct Summary {
     pub pedestrian_gap_frames: usize,
     /// Present (vehicle, frame) boxes.
     pub vehicle_box_frames: usize,
+    /// Box-only tracks (road users without a skeleton) per category (`pedestrian`,
+    /// `cyclist`, `none` without one).
+    pub box_tracks: BTreeMap<String, usize>,
+    /// Present (box-only track, frame) boxes.
+    pub box_track_frames: usize,
     /// Bounds over all joints and box corners; `None` when nothing is present.
     pub extents: Option<Extents>,
     /// The set's content hash.
@@ -125,6 +130,8 @@ struct SceneStats {
     ped_frames: usize,
     gaps: usize,
     box_frames: usize,
+    box_tracks: BTreeMap<String, usize>,
+    box_track_frames: usize,
     extents: Extents,
 }
 
@@ -155,6 +162,18 @@ impl SceneStats {
                 }
             }
         }
+        let mut box_tracks = BTreeMap::new();
+        let mut box_track_frames = 0;
+        for t in &s.box_tracks {
+            let cat = t.category.clone().unwrap_or_else(|| "none".into());
+            *box_tracks.entry(cat).or_default() += 1;
+            for b in t.boxes.iter().flatten() {
+                box_track_frames += 1;
+                for c in b.corners() {
+                    extents.add(c);
+                }
+            }
+        }
         SceneStats {
             duration_s: s.duration_s(),
             rate: s.frame_rate_hz(),
@@ -164,6 +183,8 @@ impl SceneStats {
             ped_frames,
             gaps,
             box_frames,
+            box_tracks,
+            box_track_frames,
             extents,
         }
     }
@@ -195,6 +216,12 @@ pub fn summarize(set: &SceneSet) -> Result<Summary> {
             extents.merge(&s.extents);
         }
     }
+    let mut box_tracks = BTreeMap::new();
+    for s in &stats {
+        for (k, v) in &s.box_tracks {
+            *box_tracks.entry(k.clone()).or_default() += v;
+        }
+    }
     let peds: Vec<usize> = stats.iter().map(|s| s.pedestrians).collect();
     let vehs: Vec<usize> = stats.iter().map(|s| s.vehicles).collect();
     Ok(Summary {
@@ -223,6 +250,8 @@ pub fn summarize(set: &SceneSet) -> Result<Summary> {
         pedestrian_frames: stats.iter().map(|s| s.ped_frames).sum(),
         pedestrian_gap_frames: stats.iter().map(|s| s.gaps).sum(),
         vehicle_box_frames: stats.iter().map(|s| s.box_frames).sum(),
+        box_tracks,
+        box_track_frames: stats.iter().map(|s| s.box_track_frames).sum(),
         extents: (!extents.is_empty()).then_some(extents),
         content_hash: m.content_hash.clone(),
     })
@@ -307,6 +336,16 @@ impl fmt::Display for Summary {
             "  vehicle box frames: {} present boxes",
             self.vehicle_box_frames
         )?;
+        if !self.box_tracks.is_empty() {
+            let total: usize = self.box_tracks.values().sum();
+            writeln!(
+                f,
+                "  box-only tracks:    {total} ({}; boxes without a skeleton, {} present \
+                 boxes; `vehpose lift` gives the pedestrians a body)",
+                counts(&self.box_tracks),
+                self.box_track_frames
+            )?;
+        }
         match &self.extents {
             Some(e) => writeln!(
                 f,

@@ -11,7 +11,7 @@ pub mod staging;
 
 pub use error::{Error, Result};
 pub use geometry::{BOX_EDGES, CornerGrouping, VehicleBox};
-pub use scene::{PedestrianTrack, Scene, Split, VehicleTrack};
+pub use scene::{BoxTrack, PedestrianTrack, Scene, Split, VehicleTrack};
 pub use skeleton::{BONES, BodyPart, JOINT_NAMES, Joint, NUM_JOINTS, Pose};
 pub mod format;
 pub mod inspect;

@@ -10,7 +10,7 @@
 
 use crate::error::{Error, Result};
 use crate::geometry::{VehicleBox, lerp_angle};
-use crate::scene::{PedestrianTrack, Scene, US_PER_S, VehicleTrack};
+use crate::scene::{BoxTrack, PedestrianTrack, Scene, US_PER_S, VehicleTrack};
 use crate::skeleton::Pose;
 
 /// Parameters of a resampling.
@@ -173,6 +173,15 @@ pub fn resample_scene(scene: &Scene, opts: &ResampleOptions) -> Result<Scene> {
                 boxes: resample_track(src, &v.boxes, &dst, gap),
             })
             .collect(),
+        box_tracks: scene
+            .box_tracks
+            .iter()
+            .map(|b| BoxTrack {
+                id: b.id.clone(),
+                category: b.category.clone(),
+                boxes: resample_track(src, &b.boxes, &dst, gap),
+            })
+            .collect(),
         timestamps_us: dst,
     })
 }
@@ -198,6 +207,7 @@ pub fn resample_set(
                 s.pedestrians
                     .retain(|p| p.poses.iter().any(Option::is_some));
                 s.vehicles.retain(|v| v.boxes.iter().any(Option::is_some));
+                s.box_tracks.retain(|b| b.boxes.iter().any(Option::is_some));
                 Ok(s)
             })
             .collect::<Result<Vec<_>>>()?;
@@ -366,6 +376,7 @@ mod tests {
                 poses: src.iter().map(|_| Some(pose_at([0.0; 3]))).collect(),
             }],
             vehicles: vec![],
+            box_tracks: vec![],
         };
         let out = resample_scene(&scene, &ResampleOptions::new(25.0)).unwrap();
         assert_eq!(out.num_frames(), 26);

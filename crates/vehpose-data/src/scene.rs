@@ -64,6 +64,32 @@ pub struct VehicleTrack {
     pub boxes: Vec<Option<VehicleBox>>,
 }
 
+/// Category of a [`BoxTrack`] that is a pedestrian (the only one [`crate::lift`] gives a
+/// body).
+pub const BOX_PEDESTRIAN: &str = "pedestrian";
+/// Category of a [`BoxTrack`] that is a cyclist (kept for counts and context; no body).
+pub const BOX_CYCLIST: &str = "cyclist";
+
+/// A road user known only by its 3D box, without a skeleton: the pedestrians and cyclists
+/// of a real driving log (Waymo, Argoverse 2), before [`crate::lift`] gives the pedestrians
+/// a body. Segmentation ignores these tracks (it needs skeletons); `inspect` counts them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxTrack {
+    pub id: String,
+    /// [`BOX_PEDESTRIAN`] or [`BOX_CYCLIST`] for what the importers write; any text from a
+    /// user's files.
+    pub category: Option<String>,
+    /// `boxes[f]` is the box at the scene's frame `f`, `None` where the agent is absent.
+    pub boxes: Vec<Option<VehicleBox>>,
+}
+
+impl BoxTrack {
+    /// Whether the track is a pedestrian ([`BOX_PEDESTRIAN`]).
+    pub fn is_pedestrian(&self) -> bool {
+        self.category.as_deref() == Some(BOX_PEDESTRIAN)
+    }
+}
+
 /// A scene reduced to what segmentation needs: each pedestrian's root (pelvis) trajectory
 /// and the vehicle tracks, on the scene's time base (see `Scene::roots`,
 /// `SceneSet::read_scene_roots`).
@@ -97,6 +123,9 @@ pub struct Scene {
     pub timestamps_us: Vec<i64>,
     pub pedestrians: Vec<PedestrianTrack>,
     pub vehicles: Vec<VehicleTrack>,
+    /// Road users with boxes but no skeleton (see [`BoxTrack`]); empty for synthetic scenes
+    /// and for sets written before this table existed.
+    pub box_tracks: Vec<BoxTrack>,
 }
 
 /// What is wrong with a scene that violates the model's invariants.
@@ -240,33 +269,41 @@ impl Scene {
                 }
             }
         }
-        seen.clear();
-        for t in &self.vehicles {
-            if !seen.insert(&t.id) {
-                return Err(SceneDefect::DuplicateId {
-                    agent: t.id.clone(),
+        let vehicles = self.vehicles.iter().map(|t| (&t.id, &t.boxes));
+        check_box_tracks(vehicles, n)?;
+        check_box_tracks(self.box_tracks.iter().map(|t| (&t.id, &t.boxes)), n)
+    }
+}
+
+/// Unique ids, one box slot per frame and valid boxes, for one kind of box track.
+fn check_box_tracks<'a>(
+    tracks: impl Iterator<Item = (&'a String, &'a Vec<Option<VehicleBox>>)>,
+    n: usize,
+) -> Result<(), SceneDefect> {
+    let mut seen = std::collections::HashSet::new();
+    for (id, boxes) in tracks {
+        if !seen.insert(id) {
+            return Err(SceneDefect::DuplicateId { agent: id.clone() });
+        }
+        if boxes.len() != n {
+            return Err(SceneDefect::TrackLength {
+                agent: id.clone(),
+                len: boxes.len(),
+                frames: n,
+            });
+        }
+        for (f, b) in boxes.iter().enumerate() {
+            if let Some(b) = b
+                && !b.is_valid()
+            {
+                return Err(SceneDefect::NonFinite {
+                    agent: id.clone(),
+                    frame: f,
                 });
-            }
-            if t.boxes.len() != n {
-                return Err(SceneDefect::TrackLength {
-                    agent: t.id.clone(),
-                    len: t.boxes.len(),
-                    frames: n,
-                });
-            }
-            for (f, b) in t.boxes.iter().enumerate() {
-                if let Some(b) = b
-                    && !b.is_valid()
-                {
-                    return Err(SceneDefect::NonFinite {
-                        agent: t.id.clone(),
-                        frame: f,
-                    });
-                }
             }
         }
-        Ok(())
     }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -284,6 +321,7 @@ mod tests {
                 poses: vec![Some([[0.0; 3]; 15]), None, Some([[1.0; 3]; 15])],
             }],
             vehicles: vec![],
+            box_tracks: vec![],
         }
     }
 

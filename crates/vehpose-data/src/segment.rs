@@ -943,6 +943,7 @@ mod tests {
             timestamps_us: (0..n as i64).map(|t| t * 100_000).collect(),
             pedestrians: peds,
             vehicles: vehs,
+            box_tracks: vec![],
         }
     }
 

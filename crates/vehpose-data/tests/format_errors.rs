@@ -176,6 +176,7 @@ fn user_folder_without_manifest_opens() {
             category: Some("car".into()),
             boxes: vec![None, None, Some(vb), None],
         }],
+        box_tracks: vec![],
     };
     assert_eq!(set.read_scene(0).unwrap(), expected);
     let all = set.read_all().unwrap();
@@ -242,6 +243,7 @@ fn shard_folders_without_manifest_open() {
                 poses: vec![Some(pose_of(i as f64)), None, Some(pose_of(9.0))],
             }],
             vehicles: vec![],
+            box_tracks: vec![],
         })
         .collect();
     write_scenes(
@@ -288,6 +290,7 @@ fn missing_files_and_folders() {
             poses: vec![Some(pose_of(0.0)), None],
         }],
         vehicles: vec![],
+        box_tracks: vec![],
     };
     write_scenes(&dir, std::slice::from_ref(&s), WriteOptions::default()).unwrap();
     std::fs::remove_file(dir.join("vehicles/part-00000.parquet")).unwrap();
@@ -324,6 +327,7 @@ fn changed_file_fails_the_hash() {
             poses: vec![Some(pose_of(0.0)), None, Some(pose_of(1.0))],
         }],
         vehicles: vec![],
+        box_tracks: vec![],
     };
     write_scenes(&dir, std::slice::from_ref(&s), WriteOptions::default()).unwrap();
     let frames = dir.join("frames/part-00000.parquet");
@@ -372,6 +376,7 @@ fn timestamp_not_in_native_frames_table() {
             poses: vec![Some(pose_of(0.0)), Some(pose_of(1.0)), None],
         }],
         vehicles: vec![],
+        box_tracks: vec![],
     };
     write_scenes(&dir, std::slice::from_ref(&s), WriteOptions::default()).unwrap();
     write(

@@ -75,6 +75,7 @@ fn scene(i: usize) -> Scene {
         timestamps_us: t,
         pedestrians,
         vehicles,
+        box_tracks: vec![],
     }
 }
 

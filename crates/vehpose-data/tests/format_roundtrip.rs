@@ -6,7 +6,9 @@ use vehpose_data::format::{
     MANIFEST_FILE, OpenOptions, SceneSet, SceneSetWriter, WriteOptions, write_scenes,
 };
 use vehpose_data::inspect::summarize;
-use vehpose_data::{Error, PedestrianTrack, Pose, Scene, Split, VehicleBox, VehicleTrack};
+use vehpose_data::{
+    BoxTrack, Error, PedestrianTrack, Pose, Scene, Split, VehicleBox, VehicleTrack,
+};
 
 fn pose(seed: f64) -> Pose {
     let mut p = [[0.0; 3]; 15];
@@ -84,6 +86,24 @@ fn scene(id: &str, split: Option<Split>) -> Scene {
                 boxes: vec![None, Some(vbox(1e-300)), None, None, None, Some(vbox(3.0))],
             },
         ],
+        // Box-only tracks in the validation scene only, so both shards with and without
+        // the optional table are round-tripped.
+        box_tracks: if split == Some(Split::Validation) {
+            vec![
+                BoxTrack {
+                    id: "b7".into(),
+                    category: Some("pedestrian".into()),
+                    boxes: vec![None, Some(vbox(0.5)), Some(vbox(0.6)), None, None, None],
+                },
+                BoxTrack {
+                    id: "b2".into(),
+                    category: Some("cyclist".into()),
+                    boxes: vec![Some(vbox(-1.0)), None, None, None, None, Some(vbox(2.0))],
+                },
+            ]
+        } else {
+            vec![]
+        },
     }
 }
 
@@ -102,6 +122,7 @@ fn scenes() -> Vec<Scene> {
         timestamps_us: vec![0, 40_000, 80_000],
         pedestrians: vec![],
         vehicles: vec![],
+        box_tracks: vec![],
     });
     v.push(Scene {
         id: "no-frames".into(),
@@ -110,6 +131,7 @@ fn scenes() -> Vec<Scene> {
         timestamps_us: vec![],
         pedestrians: vec![],
         vehicles: vec![],
+        box_tracks: vec![],
     });
     v[1].vehicles.clear();
     v[2].pedestrians.truncate(1);

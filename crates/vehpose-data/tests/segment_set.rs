@@ -64,6 +64,7 @@ fn scene(id: &str, n: usize, peds: &[f64], vehs: &[f64]) -> Scene {
                 ],
             })
             .collect(),
+        box_tracks: vec![],
     }
 }
 

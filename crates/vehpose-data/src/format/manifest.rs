@@ -31,6 +31,17 @@ pub struct Counts {
     pub vehicle_rows: u64,
     /// Time-base frames over all scenes.
     pub frames: u64,
+    /// Box-only tracks (pedestrians and cyclists without a skeleton) over all scenes; left
+    /// out of the JSON when zero.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub box_tracks: u64,
+    /// Rows of the box-only tracks table(s); left out of the JSON when zero.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub box_rows: u64,
+}
+
+fn is_zero<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 impl Counts {
@@ -42,6 +53,8 @@ impl Counts {
         self.pedestrian_rows += other.pedestrian_rows;
         self.vehicle_rows += other.vehicle_rows;
         self.frames += other.frames;
+        self.box_tracks += other.box_tracks;
+        self.box_rows += other.box_rows;
     }
 }
 
@@ -58,14 +71,25 @@ pub struct ShardFiles {
     pub vehicles: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub frames: Option<String>,
+    /// Box-only tracks: only in shards that have some (optional in native sets too).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub box_tracks: Option<String>,
 }
 
 impl ShardFiles {
-    /// The files in manifest (hash) order: pedestrians, vehicles, frames.
+    /// The files in manifest (hash) order: pedestrians, vehicles, frames, box tracks.
     pub fn iter(&self) -> impl Iterator<Item = &str> {
-        [&self.pedestrians, &self.vehicles, &self.frames]
-            .into_iter()
-            .filter_map(|f| f.as_deref())
+        self.by_table().into_iter().filter_map(|f| f.as_deref())
+    }
+
+    /// The files in [`Table::ALL`](super::Table::ALL) order.
+    pub fn by_table(&self) -> [&Option<String>; 4] {
+        [
+            &self.pedestrians,
+            &self.vehicles,
+            &self.frames,
+            &self.box_tracks,
+        ]
     }
 }
 
@@ -95,6 +119,9 @@ pub struct SceneEntry {
     pub pedestrians: usize,
     /// Number of vehicle tracks.
     pub vehicles: usize,
+    /// Number of box-only tracks (left out of the JSON when zero).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub box_tracks: usize,
 }
 
 /// The manifest of a scene set (`manifest.json`). It holds nothing but what follows from the
@@ -111,7 +138,7 @@ pub struct Manifest {
     pub frame_rate_hz: Option<f64>,
     pub counts: Counts,
     /// `sha256:<hex>` of the data files' bytes, concatenated in manifest order (shard by
-    /// shard: pedestrians, vehicles, frames).
+    /// shard: pedestrians, vehicles, frames, box tracks where present).
     pub content_hash: String,
     pub shards: Vec<ShardFiles>,
     pub scenes: Vec<SceneEntry>,

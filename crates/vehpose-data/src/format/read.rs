@@ -11,7 +11,7 @@ use super::schema::{
 };
 use crate::error::{Error, Result};
 use crate::geometry::VehicleBox;
-use crate::scene::{PedestrianTrack, Scene, SceneRoots, US_PER_S, VehicleTrack};
+use crate::scene::{BoxTrack, PedestrianTrack, Scene, SceneRoots, US_PER_S, VehicleTrack};
 use crate::skeleton::{NUM_JOINTS, Pose, ROOT};
 use arrow::array::{Array, ArrayRef, AsArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use arrow::compute::cast;
@@ -52,6 +52,8 @@ struct DataFile {
     table: Table,
     /// Row groups the manifest expects (native sets only).
     expected_row_groups: Option<usize>,
+    /// The frames file of the same shard (native sets only), for error messages.
+    frames_file: Option<usize>,
     loaded: OnceLock<Loaded>,
 }
 
@@ -67,7 +69,7 @@ struct Loaded {
 #[derive(Debug, Clone, Default)]
 struct Location {
     /// `(file index, row group)` per table, in [`Table::ALL`] order.
-    parts: [Vec<(usize, usize)>; 3],
+    parts: [Vec<(usize, usize)>; 4],
     /// The time base, when it was computed at open (sets without a manifest).
     time_base: Option<Vec<i64>>,
 }
@@ -173,11 +175,21 @@ impl SceneSet {
             per_shard[s.shard] += 1;
         }
         let mut files = Vec::with_capacity(manifest.shards.len() * 3);
+        // Per shard, the file index of each table (the box-tracks file is optional).
+        let mut shard_index: Vec<[Option<usize>; 4]> = Vec::with_capacity(manifest.shards.len());
         for (k, shard) in manifest.shards.iter().enumerate() {
-            for (table, rel) in Table::ALL.into_iter().zip(shard_files(shard)) {
-                let rel = rel.ok_or_else(|| {
-                    fmt_err(mpath, format!("shard {k} has no {} file", table.name()))
-                })?;
+            let mut index = [None; 4];
+            let frames_file = files.len() + 2;
+            for (table, rel) in Table::ALL.into_iter().zip(shard.by_table()) {
+                let Some(rel) = rel else {
+                    if table == Table::BoxTracks {
+                        continue;
+                    }
+                    return Err(fmt_err(
+                        mpath,
+                        format!("shard {k} has no {} file", table.name()),
+                    ));
+                };
                 let path = dir.join(rel);
                 if !path.is_file() {
                     return Err(not_found(
@@ -185,13 +197,16 @@ impl SceneSet {
                         &format!("data file listed in {MANIFEST_FILE} is missing"),
                     ));
                 }
+                index[table.index()] = Some(files.len());
                 files.push(DataFile {
                     path,
                     table,
                     expected_row_groups: Some(per_shard[k]),
+                    frames_file: Some(frames_file),
                     loaded: OnceLock::new(),
                 });
             }
+            shard_index.push(index);
         }
         if opts.verify_hash {
             let actual = content_hash(dir, manifest.data_files())?;
@@ -213,7 +228,12 @@ impl SceneSet {
             .scenes
             .iter()
             .map(|s| Location {
-                parts: std::array::from_fn(|t| vec![(s.shard * 3 + t, s.row_group)]),
+                parts: std::array::from_fn(|t| {
+                    shard_index[s.shard][t]
+                        .map(|fi| (fi, s.row_group))
+                        .into_iter()
+                        .collect()
+                }),
                 time_base: None,
             })
             .collect();
@@ -228,7 +248,7 @@ impl SceneSet {
 
     fn open_scan(dir: &Path) -> Result<Self> {
         let mut files = Vec::new();
-        let mut by_table: [Vec<(usize, String)>; 3] = Default::default();
+        let mut by_table: [Vec<(usize, String)>; 4] = Default::default();
         for (t, table) in Table::ALL.into_iter().enumerate() {
             let mut rels = Vec::new();
             let single = format!("{}.parquet", table.name());
@@ -253,11 +273,12 @@ impl SceneSet {
                     path: dir.join(&rel),
                     table,
                     expected_row_groups: None,
+                    frames_file: None,
                     loaded: OnceLock::new(),
                 });
             }
         }
-        if by_table[0].is_empty() && by_table[1].is_empty() {
+        if by_table[0].is_empty() && by_table[1].is_empty() && by_table[3].is_empty() {
             return Err(not_found(
                 &dir.join(MANIFEST_FILE),
                 "no manifest, and no pedestrians.parquet, vehicles.parquet or \
@@ -270,7 +291,8 @@ impl SceneSet {
         #[derive(Default)]
         struct ScanScene {
             loc: Location,
-            agents: [HashSet<String>; 2],
+            /// Agent ids per table (the frames slot stays empty).
+            agents: [HashSet<String>; 4],
             times: BTreeSet<i64>,
             frames: Vec<i64>,
         }
@@ -286,7 +308,7 @@ impl SceneSet {
             native: false,
         };
         // Frames tables first, so that the scene order follows the time bases.
-        for t in [2usize, 0, 1] {
+        for t in [2usize, 0, 1, 3] {
             for &(fi, _) in &by_table[t] {
                 let loaded = set.load(fi)?.clone();
                 let path = set.files[fi].path.clone();
@@ -343,6 +365,7 @@ impl SceneSet {
                             match t {
                                 0 => counts.pedestrian_rows += batch.num_rows() as u64,
                                 1 => counts.vehicle_rows += batch.num_rows() as u64,
+                                3 => counts.box_rows += batch.num_rows() as u64,
                                 _ => {}
                             }
                             Ok(())
@@ -376,6 +399,7 @@ impl SceneSet {
                 .unwrap_or((0, 0));
             counts.pedestrian_tracks += s.agents[0].len() as u64;
             counts.vehicle_tracks += s.agents[1].len() as u64;
+            counts.box_tracks += s.agents[3].len() as u64;
             counts.frames += time_base.len() as u64;
             entries.push(SceneEntry {
                 id,
@@ -389,6 +413,7 @@ impl SceneSet {
                 frame_rate_hz: frame_rate(&time_base),
                 pedestrians: s.agents[0].len(),
                 vehicles: s.agents[1].len(),
+                box_tracks: s.agents[3].len(),
             });
             locations.push(Location {
                 parts: s.loc.parts,
@@ -401,6 +426,7 @@ impl SceneSet {
                 pedestrians: by_table[0].get(i).map(|f| f.1.clone()),
                 vehicles: by_table[1].get(i).map(|f| f.1.clone()),
                 frames: by_table[2].get(i).map(|f| f.1.clone()),
+                box_tracks: by_table[3].get(i).map(|f| f.1.clone()),
             })
             .collect();
         let hash = content_hash(dir, shards.iter().flat_map(ShardFiles::iter))?;
@@ -488,7 +514,9 @@ impl SceneSet {
             ids: HashMap::from([(entry.id.as_str(), 0)]),
             strict: self.native,
         };
-        for t in 0..2 {
+        // Root trajectories are for segmentation, which ignores box-only tracks.
+        let tables: &[usize] = if roots_only { &[0, 1] } else { &[0, 1, 3] };
+        for &t in tables {
             for &(fi, rg) in &loc.parts[t] {
                 self.decode_row_group(fi, rg, &router, &mut accs, roots_only)?;
             }
@@ -679,17 +707,24 @@ impl SceneSet {
             Table::Pedestrians => {
                 decode_pedestrians(path, &frames_path, &layout, batch, first_row, router, accs)
             }
-            Table::Vehicles => {
-                decode_vehicles(path, &frames_path, &layout, batch, first_row, router, accs)
-            }
+            Table::Vehicles | Table::BoxTracks => decode_boxes(
+                path,
+                &frames_path,
+                &layout,
+                batch,
+                first_row,
+                router,
+                accs,
+                table == Table::BoxTracks,
+            ),
             Table::Frames => Ok(()),
         })
     }
 
     /// What to call the time base in errors about file `fi`.
     fn frames_hint(&self, fi: usize) -> String {
-        if self.native {
-            let frames = &self.files[fi - fi % 3 + 2].path;
+        if let Some(frames) = self.files[fi].frames_file {
+            let frames = &self.files[frames].path;
             format!("the frames table ({}) of the scene", frames.display())
         } else if self.files.iter().any(|f| f.table == Table::Frames) {
             "the frames table of the scene".to_string()
@@ -720,6 +755,16 @@ impl SceneSet {
                 })
                 .collect(),
             vehicles: vehicle_tracks(acc.vehs),
+            box_tracks: acc
+                .boxes
+                .list
+                .into_iter()
+                .map(|a| BoxTrack {
+                    id: a.id,
+                    category: a.category,
+                    boxes: a.slots,
+                })
+                .collect(),
         };
         if self.native {
             let file = |t: usize| {
@@ -737,6 +782,12 @@ impl SceneSet {
                     0,
                 ),
                 ("vehicle tracks", entry.vehicles, scene.vehicles.len(), 1),
+                (
+                    "box-only tracks",
+                    entry.box_tracks,
+                    scene.box_tracks.len(),
+                    3,
+                ),
             ];
             for (what, expected, found, t) in checks {
                 if expected != found {
@@ -771,14 +822,6 @@ fn vehicle_tracks(vehs: Agents<VehicleBox>) -> Vec<VehicleTrack> {
             boxes: a.slots,
         })
         .collect()
-}
-
-fn shard_files(s: &ShardFiles) -> [Option<&String>; 3] {
-    [
-        s.pedestrians.as_ref(),
-        s.vehicles.as_ref(),
-        s.frames.as_ref(),
-    ]
 }
 
 fn misplaced(path: &Path, row: u64, found: &str, expected: &str) -> Error {
@@ -920,6 +963,8 @@ struct SceneAcc<P> {
     time_base: Vec<i64>,
     peds: Agents<P>,
     vehs: Agents<VehicleBox>,
+    /// Box-only tracks.
+    boxes: Agents<VehicleBox>,
 }
 
 /// What a pedestrian row is decoded into: a whole pose, or its root joint only.
@@ -952,6 +997,7 @@ impl<P: PedValue> SceneAcc<P> {
             time_base,
             peds: Agents::new(),
             vehs: Agents::new(),
+            boxes: Agents::new(),
         }
     }
 }
@@ -1254,8 +1300,9 @@ fn decode_pedestrians<P: PedValue>(
     Ok(())
 }
 
+/// Decodes a batch of a box table: the vehicles, or (`box_only`) the box-only tracks.
 #[allow(clippy::too_many_arguments)]
-fn decode_vehicles<P>(
+fn decode_boxes<P>(
     path: &Path,
     frames_hint: &str,
     layout: &Layout,
@@ -1263,6 +1310,7 @@ fn decode_vehicles<P>(
     first_row: u64,
     router: &Router<'_>,
     accs: &mut [SceneAcc<P>],
+    box_only: bool,
 ) -> Result<()> {
     let keys = KeyColumns::of(path, batch, true)?;
     let category = layout
@@ -1305,9 +1353,13 @@ fn decode_vehicles<P>(
             .as_ref()
             .and_then(|c| (!c.is_null(r)).then(|| c.value(r)));
         let acc = &mut accs[k];
+        let agents = if box_only {
+            &mut acc.boxes
+        } else {
+            &mut acc.vehs
+        };
         let (a, frame) =
-            acc.vehs
-                .place(&acc.time_base, agent, ts, row, path, &record, frames_hint)?;
+            agents.place(&acc.time_base, agent, ts, row, path, &record, frames_hint)?;
         if let Some(cat) = cat {
             match &a.category {
                 None => a.category = Some(cat.to_string()),
@@ -1317,7 +1369,7 @@ fn decode_vehicles<P>(
                         record(),
                         format!(
                             "category {cat:?} differs from this agent's earlier rows ({prev:?}); \
-                             a vehicle has one category"
+                             a track has one category"
                         ),
                     ));
                 }

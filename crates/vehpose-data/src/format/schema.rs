@@ -36,17 +36,26 @@ pub static JOINT_COLUMNS: LazyLock<Vec<String>> = LazyLock::new(|| {
         .collect()
 });
 
-/// The three tables of a scene set.
+/// The tables of a scene set. `BoxTracks` (road users with a box but no skeleton) is
+/// optional: a shard without the file has no such tracks, so sets written before it
+/// existed read as before.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Table {
     Pedestrians,
     Vehicles,
     Frames,
+    BoxTracks,
 }
 
 impl Table {
-    /// All tables, in manifest (hash) order.
-    pub const ALL: [Table; 3] = [Table::Pedestrians, Table::Vehicles, Table::Frames];
+    /// All tables, in manifest (hash) order; the index of a table here is its position in
+    /// per-table arrays.
+    pub const ALL: [Table; 4] = [
+        Table::Pedestrians,
+        Table::Vehicles,
+        Table::Frames,
+        Table::BoxTracks,
+    ];
 
     /// The table's folder (sharded layout) and file stem (single-file layout).
     pub fn name(self) -> &'static str {
@@ -54,7 +63,18 @@ impl Table {
             Table::Pedestrians => "pedestrians",
             Table::Vehicles => "vehicles",
             Table::Frames => "frames",
+            Table::BoxTracks => "box_tracks",
         }
+    }
+
+    /// Position in [`Table::ALL`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Whether the table holds boxes (vehicles and box-only tracks share one layout).
+    pub fn has_boxes(self) -> bool {
+        matches!(self, Table::Vehicles | Table::BoxTracks)
     }
 }
 
@@ -80,6 +100,10 @@ pub static VEHICLE_SCHEMA: LazyLock<SchemaRef> = LazyLock::new(|| {
     );
     Arc::new(Schema::new(fields))
 });
+
+/// Schema the writer uses for the box-only tracks table: the vehicles table's columns, the
+/// category (`pedestrian`, `cyclist`) telling what the box is.
+pub static BOX_TRACK_SCHEMA: LazyLock<SchemaRef> = LazyLock::new(|| VEHICLE_SCHEMA.clone());
 
 /// Schema the writer uses for the frames table.
 pub static FRAME_SCHEMA: LazyLock<SchemaRef> =
@@ -114,9 +138,9 @@ pub struct Layout {
     pub agent_id: Option<usize>,
     /// Pedestrians only.
     pub joints: Option<JointColumns>,
-    /// Vehicles only: the category column if the file has one.
+    /// Vehicles and box tracks: the category column if the file has one.
     pub category: Option<usize>,
-    /// Vehicles only: the 7 box columns.
+    /// Vehicles and box tracks: the 7 box columns.
     pub boxes: Option<[usize; 7]>,
 }
 
@@ -172,7 +196,7 @@ pub fn resolve(path: &Path, table: Table, schema: &Schema) -> Result<Layout> {
             layout.agent_id = Some(require(AGENT_ID, is_id_type, "Utf8")?);
             layout.joints = Some(resolve_joints(path, schema)?);
         }
-        Table::Vehicles => {
+        Table::Vehicles | Table::BoxTracks => {
             layout.agent_id = Some(require(AGENT_ID, is_id_type, "Utf8")?);
             if let Some(i) = find(CATEGORY) {
                 check_type(path, schema.field(i), is_id_type, "Utf8")?;

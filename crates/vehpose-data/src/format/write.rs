@@ -3,8 +3,11 @@
 //! partial set, and a failed or abandoned write leaves nothing behind.
 
 use super::manifest::{Counts, MANIFEST_FILE, Manifest, SceneEntry, ShardFiles, content_hash};
-use super::schema::{FRAME_SCHEMA, JOINT_COLUMNS, PEDESTRIAN_SCHEMA, Table, VEHICLE_SCHEMA};
+use super::schema::{
+    BOX_TRACK_SCHEMA, FRAME_SCHEMA, JOINT_COLUMNS, PEDESTRIAN_SCHEMA, Table, VEHICLE_SCHEMA,
+};
 use crate::error::{Error, Result};
+use crate::geometry::VehicleBox;
 use crate::scene::Scene;
 use crate::skeleton::NUM_JOINTS;
 use crate::staging::StagedDir;
@@ -70,7 +73,8 @@ impl SceneSetWriter {
     /// beside it.
     pub fn create(dir: &Path, opts: WriteOptions) -> Result<Self> {
         let staged = StagedDir::create(dir, opts.overwrite, MANIFEST_FILE)?;
-        for t in Table::ALL {
+        // The box-tracks folder is made by the first shard that has such tracks.
+        for t in [Table::Pedestrians, Table::Vehicles, Table::Frames] {
             let sub = staged.path().join(t.name());
             std::fs::create_dir_all(&sub).map_err(|e| Error::io(&sub, e))?;
         }
@@ -197,6 +201,13 @@ fn check_scene(scene: &Scene) -> Result<()> {
         .find(|t| t.boxes.iter().all(Option::is_none))
     {
         return Err(empty("vehicle", &t.id));
+    }
+    if let Some(t) = scene
+        .box_tracks
+        .iter()
+        .find(|t| t.boxes.iter().all(Option::is_none))
+    {
+        return Err(empty("box-only", &t.id));
     }
     Ok(())
 }
@@ -332,10 +343,12 @@ impl TableWriter {
 }
 
 fn write_shard_files(staging: &Path, index: usize, scenes: &[Scene]) -> Result<ShardRecord> {
+    let with_boxes = scenes.iter().any(|s| !s.box_tracks.is_empty());
     let files = ShardFiles {
         pedestrians: Some(shard_file(Table::Pedestrians, index)),
         vehicles: Some(shard_file(Table::Vehicles, index)),
         frames: Some(shard_file(Table::Frames, index)),
+        box_tracks: with_boxes.then(|| shard_file(Table::BoxTracks, index)),
     };
     let open = |rel: &Option<String>, schema: &SchemaRef| {
         TableWriter::create(staging.join(rel.as_deref().expect("native shard")), schema)
@@ -343,20 +356,36 @@ fn write_shard_files(staging: &Path, index: usize, scenes: &[Scene]) -> Result<S
     let mut peds = open(&files.pedestrians, &PEDESTRIAN_SCHEMA)?;
     let mut vehs = open(&files.vehicles, &VEHICLE_SCHEMA)?;
     let mut frames = open(&files.frames, &FRAME_SCHEMA)?;
+    let mut boxes = match &files.box_tracks {
+        Some(_) => {
+            let sub = staging.join(Table::BoxTracks.name());
+            std::fs::create_dir_all(&sub).map_err(|e| Error::io(&sub, e))?;
+            Some(open(&files.box_tracks, &BOX_TRACK_SCHEMA)?)
+        }
+        None => None,
+    };
     let mut entries = Vec::with_capacity(scenes.len());
     let mut counts = Counts::default();
     for (rg, scene) in scenes.iter().enumerate() {
         let (cols, ped_rows) = pedestrian_columns(scene);
         peds.write_row_group(&cols)?;
         drop(cols);
-        let (cols, veh_rows) = vehicle_columns(scene);
+        let tracks = scene.vehicles.iter();
+        let (cols, veh_rows) = box_columns(scene, tracks.map(|t| (&t.id, &t.category, &t.boxes)));
         vehs.write_row_group(&cols)?;
+        if let Some(w) = &mut boxes {
+            let tracks = scene.box_tracks.iter();
+            let (cols, rows) = box_columns(scene, tracks.map(|t| (&t.id, &t.category, &t.boxes)));
+            w.write_row_group(&cols)?;
+            counts.box_rows += rows as u64;
+        }
         frames.write_row_group(&[
             repeat_str(&scene.id, scene.num_frames()),
             Arc::new(Int64Array::from(scene.timestamps_us.clone())),
         ])?;
         counts.pedestrian_tracks += scene.pedestrians.len() as u64;
         counts.vehicle_tracks += scene.vehicles.len() as u64;
+        counts.box_tracks += scene.box_tracks.len() as u64;
         counts.pedestrian_rows += ped_rows as u64;
         counts.vehicle_rows += veh_rows as u64;
         counts.frames += scene.num_frames() as u64;
@@ -372,11 +401,15 @@ fn write_shard_files(staging: &Path, index: usize, scenes: &[Scene]) -> Result<S
             frame_rate_hz: scene.frame_rate_hz(),
             pedestrians: scene.pedestrians.len(),
             vehicles: scene.vehicles.len(),
+            box_tracks: scene.box_tracks.len(),
         });
     }
     peds.finish()?;
     vehs.finish()?;
     frames.finish()?;
+    if let Some(w) = boxes {
+        w.finish()?;
+    }
     Ok(ShardRecord {
         files,
         scenes: entries,
@@ -431,23 +464,26 @@ fn pedestrian_columns(scene: &Scene) -> (Vec<ArrayRef>, usize) {
     (cols, rows)
 }
 
-/// The vehicles table's columns for one scene, ordered like the pedestrians'.
-fn vehicle_columns(scene: &Scene) -> (Vec<ArrayRef>, usize) {
-    let rows: usize = scene
-        .vehicles
-        .iter()
-        .map(|t| t.boxes.iter().filter(|b| b.is_some()).count())
+/// The columns of a box table (vehicles or box-only tracks) for one scene's `tracks`
+/// (id, category, boxes), ordered like the pedestrians'.
+fn box_columns<'a>(
+    scene: &Scene,
+    tracks: impl Iterator<Item = (&'a String, &'a Option<String>, &'a Vec<Option<VehicleBox>>)> + Clone,
+) -> (Vec<ArrayRef>, usize) {
+    let rows: usize = tracks
+        .clone()
+        .map(|t| t.2.iter().filter(|b| b.is_some()).count())
         .sum();
     let mut ts = Vec::with_capacity(rows);
     let mut agent = StringBuilder::with_capacity(rows, rows * 8);
     let mut category: Vec<Option<&str>> = Vec::with_capacity(rows);
     let mut vals: [Vec<f64>; 7] = std::array::from_fn(|_| Vec::with_capacity(rows));
-    for track in &scene.vehicles {
-        for (f, b) in track.boxes.iter().enumerate() {
+    for (id, cat, boxes) in tracks {
+        for (f, b) in boxes.iter().enumerate() {
             if let Some(b) = b {
                 ts.push(scene.timestamps_us[f]);
-                agent.append_value(&track.id);
-                category.push(track.category.as_deref());
+                agent.append_value(id);
+                category.push(cat.as_deref());
                 let v = [
                     b.center[0],
                     b.center[1],

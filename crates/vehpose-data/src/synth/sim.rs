@@ -424,6 +424,7 @@ impl World {
             timestamps_us,
             pedestrians,
             vehicles,
+            box_tracks: vec![],
         };
         (scene, stats)
     }
