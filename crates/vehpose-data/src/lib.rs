@@ -14,6 +14,7 @@ pub use geometry::{BOX_EDGES, CornerGrouping, VehicleBox};
 pub use scene::{BoxTrack, PedestrianTrack, Scene, Split, VehicleTrack};
 pub use skeleton::{BONES, BodyPart, JOINT_NAMES, Joint, NUM_JOINTS, Pose};
 pub mod format;
+pub mod import;
 pub mod inspect;
 pub mod metrics;
 pub mod resample;

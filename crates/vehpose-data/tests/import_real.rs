@@ -1,0 +1,201 @@
+//! The importers on the real sample files of `../shared/data/real` (see its README): exact
+//! figures. Each test skips, saying so, when that folder is absent.
+
+use std::path::PathBuf;
+use vehpose_data::import::{av2, bvh, waymo_v2, womd};
+use vehpose_data::scene::{BOX_CYCLIST, BOX_PEDESTRIAN};
+use vehpose_data::skeleton::bone_lengths;
+
+/// `../shared/data/real` beside the repository, located from this crate's folder.
+fn real() -> Option<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real");
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        eprintln!(
+            "skipped: the real sample data folder {} is absent",
+            dir.display()
+        );
+        None
+    }
+}
+
+#[test]
+fn womd_scenario_has_83_tracks_and_91_steps_at_10_hz() {
+    let Some(real) = real() else { return };
+    let path = real.join("waymo/motion/motion_data_one_scenario.tfrecord");
+    let scenarios = womd::read_scenarios(&path).unwrap();
+    assert_eq!(scenarios.len(), 1);
+    let sc = &scenarios[0];
+    assert_eq!(sc.scenario_id.as_deref(), Some("637f20cafde22ff8"));
+    assert_eq!(sc.tracks.len(), 83);
+    let of_type = |t: i32| {
+        sc.tracks
+            .iter()
+            .filter(|k| k.object_type == Some(t))
+            .count()
+    };
+    assert_eq!(of_type(womd::TYPE_VEHICLE), 70);
+    assert_eq!(of_type(womd::TYPE_PEDESTRIAN), 10);
+    assert_eq!(of_type(womd::TYPE_CYCLIST), 3);
+    assert_eq!(sc.timestamps_seconds.len(), 91);
+
+    let imp = womd::import(&[path]).unwrap();
+    assert_eq!(imp.scenes.len(), 1);
+    let s = &imp.scenes[0];
+    assert_eq!(s.id, "637f20cafde22ff8");
+    assert_eq!(s.num_frames(), 91);
+    assert!(
+        (s.frame_rate_hz().unwrap() - 10.0).abs() < 1e-3,
+        "{:?}",
+        s.frame_rate_hz()
+    );
+    assert!((s.duration_s() - 9.0).abs() < 1e-3);
+    assert_eq!(s.vehicles.len(), 70);
+    let cat = |c: &str| {
+        s.box_tracks
+            .iter()
+            .filter(|b| b.category.as_deref() == Some(c))
+            .count()
+    };
+    assert_eq!(cat(BOX_PEDESTRIAN), 10);
+    assert_eq!(cat(BOX_CYCLIST), 3);
+    assert_eq!(s.box_tracks.len(), 13);
+    assert!(s.pedestrians.is_empty());
+    assert_eq!(imp.report.vehicles, 70);
+    assert_eq!(imp.report.box_pedestrians, 10);
+    assert_eq!(imp.report.cyclists, 3);
+    assert!(imp.report.skipped.is_empty(), "{:?}", imp.report.skipped);
+    // Pedestrian boxes are person-sized (median height; a few boxes of children or of
+    // partly seen people are smaller).
+    let mut h: Vec<f64> = s
+        .box_tracks
+        .iter()
+        .filter(|b| b.is_pedestrian())
+        .flat_map(|b| b.boxes.iter().flatten().map(|x| x.height))
+        .collect();
+    h.sort_by(f64::total_cmp);
+    let median = h[h.len() / 2];
+    println!(
+        "womd pedestrian box height: median {median} m over {} boxes",
+        h.len()
+    );
+    assert!(median > 1.3 && median < 2.1, "{median}");
+}
+
+#[test]
+fn av2_log_has_38_pedestrian_and_54_vehicle_tracks() {
+    let Some(real) = real() else { return };
+    let log = real.join("argoverse2/adcf7d18-0510-35b0-a2fa-b4cea13a6d76");
+    let imp = av2::import(&[log]).unwrap();
+    assert_eq!(imp.scenes.len(), 1);
+    let s = &imp.scenes[0];
+    println!("{}", imp.report);
+    assert_eq!(s.id, "adcf7d18-0510-35b0-a2fa-b4cea13a6d76");
+    assert_eq!(s.vehicles.len(), 54);
+    let peds = s.box_tracks.iter().filter(|b| b.is_pedestrian()).count();
+    assert_eq!(peds, 38);
+    let rate = s.frame_rate_hz().unwrap();
+    println!(
+        "av2: {} frames, {rate} Hz, {} s",
+        s.num_frames(),
+        s.duration_s()
+    );
+    assert!((rate - 10.0).abs() < 0.2, "{rate}");
+    // In the city frame, boxes are not near the origin of the ego frame.
+    let b = s.vehicles[0].boxes.iter().flatten().next().unwrap();
+    println!("first vehicle box {b:?}");
+}
+
+#[test]
+fn waymo_v2_vehicle_pose_file_has_199_poses_at_10_hz() {
+    let Some(real) = real() else { return };
+    let path = real.join("waymo/v2/vehicle_pose/10023947602400723454_1120_000_1140_000.parquet");
+    let segs = waymo_v2::read_vehicle_poses(&path).unwrap();
+    assert_eq!(segs.len(), 1);
+    let p = &segs[0];
+    assert_eq!(p.segment, "10023947602400723454_1120_000_1140_000");
+    assert_eq!(p.timestamps_us.len(), 199);
+    let n = p.timestamps_us.len();
+    let rate = (n - 1) as f64 / ((p.timestamps_us[n - 1] - p.timestamps_us[0]) as f64 / 1e6);
+    assert!((rate - 10.0).abs() < 0.05, "{rate}");
+    // Rigid transforms: orthonormal rotation, last row 0 0 0 1.
+    for m in &p.world_from_vehicle {
+        assert_eq!(&m[12..], &[0.0, 0.0, 0.0, 1.0]);
+        for i in 0..3 {
+            let norm: f64 = (0..3).map(|j| m[4 * i + j].powi(2)).sum();
+            assert!((norm - 1.0).abs() < 1e-5, "{norm}");
+        }
+    }
+    // The whole segment as a scene with a time base only (no lidar_box file here).
+    let imp = waymo_v2::import(
+        &[waymo_v2::SegmentFiles {
+            lidar_box: None,
+            vehicle_pose: path,
+        }],
+        None,
+    )
+    .unwrap();
+    assert_eq!(imp.scenes[0].num_frames(), 199);
+}
+
+#[test]
+fn cmu_walk_is_near_1_m_per_s_with_constant_bones() {
+    let Some(real) = real() else { return };
+    let path = real.join("cmu-mocap/131_01.bvh");
+    let motion = bvh::read(&path).unwrap();
+    assert_eq!(motion.frames(), 994);
+    assert!((motion.frame_time_s - 1.0 / 120.0).abs() < 1e-6);
+    let poses = motion.poses(&bvh::BvhOptions::default()).unwrap();
+    // Bone lengths: forward kinematics is rigid, so every bone between two joints of one
+    // BVH segment chain without a joint in between (the limbs, pelvis → hips) is exactly
+    // constant; the trunk bones of our skeleton (pelvis → neck, neck → head top, neck →
+    // shoulders) span the flexible CMU spine, neck and collar joints and change a little.
+    let first = bone_lengths(&poses[0]);
+    let mut change = [0.0f64; 14];
+    for p in &poses {
+        for (k, (a, b)) in bone_lengths(p).iter().zip(&first).enumerate() {
+            change[k] = change[k].max((a - b).abs());
+        }
+    }
+    println!("bone lengths {first:?}\nlargest change per bone {change:?} m");
+    let trunk = [6, 7, 8, 11];
+    for (k, c) in change.iter().enumerate() {
+        if trunk.contains(&k) {
+            assert!(*c < 0.01, "bone {k} changes by {c} m");
+        } else {
+            assert!(*c < 1e-9, "bone {k} changes by {c} m");
+        }
+    }
+    // Realistic segment lengths (thigh, shin, upper arm, forearm) in metres.
+    for k in [1, 4] {
+        assert!(first[k] > 0.35 && first[k] < 0.5, "thigh {}", first[k]);
+    }
+    for k in [2, 5] {
+        assert!(first[k] > 0.33 && first[k] < 0.5, "shin {}", first[k]);
+    }
+    for k in [9, 12] {
+        assert!(first[k] > 0.2 && first[k] < 0.35, "upper arm {}", first[k]);
+    }
+    // Pelvis height and body height in metres, z up.
+    let pelvis_z = poses[0][0][2];
+    let head_z = poses[0][8][2];
+    println!("pelvis z {pelvis_z}, head top z {head_z}");
+    assert!(pelvis_z > 0.7 && pelvis_z < 1.2, "{pelvis_z}");
+    assert!(head_z > 1.4 && head_z < 2.0, "{head_z}");
+    // Walking speed: the root's horizontal speed over 1 s windows; the walking part's.
+    let hz = 120;
+    let speeds: Vec<f64> = (0..poses.len() - hz)
+        .map(|f| {
+            let a = poses[f][0];
+            let b = poses[f + hz][0];
+            ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt()
+        })
+        .collect();
+    let max = speeds.iter().cloned().fold(0.0, f64::max);
+    let mut walking: Vec<f64> = speeds.iter().cloned().filter(|&v| v > 0.5 * max).collect();
+    walking.sort_by(f64::total_cmp);
+    let median = walking[walking.len() / 2];
+    println!("walking speed: median {median} m/s, max {max} m/s over 1 s windows");
+    assert!(median > 0.8 && median < 1.6, "{median}");
+}
