@@ -16,6 +16,7 @@ pub use skeleton::{BONES, BodyPart, JOINT_NAMES, Joint, NUM_JOINTS, Pose};
 pub mod format;
 pub mod import;
 pub mod inspect;
+pub mod lift;
 pub mod metrics;
 pub mod resample;
 pub mod samples;

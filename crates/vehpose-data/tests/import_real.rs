@@ -199,3 +199,75 @@ fn cmu_walk_is_near_1_m_per_s_with_constant_bones() {
     println!("walking speed: median {median} m/s, max {max} m/s over 1 s windows");
     assert!(median > 0.8 && median < 1.6, "{median}");
 }
+
+#[test]
+fn lift_gives_av2_pedestrians_cmu_bodies_that_follow_their_tracks() {
+    use vehpose_data::lift::{LiftReport, MotionLibrary, lift_scene};
+    let Some(real) = real() else { return };
+    let motion: Vec<PathBuf> = [
+        "131_01.bvh",
+        "131_02.bvh",
+        "two-person/22_08.bvh",
+        "two-person/23_08.bvh",
+    ]
+    .iter()
+    .map(|f| real.join("cmu-mocap").join(f))
+    .collect();
+    let lib = MotionLibrary::build(&motion, &bvh::BvhOptions::default()).unwrap();
+    println!(
+        "library: {} cycles (speeds {:?}), {} standing clips, body height {} m",
+        lib.cycles.len(),
+        lib.cycles
+            .iter()
+            .map(|c| (c.speed() * 100.0).round() / 100.0)
+            .collect::<Vec<_>>(),
+        lib.standing.len(),
+        lib.body_height_m
+    );
+    assert!(lib.cycles.len() >= 3);
+    let log = real.join("argoverse2/adcf7d18-0510-35b0-a2fa-b4cea13a6d76");
+    let scene = av2::import(&[log]).unwrap().scenes.remove(0);
+    let mut report = LiftReport::default();
+    let lifted = lift_scene(&scene, &lib, &mut report).unwrap();
+    println!("{report:?}");
+    assert_eq!(lifted.pedestrians.len(), 38);
+    assert_eq!(report.pedestrians, 38);
+    assert!(lifted.box_tracks.iter().all(|b| !b.is_pedestrian()));
+    assert_eq!(lifted.vehicles, scene.vehicles);
+    let mut worst_root: f64 = 0.0;
+    let mut worst_height: f64 = 0.0;
+    let mut worst_thigh: f64 = 0.0;
+    for p in &lifted.pedestrians {
+        let b = scene.box_tracks.iter().find(|b| b.id == p.id).unwrap();
+        let mut lens = Vec::new();
+        for (pose, bx) in p.poses.iter().zip(&b.boxes) {
+            assert_eq!(
+                pose.is_some(),
+                bx.is_some(),
+                "a pose exactly where the box is"
+            );
+            let (Some(pose), Some(bx)) = (pose, bx) else {
+                continue;
+            };
+            let r = pose[0];
+            worst_root = worst_root.max((r[0] - bx.center[0]).hypot(r[1] - bx.center[1]));
+            let ground = bx.center[2] - bx.height / 2.0;
+            worst_height = worst_height.max(((pose[8][2] - ground) - bx.height).abs() / bx.height);
+            lens.push(bone_lengths(pose));
+        }
+        // One body per track: the thighs keep their length.
+        let thigh: Vec<f64> = lens.iter().map(|l| l[1]).collect();
+        let (lo, hi) = thigh
+            .iter()
+            .fold((f64::MAX, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+        worst_thigh = worst_thigh.max(hi - lo);
+    }
+    println!(
+        "largest root–box centre distance {worst_root} m; head height vs box height off by at most {:.0} %",
+        worst_height * 100.0
+    );
+    println!("largest thigh length change within a track {worst_thigh} m");
+    assert!(worst_thigh < 1e-9, "{worst_thigh}");
+    assert!(worst_root < 0.25, "{worst_root}");
+    assert!(worst_height < 0.25, "{worst_height}");
+}
