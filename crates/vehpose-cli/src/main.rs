@@ -13,6 +13,9 @@ use vehpose_data::segment::{
 };
 use vehpose_data::synth::{SynthConfig, generate_set};
 
+mod demo;
+mod training;
+
 // Scenes are read into many short-lived buffers of a few hundred KiB, and training makes
 // tensors of up to a GiB every step; glibc's allocator maps and unmaps each of them, and the
 // page faults cost more than the work (see `keep_freed_memory`).
@@ -53,7 +56,18 @@ enum Command {
     Stats(StatsArgs),
     /// Print the architecture summary and parameter count of the network variants (paper §3).
     Model(ModelArgs),
-    /// The main job on built-in synthetic data (today: synth → inspect → segment → stats).
+    /// Train a network on one condition's samples (Adam, checkpoints, resume, metrics log).
+    Train(training::TrainArgs),
+    /// Evaluate a run (JPE / APE / FDE at the horizons) beside the two baselines.
+    Eval(training::EvalArgs),
+    /// The paper's Table 2: train and evaluate tbiformer and full for every N_p × K.
+    Grid(training::GridArgs),
+    /// The paper's Table 3: the ablation of the vehicle branch, TRPE and corner groups.
+    Ablate(training::AblateArgs),
+    /// Forecast observed windows (JSON, or the groups of a native scene set) with a trained run.
+    Predict(training::PredictArgs),
+    /// The main job on built-in synthetic data: synth → segment → stats → train tbiformer and
+    /// full → evaluate beside the baselines → report.md.
     Demo(DemoArgs),
 }
 
@@ -189,7 +203,12 @@ fn run(cli: Cli) -> Result<()> {
         Command::Segment(a) => segment(&a),
         Command::Stats(a) => stats(&a),
         Command::Model(a) => model(&a),
-        Command::Demo(a) => demo(&a),
+        Command::Train(a) => training::train(&a),
+        Command::Eval(a) => training::eval(&a),
+        Command::Grid(a) => training::grid(&a),
+        Command::Ablate(a) => training::ablate(&a),
+        Command::Predict(a) => training::predict(&a),
+        Command::Demo(a) => demo::demo(&a),
     }
 }
 
@@ -428,59 +447,5 @@ fn model(a: &ModelArgs) -> Result<()> {
         }
         print!("{}", vehpose_model::summary::summary_for(cfg));
     }
-    Ok(())
-}
-
-fn demo(a: &DemoArgs) -> Result<()> {
-    if a.out.exists() && !a.out.is_dir() {
-        bail!("{} exists and is not a folder", a.out.display());
-    }
-    let scenes_dir = a.out.join("scenes");
-    let args = SynthArgs {
-        scenes: if a.quick { 4 } else { 64 },
-        seed: 7,
-        fps: 25.0,
-        duration: if a.quick { 8.0 } else { 17.0 },
-        pedestrians: 27.0,
-        noise: None,
-        dropout: None,
-        output: OutputArgs {
-            out: scenes_dir.clone(),
-            overwrite: true,
-            scenes_per_shard: 16,
-        },
-    };
-    println!(
-        "== vehpose demo: synthetic scenes → {}",
-        scenes_dir.display()
-    );
-    synth(&args)?;
-    println!("\n== inspect {}", scenes_dir.display());
-    inspect(&scenes_dir, false)?;
-    let samples_dir = a.out.join("samples");
-    println!("\n== segment → {}", samples_dir.display());
-    segment(&SegmentArgs {
-        scenes: scenes_dir,
-        out: samples_dir.clone(),
-        protocol: "paper".into(),
-        stride: None,
-        group_radius: 18.0,
-        vehicle_radius: 15.0,
-        max_peds: 4,
-        max_vehicles: 4,
-        split_seed: 0,
-        split: vec![0.7, 0.15],
-        overwrite: true,
-        counts_only: false,
-        verify: false,
-    })?;
-    println!("== stats");
-    stats(&StatsArgs {
-        samples: samples_dir,
-        out: None,
-    })?;
-    println!(
-        "\nTraining and evaluation are not part of vehpose yet; the README says what comes next."
-    );
     Ok(())
 }

@@ -150,15 +150,6 @@ fn an_existing_output_is_not_overwritten_by_accident() {
 }
 
 #[test]
-fn demo_quick_runs() {
-    let tmp = tempfile::tempdir().unwrap();
-    let out = tmp.path().join("demo");
-    let o = vehpose(&["demo", "--quick", "--out", s(&out)]);
-    assert!(o.status.success(), "{}", text(&o));
-    assert!(out.join("scenes").join("manifest.json").is_file());
-}
-
-#[test]
 fn model_prints_each_variant_and_its_parameter_count() {
     let o = vehpose(&["model"]);
     assert!(o.status.success(), "{}", text(&o));

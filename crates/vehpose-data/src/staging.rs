@@ -157,3 +157,21 @@ fn check_replaceable(dir: &Path, overwrite: bool, marker: &str) -> Result<bool> 
     }
     Ok(true)
 }
+
+/// Writes `bytes` to `path` through a hidden temporary file beside it and one rename, so
+/// readers see the old file or the new one, never a half-written one.
+pub fn write_file_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    use std::io::Write;
+    let tmp = hidden_sibling(path, "tmp")?;
+    let result = (|| {
+        let mut f = File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(Error::io(path, e));
+    }
+    Ok(())
+}

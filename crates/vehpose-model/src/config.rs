@@ -124,6 +124,20 @@ impl ModelConfig {
         }
     }
 
+    /// A small network that trains in minutes on a CPU (the demo's): D 64, 4 heads, FFN 256,
+    /// one TBIFormer block; the paper's kernel and everything else.
+    pub fn small(variant: Variant) -> Self {
+        Self {
+            d_model: 64,
+            heads: 4,
+            d_ff: 256,
+            encoder_blocks: 1,
+            decoder_layers: 1,
+            dropout: 0.1,
+            ..Self::paper(variant)
+        }
+    }
+
     /// A small network for tests and quick experiments.
     pub fn tiny(variant: Variant) -> Self {
         Self {

@@ -12,13 +12,18 @@
 //!
 //! Modules: [`dct`] (cached orthonormal DCT), [`trpe`] (soft-DTW, buckets, token expansion),
 //! [`encoding`] (temporal / identity codes and the identity rule), [`config`], [`batch`],
-//! [`model`], [`train`] (an Adam step), [`summary`].
+//! [`model`], [`train`] (hyper-parameters and the Adam step), [`run`] (run folders,
+//! checkpoints, resume, the training loop), [`eval`] (the paper's metrics beside the baselines,
+//! forecasting for other programs), [`summary`], [`error`].
 
 pub mod batch;
 pub mod config;
 pub mod dct;
 pub mod encoding;
+pub mod error;
+pub mod eval;
 pub mod model;
+pub mod run;
 pub mod summary;
 pub mod train;
 pub mod trpe;
@@ -26,7 +31,10 @@ pub mod trpe;
 pub use batch::{Batch, RawBatch, RelIndex};
 pub use config::{ModelConfig, Variant};
 pub use encoding::IdentityRule;
+pub use error::Error;
+pub use eval::{Evaluation, ObservedWindow, evaluate, forecast};
 pub use model::{Prediction, VehPoseModel, mpjpe_displacement_loss};
+pub use run::{RunSpec, TrainObserver, create_run, load_run_model, train_run};
 pub use summary::summary;
 
 use std::path::Path;
@@ -74,4 +82,19 @@ pub fn load_model(dir: impl AsRef<Path>, device: &Device) -> Result<VehPoseModel
         return Err(ModelIoError::Weights(format!("{result:?}")));
     }
     Ok(model)
+}
+
+/// The device training runs on: the pure-Rust `flex` CPU backend with autodiff.
+pub fn training_device() -> Device {
+    Device::flex().autodiff()
+}
+
+/// The device evaluation and prediction run on (`flex`, no autodiff).
+pub fn inference_device() -> Device {
+    Device::flex()
+}
+
+/// Number of trainable parameters of the network `cfg` describes.
+pub fn parameter_count(cfg: &ModelConfig) -> usize {
+    cfg.init(&inference_device()).num_params()
 }

@@ -1,0 +1,240 @@
+//! `vehpose demo`: the whole chain on built-in synthetic scenes — synth → inspect → segment
+//! → stats → train `tbiformer` and `full` → evaluate both beside the baselines → `report.md`
+//! with the tables, the loss curves and the figures.
+
+use anyhow::{Result, bail};
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+use vehpose_data::samples::Condition;
+use vehpose_data::scene::Split;
+use vehpose_data::staging::write_file_atomic;
+use vehpose_model::Variant;
+use vehpose_model::run::{RunSpec, SessionOptions, SpecOverrides, create_run, train_run};
+
+use crate::training::{EvalFile, Progress, eval_run, history, loss_curve};
+use crate::{DemoArgs, OutputArgs, SegmentArgs, StatsArgs, SynthArgs};
+
+/// The demo's settings (quick: what the tests run).
+struct Plan {
+    scenes: usize,
+    duration: f64,
+    condition: Condition,
+    config: &'static str,
+}
+
+/// The training configuration of the full demo: the small network, a learning rate for a
+/// short schedule, and enough epochs for a few minutes per model on 2 cores.
+const DEMO_CONFIG: &str = r#"# vehpose demo: a small network trained for a few minutes on a CPU.
+preset = "small"
+
+[train]
+learning_rate = 1e-3
+batch_size = 32
+epochs = 8
+seed = 1
+rotate = true
+max_validation = 512
+"#;
+
+/// The quick demo's configuration (the tests): a tiny network and a few batches.
+const QUICK_CONFIG: &str = r#"# vehpose demo --quick: a tiny network, a few batches, to check the chain end to end.
+preset = "tiny"
+
+[train]
+learning_rate = 1e-3
+batch_size = 16
+epochs = 2
+seed = 1
+max_batches = 3
+max_validation = 64
+"#;
+
+pub fn demo(a: &DemoArgs) -> Result<()> {
+    if a.out.exists() && !a.out.is_dir() {
+        bail!("{} exists and is not a folder", a.out.display());
+    }
+    let t_start = Instant::now();
+    let plan = if a.quick {
+        Plan {
+            scenes: 6,
+            duration: 9.0,
+            condition: Condition { np: 1, k: 1 },
+            config: QUICK_CONFIG,
+        }
+    } else {
+        Plan {
+            scenes: 96,
+            duration: 17.0,
+            condition: Condition { np: 1, k: 2 },
+            config: DEMO_CONFIG,
+        }
+    };
+    std::fs::create_dir_all(&a.out)?;
+    let scenes_dir = a.out.join("scenes");
+    println!(
+        "== vehpose demo: synthetic scenes → {}",
+        scenes_dir.display()
+    );
+    crate::synth(&SynthArgs {
+        scenes: plan.scenes,
+        seed: 7,
+        fps: 10.0,
+        duration: plan.duration,
+        pedestrians: 27.0,
+        noise: None,
+        dropout: None,
+        output: OutputArgs {
+            out: scenes_dir.clone(),
+            overwrite: true,
+            scenes_per_shard: 16,
+        },
+    })?;
+    println!("\n== inspect {}", scenes_dir.display());
+    crate::inspect(&scenes_dir, false)?;
+    let samples_dir = a.out.join("samples");
+    println!(
+        "\n== segment (native 10 Hz protocol: 2 s observed, 1 s forecast) → {}",
+        samples_dir.display()
+    );
+    crate::segment(&SegmentArgs {
+        scenes: scenes_dir,
+        out: samples_dir.clone(),
+        protocol: "native10hz".into(),
+        stride: Some(5),
+        group_radius: 18.0,
+        vehicle_radius: 15.0,
+        max_peds: 4,
+        max_vehicles: 4,
+        split_seed: 0,
+        split: vec![0.7, 0.15],
+        overwrite: true,
+        counts_only: false,
+        verify: false,
+    })?;
+    println!("== stats");
+    crate::stats(&StatsArgs {
+        samples: samples_dir.clone(),
+        out: None,
+    })?;
+
+    let config_path = a.out.join("demo.toml");
+    write_file_atomic(&config_path, plan.config.as_bytes())?;
+    let mut evals: Vec<EvalFile> = Vec::new();
+    let mut curves = Vec::new();
+    let mut train_seconds = Vec::new();
+    for variant in [Variant::Tbiformer, Variant::Full] {
+        let run = a.out.join("runs").join(variant.name());
+        println!(
+            "\n== train {} on {} → {}",
+            variant.name(),
+            plan.condition,
+            run.display()
+        );
+        let spec = RunSpec::resolve(
+            &samples_dir,
+            plan.condition,
+            variant,
+            Some(&config_path),
+            &SpecOverrides::default(),
+        )?;
+        create_run(&run, &spec, true)?;
+        let t0 = Instant::now();
+        train_run(
+            &run,
+            &vehpose_model::training_device(),
+            &SessionOptions::default(),
+            &mut Progress::new(&run, variant.name(), false),
+        )?;
+        train_seconds.push((variant.name(), t0.elapsed().as_secs_f64()));
+        println!("\n== eval {} on the test split", variant.name());
+        let file = eval_run(&run, Split::Test, false, None, 64)?;
+        println!("{}", file.markdown());
+        curves.push(loss_curve(variant.name(), &history(&run)?));
+        evals.push(file);
+    }
+    let curves_path = a.out.join("loss_curves.png");
+    vehpose_viz::loss_curves(&curves, "demo: tbiformer vs full", &curves_path)?;
+    let report = report(
+        a,
+        &plan,
+        &evals,
+        &train_seconds,
+        t_start.elapsed().as_secs_f64(),
+    )?;
+    let report_path = a.out.join("report.md");
+    write_file_atomic(&report_path, report.as_bytes())?;
+    println!(
+        "\n== report: {} ({:.0} s in all)",
+        report_path.display(),
+        t_start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn rel(path: &Path, base: &Path) -> String {
+    path.strip_prefix(base)
+        .unwrap_or(path)
+        .display()
+        .to_string()
+}
+
+fn report(
+    a: &DemoArgs,
+    plan: &Plan,
+    evals: &[EvalFile],
+    train_seconds: &[(&str, f64)],
+    total: f64,
+) -> Result<String> {
+    let [tbi, full] = evals else {
+        bail!("the demo trains two models");
+    };
+    let mut s = String::new();
+    writeln!(
+        s,
+        "# vehpose demo report\n\n{} synthetic scenes of {} s at 10 Hz (seed 7), segmented with the \
+         native 10 Hz protocol (2 s observed, 1 s forecast, stride 0.5 s), split by scene 70 / 15 / 15 %. \
+         Both networks were trained on {} with `demo.toml` and evaluated on the test split \
+         ({} samples); the best epoch on validation was kept. Total time {:.0} s.\n",
+        plan.scenes, plan.duration, plan.condition, full.evaluation.samples, total
+    )?;
+    for (name, secs) in train_seconds {
+        writeln!(s, "- training {name}: {secs:.0} s")?;
+    }
+    let rows = vec![
+        ("tbiformer (pedestrians only)", &tbi.evaluation.model),
+        ("full (ours)", &full.evaluation.model),
+        ("zero velocity", &full.evaluation.zero_velocity),
+        ("constant velocity", &full.evaluation.constant_velocity),
+    ];
+    writeln!(
+        s,
+        "\n{}",
+        vehpose_model::eval::evaluation_markdown("Test errors (mm); bold is best", &rows)
+    )?;
+    let last =
+        |r: &vehpose_data::metrics::MetricReport| r.horizons.last().map_or(f64::NAN, |h| h.jpe);
+    let (t, f, cv) = (
+        last(&tbi.evaluation.model),
+        last(&full.evaluation.model),
+        last(&full.evaluation.constant_velocity),
+    );
+    writeln!(
+        s,
+        "JPE at 1.0 s: full {f:.1} mm, tbiformer {t:.1} mm ({:+.1} %), constant velocity {cv:.1} mm.\n",
+        100.0 * (f - t) / t
+    )?;
+    writeln!(
+        s,
+        "## Learning curves\n\n![loss curves](loss_curves.png)\n\n## Samples per condition (Table 1, Figure 3)\n\n![figure 3]({})\n",
+        rel(&a.out.join("samples").join("figure3.png"), &a.out)
+    )?;
+    let table1 =
+        std::fs::read_to_string(a.out.join("samples").join("table1.md")).unwrap_or_default();
+    writeln!(s, "{table1}")?;
+    writeln!(
+        s,
+        "## Files\n\n- runs: `runs/tbiformer`, `runs/full` (checkpoints, `metrics.jsonl`, `loss.png`, `eval-test.json`)\n- samples: `samples/` (Table 1, Figure 3)\n- scenes: `scenes/`"
+    )?;
+    Ok(s)
+}

@@ -1,0 +1,290 @@
+//! The training commands end to end through the binary: demo --quick writes its report;
+//! train → eval → predict on the demo's samples; grid and ablate write their tables and
+//! keep finished cells; bad input gives a clear error and no output.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn vehpose(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_vehpose"))
+        .args(args)
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("vehpose runs")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A tiny training configuration for the commands below.
+const TINY: &str = "preset = \"tiny\"\n[train]\nlearning_rate = 1e-3\nbatch_size = 8\nepochs = 1\nmax_batches = 2\nmax_validation = 16\n";
+
+#[test]
+fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate() {
+    let tmp = tempfile::tempdir().unwrap();
+    let demo = tmp.path().join("demo");
+    let o = vehpose(&["demo", "--quick", "--out", s(&demo)]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    for f in [
+        "report.md",
+        "loss_curves.png",
+        "samples/figure3.png",
+        "runs/tbiformer/eval-test.json",
+        "runs/full/eval-test.json",
+        "runs/full/loss.png",
+        "runs/full/best/model.safetensors",
+    ] {
+        assert!(demo.join(f).is_file(), "{f} missing\n{t}");
+    }
+    let report = std::fs::read_to_string(demo.join("report.md")).unwrap();
+    for needle in [
+        "tbiformer",
+        "full (ours)",
+        "zero velocity",
+        "constant velocity",
+        "JPE at 1.0 s",
+        "loss_curves.png",
+    ] {
+        assert!(
+            report.contains(needle),
+            "{needle} not in the report:\n{report}"
+        );
+    }
+
+    // train → eval → predict on the demo's samples.
+    let samples = demo.join("samples");
+    let cfg = tmp.path().join("tiny.toml");
+    std::fs::write(&cfg, TINY).unwrap();
+    let run = tmp.path().join("run");
+    let o = vehpose(&[
+        "train",
+        "--samples",
+        s(&samples),
+        "--condition",
+        "1,1",
+        "--variant",
+        "full",
+        "--config",
+        s(&cfg),
+        "--out",
+        s(&run),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(run.join("loss.png").is_file() && run.join("metrics.jsonl").is_file());
+    // Extending the run by one epoch resumes it.
+    let o = vehpose(&["train", "--out", s(&run), "--resume", "--epochs", "2"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("resuming after epoch 1"), "{}", text(&o));
+    let lines = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap();
+    assert_eq!(lines.lines().count(), 2);
+    let o = vehpose(&["eval", "--run", s(&run), "--split", "test"]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("constant velocity") && t.contains("JPE 1.0s"),
+        "{t}"
+    );
+    let ev: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("eval-test.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        ev["evaluation"]["model"]["horizons"]
+            .as_array()
+            .unwrap()
+            .len(),
+        3
+    );
+
+    // predict: one window of 20 observed frames, one pedestrian walking, one parked car.
+    let pose = |x: f64| -> Vec<[f64; 3]> {
+        (0..15)
+            .map(|j| [x + 100.0, 50.0 + 0.01 * j as f64, 0.9 + 0.05 * j as f64])
+            .collect()
+    };
+    let ped: Vec<Vec<[f64; 3]>> = (0..20).map(|t| pose(0.14 * t as f64)).collect();
+    let car: Vec<Vec<[f64; 3]>> = (0..20)
+        .map(|_| {
+            (0..8)
+                .map(|c| [105.0 + (c % 2) as f64, 53.0 + (c / 4) as f64, 0.8])
+                .collect()
+        })
+        .collect();
+    let input = serde_json::json!({"windows": [{"pedestrians": [ped], "vehicles": [car]}]});
+    let inp = tmp.path().join("in.json");
+    std::fs::write(&inp, input.to_string()).unwrap();
+    let out = tmp.path().join("pred.json");
+    let o = vehpose(&[
+        "predict",
+        "--run",
+        s(&run),
+        "--input",
+        s(&inp),
+        "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let pred: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let f = &pred["forecasts"][0][0];
+    assert_eq!(f.as_array().unwrap().len(), 10, "10 forecast frames");
+    let x = f[0][0][0].as_f64().unwrap();
+    assert!(
+        (x - 102.7).abs() < 5.0,
+        "forecast near the pedestrian, in world coordinates: {x}"
+    );
+
+    // predict from the native scene format: every N_p = 1, K = 1 group at the scenes' ends.
+    let o = vehpose(&[
+        "predict",
+        "--run",
+        s(&run),
+        "--input",
+        s(&demo.join("scenes")),
+        "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let pred: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let n = pred["forecasts"].as_array().unwrap().len();
+    assert!(n > 0, "windows found in the scenes");
+    assert_eq!(pred["sources"].as_array().unwrap().len(), n);
+    assert_eq!(pred["sources"][0]["vehicles"].as_array().unwrap().len(), 1);
+
+    // A window of the wrong length is refused with the file and window named, no output.
+    let short = serde_json::json!([{"pedestrians": [ped[..5].to_vec()]}]);
+    std::fs::write(&inp, short.to_string()).unwrap();
+    let bad_out = tmp.path().join("bad.json");
+    let o = vehpose(&[
+        "predict",
+        "--run",
+        s(&run),
+        "--input",
+        s(&inp),
+        "--out",
+        s(&bad_out),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("in.json") && text(&o).contains("window 0"),
+        "{}",
+        text(&o)
+    );
+    assert!(!bad_out.exists());
+
+    // grid over one cell, then again: the finished cells are kept.
+    let grid = tmp.path().join("grid");
+    let args = [
+        "grid",
+        "--samples",
+        s(&samples),
+        "--out",
+        s(&grid),
+        "--config",
+        s(&cfg),
+        "--np",
+        "1",
+        "--k",
+        "1",
+    ];
+    let o = vehpose(&args);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    let table = std::fs::read_to_string(grid.join("table2.md")).unwrap();
+    assert!(
+        table.contains("1P TBIFormer 1.0s") && table.contains("MPJPE") && table.contains("**"),
+        "{table}"
+    );
+    assert!(table.contains("Relative change"), "{table}");
+    let o = vehpose(&args);
+    assert!(text(&o).contains("finished earlier, kept"), "{}", text(&o));
+
+    // ablate with two groupings.
+    let abl = tmp.path().join("ablate");
+    let o = vehpose(&[
+        "ablate",
+        "--samples",
+        s(&samples),
+        "--condition",
+        "1,1",
+        "--out",
+        s(&abl),
+        "--config",
+        s(&cfg),
+        "--groups",
+        "1,12",
+    ]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    let table = std::fs::read_to_string(abl.join("table3.md")).unwrap();
+    for row in [
+        "TBIFormer",
+        "+ vehicle center",
+        "w/o TRPE",
+        "1 group",
+        "12 groups",
+        "0.2s, 0.4s, 0.6s, 0.8s, 1.0s",
+    ] {
+        assert!(table.contains(row), "{row} not in\n{table}");
+    }
+}
+
+#[test]
+fn training_errors_name_what_is_wrong() {
+    let tmp = tempfile::tempdir().unwrap();
+    // Resuming a run that does not exist.
+    let run = tmp.path().join("nothing");
+    let o = vehpose(&["train", "--out", s(&run), "--resume"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("no run to resume"), "{}", text(&o));
+    // Samples that are not there.
+    let o = vehpose(&[
+        "train",
+        "--samples",
+        s(&tmp.path().join("no-samples")),
+        "--condition",
+        "1,1",
+        "--out",
+        s(&run),
+    ]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("no-samples"), "{}", text(&o));
+    assert!(!run.exists(), "no run folder for a failed start");
+    // A bad condition and a bad variant.
+    let o = vehpose(&[
+        "train",
+        "--samples",
+        "x",
+        "--condition",
+        "1;1",
+        "--out",
+        s(&run),
+    ]);
+    assert!(text(&o).contains("N_p,K"), "{}", text(&o));
+    let o = vehpose(&[
+        "train",
+        "--samples",
+        "x",
+        "--condition",
+        "1,1",
+        "--variant",
+        "big",
+        "--out",
+        s(&run),
+    ]);
+    assert!(text(&o).contains("unknown variant"), "{}", text(&o));
+    // Evaluating a folder that is not a run.
+    let o = vehpose(&["eval", "--run", s(tmp.path())]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("run.toml"), "{}", text(&o));
+}

@@ -1,0 +1,301 @@
+//! The paper's evaluation protocol (§4.3, SPEC §7) on a sample set — the model's JPE, APE
+//! and FDE at the horizon frames, always beside the zero- and constant-velocity baselines on
+//! the same samples — and forecasting for observed windows given by other programs.
+
+use burn::prelude::*;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use vehpose_data::metrics::{MetricAccumulator, MetricReport, constant_velocity, zero_velocity};
+use vehpose_data::samples::SampleSet;
+use vehpose_data::skeleton::{NUM_JOINTS, ROOT};
+
+use crate::batch::Batch;
+use crate::encoding::IdentityRule;
+use crate::error::{Error, Result};
+use crate::model::{VehPoseModel, mpjpe_displacement_loss};
+use crate::train::SplitWindows;
+
+/// A model's metrics and the two baselines' on the same samples.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// Samples evaluated.
+    pub samples: usize,
+    /// Mean MPJPE of the predicted displacements (the training loss), metres.
+    pub loss: f64,
+    /// The network.
+    pub model: MetricReport,
+    /// Repeat the last observed pose.
+    pub zero_velocity: MetricReport,
+    /// Carry the last observed displacement on.
+    pub constant_velocity: MetricReport,
+}
+
+/// Runs `model` (on a device without autodiff, e.g. `model.valid()`) over the samples at
+/// `indices` of `set` in batches of `batch_size`, with identities in input order, and scores
+/// its forecasts and the baselines at the 1-based `horizons` of the set's protocol.
+pub fn evaluate(
+    model: &VehPoseModel,
+    set: &SampleSet,
+    indices: &[usize],
+    horizons: &[usize],
+    batch_size: usize,
+    device: &Device,
+) -> Result<Evaluation> {
+    let cfg = model.config();
+    let protocol = &set.index().protocol;
+    let (t_in, t_out) = (cfg.t_in, cfg.t_out);
+    if protocol.t_in != t_in || protocol.t_out != t_out {
+        return Err(Error::config(
+            set.dir(),
+            format!(
+                "the samples are {} → {} frames but the model was built for {t_in} → {t_out}",
+                protocol.t_in, protocol.t_out
+            ),
+        ));
+    }
+    let new_acc = || MetricAccumulator::new(horizons, t_out, protocol.fps);
+    let (mut acc, mut zero, mut cv) = (new_acc()?, new_acc()?, new_acc()?);
+    let mut loss_sum = 0.0;
+    let per_track = t_out * NUM_JOINTS * 3;
+    for chunk in indices.chunks(batch_size.max(1)) {
+        let windows = SplitWindows::from_batch(&set.batch(chunk)?, t_in, t_out);
+        let p = windows.persons;
+        let batch = Batch::prepare::<ChaCha8Rng>(
+            cfg,
+            &windows.raw(true),
+            &mut IdentityRule::Ordered,
+            device,
+        );
+        let pred = model.forward(&batch);
+        let target = batch.target_displacements.clone().expect("future given");
+        let loss: f32 = mpjpe_displacement_loss(pred.displacements, target).into_scalar();
+        loss_sum += loss as f64 * chunk.len() as f64;
+        let positions: Vec<f32> = pred
+            .positions
+            .into_data()
+            .try_into_vec::<f32>()
+            .map_err(|e| Error::weights(set.dir(), format!("prediction: {e:?}")))?;
+        let obs_len = p * t_in * NUM_JOINTS * 3;
+        for s in 0..chunk.len() {
+            let truth = &windows.future[s * p * per_track..(s + 1) * p * per_track];
+            let observed = &windows.observed[s * obs_len..(s + 1) * obs_len];
+            let record = |e: vehpose_data::Error| {
+                Error::input(set.dir(), format!("sample {}", chunk[s]), format!("{e}"))
+            };
+            acc.add(
+                &positions[s * p * per_track..(s + 1) * p * per_track],
+                truth,
+                p,
+            )
+            .map_err(record)?;
+            zero.add(&zero_velocity(observed, p, t_in, t_out), truth, p)
+                .map_err(record)?;
+            cv.add(&constant_velocity(observed, p, t_in, t_out), truth, p)
+                .map_err(record)?;
+        }
+    }
+    let n = indices.len();
+    Ok(Evaluation {
+        samples: n,
+        loss: if n > 0 { loss_sum / n as f64 } else { 0.0 },
+        model: acc.report(),
+        zero_velocity: zero.report(),
+        constant_velocity: cv.report(),
+    })
+}
+
+/// Horizon frames every 0.2 s up to 1.0 s (or the end of the forecast) at `fps`: the
+/// horizons Table 3 of the paper averages over.
+pub fn every_fifth_of_a_second(fps: f64, t_out: usize) -> Vec<usize> {
+    let mut v: Vec<usize> = (1..=5)
+        .map(|i| ((i as f64 * 0.2 * fps).round() as usize).clamp(1, t_out))
+        .collect();
+    v.dedup();
+    v
+}
+
+/// Markdown table of an evaluation: one row per method, JPE / APE / FDE (mm) at each horizon
+/// and overall; the best value of each column in bold.
+pub fn evaluation_markdown(title: &str, rows: &[(&str, &MetricReport)]) -> String {
+    let Some((_, first)) = rows.first() else {
+        return String::new();
+    };
+    let mut head = vec!["method".to_string()];
+    let mut cols: Vec<Vec<f64>> = Vec::new();
+    for (i, h) in first.horizons.iter().enumerate() {
+        for (m, name) in ["JPE", "APE", "FDE"].iter().enumerate() {
+            head.push(format!("{name} {:.1}s", h.seconds));
+            cols.push(
+                rows.iter()
+                    .map(|(_, r)| {
+                        let x = &r.horizons[i];
+                        [x.jpe, x.ape, x.fde][m]
+                    })
+                    .collect(),
+            );
+        }
+    }
+    for (m, name) in ["JPE", "APE", "FDE"].iter().enumerate() {
+        head.push(format!("{name} overall"));
+        cols.push(
+            rows.iter()
+                .map(|(_, r)| [r.overall.jpe, r.overall.ape, r.overall.fde][m])
+                .collect(),
+        );
+    }
+    let mut out = format!(
+        "### {title}\n\n| {} |\n|{}\n",
+        head.join(" | "),
+        " --- |".repeat(head.len())
+    );
+    for (r, (name, _)) in rows.iter().enumerate() {
+        out.push_str(&format!("| {name} |"));
+        for col in &cols {
+            let best = col.iter().cloned().fold(f64::INFINITY, f64::min);
+            let v = col[r];
+            if v == best {
+                out.push_str(&format!(" **{v:.1}** |"));
+            } else {
+                out.push_str(&format!(" {v:.1} |"));
+            }
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// A forecast of one window: `[P][T_out]` poses in world coordinates.
+pub type Forecast = Vec<Vec<[[f64; 3]; NUM_JOINTS]>>;
+
+/// One observed window in world coordinates, as another program gives it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObservedWindow {
+    /// `[P][T_in][15][3]`, metres, z up, joints in the MRT order.
+    pub pedestrians: Vec<Vec<[[f64; 3]; NUM_JOINTS]>>,
+    /// `[K][T_in][8][3]` box corners in the Waymo order (may be empty).
+    #[serde(default)]
+    pub vehicles: Vec<Vec<[[f64; 3]; 8]>>,
+}
+
+/// Forecasts `[P][T_out][15][3]` (world coordinates) for each window. Each window is
+/// normalised as the samples are (the mean root of its pedestrians at the last observed frame
+/// moved to the origin), forecast, and moved back. Windows with the same numbers of
+/// pedestrians and vehicles are batched together; the order of the output is the input's.
+pub fn forecast(
+    model: &VehPoseModel,
+    windows: &[ObservedWindow],
+    source: &std::path::Path,
+    device: &Device,
+) -> Result<Vec<Forecast>> {
+    let cfg = model.config();
+    let (t_in, t_out) = (cfg.t_in, cfg.t_out);
+    let mut out = vec![Vec::new(); windows.len()];
+    let mut by_shape: std::collections::BTreeMap<(usize, usize), Vec<usize>> = Default::default();
+    for (i, w) in windows.iter().enumerate() {
+        let bad = |m: String| Err(Error::input(source, format!("window {i}"), m));
+        if w.pedestrians.is_empty() {
+            return bad("has no pedestrian".into());
+        }
+        if let Some(p) = w.pedestrians.iter().position(|p| p.len() != t_in) {
+            return bad(format!(
+                "pedestrian {p} has {} frames, the model observes {t_in}",
+                w.pedestrians[p].len()
+            ));
+        }
+        if let Some(k) = w.vehicles.iter().position(|v| v.len() != t_in) {
+            return bad(format!(
+                "vehicle {k} has {} frames, the model observes {t_in}",
+                w.vehicles[k].len()
+            ));
+        }
+        let finite = w
+            .pedestrians
+            .iter()
+            .flatten()
+            .flatten()
+            .chain(w.vehicles.iter().flatten().flatten())
+            .flatten()
+            .all(|v| v.is_finite());
+        if !finite {
+            return bad("holds a NaN or infinite coordinate".into());
+        }
+        by_shape
+            .entry((w.pedestrians.len(), w.vehicles.len()))
+            .or_default()
+            .push(i);
+    }
+    for ((p, k), members) in by_shape {
+        let mut observed = Vec::with_capacity(members.len() * p * t_in * 45);
+        let mut corners = Vec::with_capacity(members.len() * k * t_in * 24);
+        let mut offsets = Vec::with_capacity(members.len());
+        for &i in &members {
+            let w = &windows[i];
+            let mut o = [0.0; 3];
+            for ped in &w.pedestrians {
+                for (a, v) in o.iter_mut().zip(ped[t_in - 1][ROOT]) {
+                    *a += v / p as f64;
+                }
+            }
+            offsets.push(o);
+            for ped in &w.pedestrians {
+                observed.extend(
+                    ped.iter()
+                        .flatten()
+                        .flat_map(|j| (0..3).map(move |a| (j[a] - o[a]) as f32)),
+                );
+            }
+            for veh in &w.vehicles {
+                corners.extend(
+                    veh.iter()
+                        .flatten()
+                        .flat_map(|c| (0..3).map(move |a| (c[a] - o[a]) as f32)),
+                );
+            }
+        }
+        let raw = crate::batch::RawBatch {
+            batch: members.len(),
+            persons: p,
+            vehicles: k,
+            pedestrians: &observed,
+            boxes: &corners,
+            future: None,
+        };
+        let batch = Batch::prepare::<ChaCha8Rng>(cfg, &raw, &mut IdentityRule::Ordered, device);
+        let positions: Vec<f32> = model
+            .forward(&batch)
+            .positions
+            .into_data()
+            .try_into_vec::<f32>()
+            .map_err(|e| Error::weights(source, format!("prediction: {e:?}")))?;
+        let per_window = p * t_out * 45;
+        for (s, &i) in members.iter().enumerate() {
+            let o = offsets[s];
+            let v = &positions[s * per_window..(s + 1) * per_window];
+            out[i] = (0..p)
+                .map(|pp| {
+                    (0..t_out)
+                        .map(|t| {
+                            std::array::from_fn(|j| {
+                                std::array::from_fn(|a| {
+                                    v[((pp * t_out + t) * NUM_JOINTS + j) * 3 + a] as f64 + o[a]
+                                })
+                            })
+                        })
+                        .collect()
+                })
+                .collect();
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table3_horizons_are_every_fifth_of_a_second() {
+        assert_eq!(every_fifth_of_a_second(25.0, 25), vec![5, 10, 15, 20, 25]);
+        assert_eq!(every_fifth_of_a_second(10.0, 10), vec![2, 4, 6, 8, 10]);
+    }
+}

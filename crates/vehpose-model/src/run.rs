@@ -1,0 +1,656 @@
+//! A training run (SPEC §6): a folder holding the resolved configuration (`run.toml`), the
+//! last checkpoint (model + optimizer + epoch + configuration, replaced atomically after
+//! every epoch), the best model on the validation split (`best/`, never chosen on test), and
+//! the metrics of every epoch (`metrics.jsonl`). A run stopped anywhere resumes from its last
+//! checkpoint and ends with the same weights and metrics as an uninterrupted one: every
+//! random stream (shuffling, augmentation, identities, dropout) is seeded by (seed, epoch).
+//!
+//! Layout of `RUN/`:
+//! - `run.toml`: samples folder, condition, protocol, `[model]` and `[train]`;
+//! - `checkpoint/`: `model.bpk` and `optimizer.bpk` (burnpack, which keeps the parameter ids
+//!   Adam's state is keyed by), `config.json`, `state.json`;
+//! - `best/`: `model.safetensors`, `config.json`, `best.json` (epoch and validation metrics);
+//! - `metrics.jsonl`: one [`EpochRecord`] per line.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use burn::prelude::*;
+use burn::store::{BurnpackStore, ModuleSnapshot};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use vehpose_data::metrics::MetricReport;
+use vehpose_data::samples::{Condition, SampleSet};
+use vehpose_data::scene::Split;
+use vehpose_data::segment::Protocol;
+use vehpose_data::staging::{StagedDir, write_file_atomic};
+
+use crate::batch::Batch;
+use crate::config::{ModelConfig, Variant};
+use crate::encoding::IdentityRule;
+use crate::error::{Error, Result};
+use crate::eval::{Evaluation, evaluate};
+use crate::model::VehPoseModel;
+use crate::train::{SplitWindows, TrainConfig, Trainer};
+
+/// Name of the run configuration file.
+pub const RUN_FILE: &str = "run.toml";
+/// Folder of the last checkpoint.
+pub const CHECKPOINT_DIR: &str = "checkpoint";
+/// Folder of the best model on validation.
+pub const BEST_DIR: &str = "best";
+/// The per-epoch metrics log.
+pub const METRICS_FILE: &str = "metrics.jsonl";
+const STATE_FILE: &str = "state.json";
+
+/// Everything that defines a run, saved as `run.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSpec {
+    /// The sample folder written by `vehpose segment`.
+    pub samples: PathBuf,
+    /// The condition (N_p, K) trained on.
+    pub condition: Condition,
+    /// The protocol of the samples (frame rate, lengths, horizons).
+    pub protocol: Protocol,
+    /// Training hyper-parameters.
+    pub train: TrainConfig,
+    /// The network.
+    pub model: ModelConfig,
+}
+
+/// Network size presets a configuration file can start from (`preset = "..."`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Preset {
+    /// The paper's network (D 128, 8 heads, FFN 1024, 2 blocks).
+    Paper,
+    /// A small network that trains in minutes on a CPU (the demo's).
+    Small,
+    /// A very small network for tests.
+    Tiny,
+}
+
+impl Preset {
+    /// The network of this preset for `variant`, with the protocol's lengths.
+    pub fn model(self, variant: Variant, protocol: &Protocol) -> ModelConfig {
+        let base = match self {
+            Preset::Paper => ModelConfig::paper(variant),
+            Preset::Small => ModelConfig::small(variant),
+            Preset::Tiny => ModelConfig::tiny(variant),
+        };
+        ModelConfig {
+            t_in: protocol.t_in,
+            t_out: protocol.t_out,
+            kernel: base.kernel.min(protocol.t_in - 1),
+            ..base
+        }
+    }
+}
+
+/// The TOML configuration file of `vehpose train --config`: a preset, then any field of the
+/// network (`[model]`) and of training (`[train]`) to change.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ConfigFile {
+    preset: Option<Preset>,
+    #[serde(default)]
+    model: toml::Table,
+    #[serde(default)]
+    train: Option<toml::Table>,
+}
+
+/// Options of a run that the configuration file may also set, resolved in this order:
+/// preset → file → these overrides.
+#[derive(Debug, Clone, Default)]
+pub struct SpecOverrides {
+    pub preset: Option<Preset>,
+    pub epochs: Option<usize>,
+    pub seed: Option<u64>,
+    pub grouping: Option<vehpose_data::geometry::CornerGrouping>,
+}
+
+impl RunSpec {
+    /// Resolves a run: the protocol from the sample folder's training split, the network
+    /// from the preset (paper by default) with the `[model]` fields of `config` on top, the
+    /// training parameters from `[train]`, then `overrides`.
+    pub fn resolve(
+        samples: &Path,
+        condition: Condition,
+        variant: Variant,
+        config: Option<&Path>,
+        overrides: &SpecOverrides,
+    ) -> Result<Self> {
+        let set = SampleSet::open(samples, condition, Split::Train)?;
+        let protocol = set.index().protocol.clone();
+        let file: ConfigFile = match config {
+            Some(path) => {
+                let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+                toml::from_str(&text).map_err(|e| Error::config(path, e.to_string()))?
+            }
+            None => ConfigFile::default(),
+        };
+        let cfg_path = config.unwrap_or(Path::new("(no configuration file)"));
+        let preset = overrides.preset.or(file.preset).unwrap_or(Preset::Paper);
+        let mut model = preset.model(variant, &protocol);
+        if !file.model.is_empty() {
+            let mut table = toml::Table::try_from(&model)
+                .map_err(|e| Error::config(cfg_path, e.to_string()))?;
+            for (key, value) in file.model {
+                if key == "variant" {
+                    return Err(Error::config(
+                        cfg_path,
+                        "[model] variant is chosen with --variant, not in the file",
+                    ));
+                }
+                if !table.contains_key(&key) && !matches!(key.as_str(), "dct_in" | "dct_out") {
+                    return Err(Error::config(
+                        cfg_path,
+                        format!("[model] has no field {key:?}"),
+                    ));
+                }
+                table.insert(key, value);
+            }
+            model = table
+                .try_into()
+                .map_err(|e: toml::de::Error| Error::config(cfg_path, format!("[model]: {e}")))?;
+        }
+        if model.t_in != protocol.t_in || model.t_out != protocol.t_out {
+            return Err(Error::config(
+                cfg_path,
+                format!(
+                    "[model] t_in/t_out {} → {} differ from the samples' protocol {} ({} → {})",
+                    model.t_in, model.t_out, protocol.name, protocol.t_in, protocol.t_out
+                ),
+            ));
+        }
+        let mut train: TrainConfig = match file.train {
+            Some(t) => t
+                .try_into()
+                .map_err(|e: toml::de::Error| Error::config(cfg_path, format!("[train]: {e}")))?,
+            None => TrainConfig::default(),
+        };
+        if let Some(e) = overrides.epochs {
+            train.epochs = e;
+        }
+        if let Some(s) = overrides.seed {
+            train.seed = s;
+        }
+        if let Some(g) = overrides.grouping {
+            model.grouping = g;
+        }
+        model.validate().map_err(|m| Error::config(cfg_path, m))?;
+        train.validate().map_err(|m| Error::config(cfg_path, m))?;
+        let samples = std::fs::canonicalize(samples).map_err(|e| Error::io(samples, e))?;
+        Ok(Self {
+            samples,
+            condition,
+            protocol,
+            train,
+            model,
+        })
+    }
+
+    /// Reads `RUN/run.toml`.
+    pub fn load(run: &Path) -> Result<Self> {
+        let path = run.join(RUN_FILE);
+        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        toml::from_str(&text).map_err(|e| Error::config(&path, e.to_string()))
+    }
+
+    /// The TOML text of the spec.
+    pub fn to_toml(&self) -> Result<String> {
+        toml::to_string_pretty(self).map_err(|e| Error::config(Path::new(RUN_FILE), e.to_string()))
+    }
+}
+
+/// The metrics of one epoch, one line of `metrics.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpochRecord {
+    /// 1-based epoch.
+    pub epoch: usize,
+    /// Mean training loss (MPJPE of the displacements, metres) over the epoch's samples.
+    pub train_loss: f64,
+    /// The same on the validation samples.
+    pub validation_loss: f64,
+    /// Validation JPE averaged over the protocol's horizons, mm (the selection metric).
+    pub validation_jpe: f64,
+    /// Validation metrics at each horizon.
+    pub validation: MetricReport,
+    /// Training samples seen this epoch.
+    pub samples: usize,
+    /// Wall time of the epoch (training and validation), seconds.
+    pub seconds: f64,
+    /// Training throughput.
+    pub samples_per_second: f64,
+    /// Whether this epoch is the best so far on validation.
+    pub best: bool,
+}
+
+/// Where a run stands, saved in every checkpoint.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunState {
+    /// Completed epochs.
+    pub epoch: usize,
+    /// Best epoch on validation so far.
+    pub best_epoch: Option<usize>,
+    /// Its validation JPE (mm).
+    pub best_validation_jpe: Option<f64>,
+    /// Epochs since the best.
+    pub epochs_without_improvement: usize,
+    /// Whether early stopping ended the run.
+    pub stopped_early: bool,
+}
+
+/// Progress of one batch, for progress displays.
+#[derive(Debug, Clone, Copy)]
+pub struct BatchProgress {
+    pub epoch: usize,
+    pub epochs: usize,
+    pub batch: usize,
+    pub batches: usize,
+    pub loss: f32,
+    pub samples_per_second: f64,
+}
+
+/// Receives the events of a training run (the CLI draws its progress bar and loss curve).
+pub trait TrainObserver {
+    /// Before the first epoch of this session: the spec and the state resumed from.
+    fn started(&mut self, _spec: &RunSpec, _state: &RunState, _train: usize, _val: usize) {}
+    /// An epoch starts with this many batches.
+    fn epoch_started(&mut self, _epoch: usize, _epochs: usize, _batches: usize) {}
+    /// A training batch is done.
+    fn batch_done(&mut self, _progress: &BatchProgress) {}
+    /// Validation starts.
+    fn validating(&mut self, _epoch: usize) {}
+    /// An epoch and its checkpoint are done; `history` holds every epoch so far.
+    fn epoch_done(&mut self, _record: &EpochRecord, _history: &[EpochRecord]) {}
+}
+
+/// An observer that ignores everything.
+pub struct Silent;
+impl TrainObserver for Silent {}
+
+/// Options of one training session.
+#[derive(Debug, Clone, Default)]
+pub struct SessionOptions {
+    /// Stop after this many epochs of this session (the run can be resumed later).
+    pub stop_after: Option<usize>,
+}
+
+/// How a training session ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainOutcome {
+    pub state: RunState,
+    pub history: Vec<EpochRecord>,
+    /// Whether the run has reached its last epoch or stopped early.
+    pub finished: bool,
+}
+
+/// Creates the run folder `run` with its `run.toml` (an error if the folder holds anything,
+/// unless `overwrite` and it is an earlier run).
+pub fn create_run(run: &Path, spec: &RunSpec, overwrite: bool) -> Result<()> {
+    let staged = StagedDir::create(run, overwrite, RUN_FILE)?;
+    let path = staged.path().join(RUN_FILE);
+    std::fs::write(&path, spec.to_toml()?).map_err(|e| Error::io(&path, e))?;
+    staged.publish()?;
+    Ok(())
+}
+
+/// A seed for stream `stream` of `epoch` (SplitMix64 of the run seed and both), so that an
+/// epoch's randomness does not depend on what happened before it.
+fn derive_seed(seed: u64, epoch: usize, stream: u64) -> u64 {
+    let mut z = seed
+        ^ (epoch as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ stream.wrapping_mul(0xD1B5_4A32_D192_ED03);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+const STREAM_SHUFFLE: u64 = 1;
+const STREAM_DROPOUT: u64 = 2;
+const STREAM_BATCH: u64 = 3;
+const STREAM_VALIDATION: u64 = 4;
+const STREAM_INIT: u64 = 5;
+
+/// The last checkpoint of a run, if any: model (with its saved parameter ids), trainer and
+/// state. A checkpoint interrupted while being replaced is found beside the folder.
+fn load_checkpoint(
+    run: &Path,
+    spec: &RunSpec,
+    device: &Device,
+) -> Result<Option<(VehPoseModel, Trainer, RunState)>> {
+    let mut dir = run.join(CHECKPOINT_DIR);
+    if !dir.join(STATE_FILE).is_file() {
+        // A crash between the two renames of a replacement leaves the previous checkpoint
+        // renamed aside as `.checkpoint.old-*`.
+        let aside = std::fs::read_dir(run)
+            .map_err(|e| Error::io(run, e))?
+            .filter_map(|e| e.ok())
+            .map(|e| e.path())
+            .find(|p| {
+                p.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.starts_with(".checkpoint.old-"))
+                    && p.join(STATE_FILE).is_file()
+            });
+        match aside {
+            Some(p) => dir = p,
+            None => return Ok(None),
+        }
+    }
+    let state_path = dir.join(STATE_FILE);
+    let text = std::fs::read_to_string(&state_path).map_err(|e| Error::io(&state_path, e))?;
+    let state: RunState =
+        serde_json::from_str(&text).map_err(|e| Error::config(&state_path, e.to_string()))?;
+    let mut model = spec.model.init(device);
+    let weights = dir.join("model.bpk");
+    let mut store = BurnpackStore::from_file(&weights);
+    let applied = model
+        .load_from(&mut store)
+        .map_err(|e| Error::weights(&weights, format!("{e:?}")))?;
+    if !applied.errors.is_empty() || !applied.missing.is_empty() {
+        return Err(Error::weights(
+            &weights,
+            format!("does not match the run's network: {applied:?}"),
+        ));
+    }
+    let mut trainer = Trainer::new(spec.train.learning_rate);
+    trainer.load(&dir.join("optimizer.bpk"))?;
+    Ok(Some((model, trainer, state)))
+}
+
+fn save_checkpoint(
+    run: &Path,
+    model: &VehPoseModel,
+    trainer: &Trainer,
+    state: &RunState,
+) -> Result<()> {
+    let staged = StagedDir::create(&run.join(CHECKPOINT_DIR), true, STATE_FILE)?;
+    let dir = staged.path();
+    let weights = dir.join("model.bpk");
+    let mut store = BurnpackStore::from_file(&weights).overwrite(true);
+    model
+        .save_into(&mut store)
+        .map_err(|e| Error::weights(&weights, format!("{e:?}")))?;
+    trainer.save(&dir.join("optimizer.bpk"))?;
+    model
+        .config()
+        .save(dir.join(crate::CONFIG_FILE))
+        .map_err(|e| Error::io(dir, e))?;
+    let json = serde_json::to_string_pretty(state).expect("state serialises");
+    let path = dir.join(STATE_FILE);
+    std::fs::write(&path, json).map_err(|e| Error::io(&path, e))?;
+    staged.publish()?;
+    Ok(())
+}
+
+fn save_best(run: &Path, model: &VehPoseModel, record: &EpochRecord) -> Result<()> {
+    let staged = StagedDir::create(&run.join(BEST_DIR), true, "best.json")?;
+    crate::save_model(model, staged.path())
+        .map_err(|e| Error::weights(staged.path(), e.to_string()))?;
+    let path = staged.path().join("best.json");
+    let json = serde_json::to_string_pretty(record).expect("record serialises");
+    std::fs::write(&path, json).map_err(|e| Error::io(&path, e))?;
+    staged.publish()?;
+    Ok(())
+}
+
+/// Reads `metrics.jsonl` (absent: empty).
+pub fn read_metrics(run: &Path) -> Result<Vec<EpochRecord>> {
+    let path = run.join(METRICS_FILE);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(Error::io(&path, e)),
+    };
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| {
+            serde_json::from_str(l)
+                .map_err(|e| Error::input(&path, format!("line {}", i + 1), e.to_string()))
+        })
+        .collect()
+}
+
+fn write_metrics(run: &Path, history: &[EpochRecord]) -> Result<()> {
+    let mut text = String::new();
+    for r in history {
+        text.push_str(&serde_json::to_string(r).expect("record serialises"));
+        text.push('\n');
+    }
+    write_file_atomic(&run.join(METRICS_FILE), text.as_bytes())?;
+    Ok(())
+}
+
+/// The fixed validation subset of a run (all samples, or `max_validation` of them chosen
+/// by the run seed), in increasing order.
+fn validation_indices(n: usize, train: &TrainConfig) -> Vec<usize> {
+    let mut idx: Vec<usize> = (0..n).collect();
+    if let Some(m) = train.max_validation.filter(|&m| m < n) {
+        idx.shuffle(&mut ChaCha8Rng::seed_from_u64(derive_seed(
+            train.seed,
+            0,
+            STREAM_VALIDATION,
+        )));
+        idx.truncate(m);
+        idx.sort_unstable();
+    }
+    idx
+}
+
+/// Trains (or resumes) the run in `run` on `device` (an autodiff device) until its last
+/// epoch, early stopping, or `options.stop_after` epochs of this session.
+pub fn train_run(
+    run: &Path,
+    device: &Device,
+    options: &SessionOptions,
+    observer: &mut dyn TrainObserver,
+) -> Result<TrainOutcome> {
+    let spec = RunSpec::load(run)?;
+    let tc = &spec.train;
+    let cond = spec.condition;
+    let train_set = SampleSet::open(&spec.samples, cond, Split::Train)?;
+    let val_set = SampleSet::open(&spec.samples, cond, Split::Validation)?;
+    if train_set.is_empty() {
+        return Err(Error::config(
+            train_set.dir(),
+            format!("no training samples of {cond}"),
+        ));
+    }
+    if val_set.is_empty() {
+        return Err(Error::config(
+            val_set.dir(),
+            format!(
+                "no validation samples of {cond}: model selection needs a validation split \
+                 (segment with a validation fraction above 0)"
+            ),
+        ));
+    }
+    let (model, mut trainer, mut state) = match load_checkpoint(run, &spec, device)? {
+        Some(c) => c,
+        None => {
+            device.seed(derive_seed(tc.seed, 0, STREAM_INIT));
+            (
+                spec.model.init(device),
+                Trainer::new(tc.learning_rate),
+                RunState::default(),
+            )
+        }
+    };
+    trainer.lr = tc.learning_rate;
+    let mut model = model;
+    let mut history: Vec<EpochRecord> = read_metrics(run)?
+        .into_iter()
+        .filter(|r| r.epoch <= state.epoch)
+        .collect();
+    let val_idx = validation_indices(val_set.len(), tc);
+    observer.started(&spec, &state, train_set.len(), val_idx.len());
+    let (t_in, t_out) = (spec.model.t_in, spec.model.t_out);
+    let eval_device = device.clone().inner();
+    let mut session_epochs = 0;
+    while state.epoch < tc.epochs && !state.stopped_early {
+        if options.stop_after.is_some_and(|s| session_epochs >= s) {
+            break;
+        }
+        let epoch = state.epoch + 1;
+        let started = Instant::now();
+        device.seed(derive_seed(tc.seed, epoch, STREAM_DROPOUT));
+        let mut order: Vec<usize> = (0..train_set.len()).collect();
+        order.shuffle(&mut ChaCha8Rng::seed_from_u64(derive_seed(
+            tc.seed,
+            epoch,
+            STREAM_SHUFFLE,
+        )));
+        let mut batches: Vec<&[usize]> = order.chunks(tc.batch_size).collect();
+        if let Some(m) = tc.max_batches {
+            batches.truncate(m);
+        }
+        observer.epoch_started(epoch, tc.epochs, batches.len());
+        let (mut loss_sum, mut seen) = (0.0f64, 0usize);
+        for (b, chunk) in batches.iter().enumerate() {
+            let mut rng =
+                ChaCha8Rng::seed_from_u64(derive_seed(tc.seed, epoch, STREAM_BATCH) ^ b as u64);
+            let mut windows = SplitWindows::from_batch(&train_set.batch(chunk)?, t_in, t_out);
+            if tc.rotate {
+                windows.rotate_random(&mut rng);
+            }
+            let batch = Batch::prepare(
+                &spec.model,
+                &windows.raw(true),
+                &mut IdentityRule::Random(&mut rng),
+                device,
+            );
+            let (m, loss) = trainer.step(model, &batch);
+            model = m;
+            if !loss.is_finite() {
+                let last_good = if state.epoch == 0 {
+                    "none: the first epoch failed".to_string()
+                } else {
+                    format!(
+                        "epoch {} in {}",
+                        state.epoch,
+                        run.join(CHECKPOINT_DIR).display()
+                    )
+                };
+                return Err(Error::NonFiniteLoss {
+                    epoch,
+                    batch: b + 1,
+                    value: loss,
+                    last_good,
+                });
+            }
+            loss_sum += loss as f64 * chunk.len() as f64;
+            seen += chunk.len();
+            observer.batch_done(&BatchProgress {
+                epoch,
+                epochs: tc.epochs,
+                batch: b + 1,
+                batches: batches.len(),
+                loss,
+                samples_per_second: seen as f64 / started.elapsed().as_secs_f64(),
+            });
+        }
+        let train_seconds = started.elapsed().as_secs_f64();
+        observer.validating(epoch);
+        let valid = model.valid();
+        let ev: Evaluation = evaluate(
+            &valid,
+            &val_set,
+            &val_idx,
+            &spec.protocol.horizons,
+            tc.eval_batch_size,
+            &eval_device,
+        )?;
+        let jpe = ev.model.overall.jpe;
+        let best = state.best_validation_jpe.is_none_or(|b| jpe < b);
+        let record = EpochRecord {
+            epoch,
+            train_loss: loss_sum / seen.max(1) as f64,
+            validation_loss: ev.loss,
+            validation_jpe: jpe,
+            validation: ev.model,
+            samples: seen,
+            seconds: started.elapsed().as_secs_f64(),
+            samples_per_second: seen as f64 / train_seconds.max(1e-9),
+            best,
+        };
+        if best {
+            save_best(run, &valid, &record)?;
+            state.best_epoch = Some(epoch);
+            state.best_validation_jpe = Some(jpe);
+            state.epochs_without_improvement = 0;
+        } else {
+            state.epochs_without_improvement += 1;
+        }
+        state.epoch = epoch;
+        if tc
+            .patience
+            .is_some_and(|p| state.epochs_without_improvement >= p)
+        {
+            state.stopped_early = true;
+        }
+        history.push(record);
+        // The log first: a crash before the checkpoint leaves a line the resume drops.
+        write_metrics(run, &history)?;
+        save_checkpoint(run, &model, &trainer, &state)?;
+        session_epochs += 1;
+        observer.epoch_done(history.last().expect("pushed"), &history);
+    }
+    let finished = state.epoch >= tc.epochs || state.stopped_early;
+    Ok(TrainOutcome {
+        state,
+        history,
+        finished,
+    })
+}
+
+/// Loads the best model of a run (or its last checkpoint with `last`) onto `device`.
+pub fn load_run_model(run: &Path, last: bool, device: &Device) -> Result<VehPoseModel> {
+    if last {
+        let spec = RunSpec::load(run)?;
+        return load_checkpoint(run, &spec, device)?
+            .map(|(m, _, _)| m)
+            .ok_or_else(|| {
+                Error::config(run, "has no checkpoint yet (train it first)".to_string())
+            });
+    }
+    let dir = run.join(BEST_DIR);
+    if !dir.join(crate::WEIGHTS_FILE).is_file() {
+        return Err(Error::config(
+            run,
+            "has no best model yet: no epoch has finished (train it first)",
+        ));
+    }
+    crate::load_model(&dir, device).map_err(|e| Error::weights(&dir, e.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn derived_seeds_differ_by_epoch_and_stream() {
+        let a = derive_seed(7, 1, STREAM_SHUFFLE);
+        assert_ne!(a, derive_seed(7, 2, STREAM_SHUFFLE));
+        assert_ne!(a, derive_seed(7, 1, STREAM_DROPOUT));
+        assert_ne!(a, derive_seed(8, 1, STREAM_SHUFFLE));
+        assert_eq!(a, derive_seed(7, 1, STREAM_SHUFFLE));
+    }
+
+    #[test]
+    fn validation_subset_is_fixed_and_sorted() {
+        let t = TrainConfig {
+            max_validation: Some(5),
+            ..TrainConfig::default()
+        };
+        let a = validation_indices(100, &t);
+        assert_eq!(a.len(), 5);
+        assert!(a.windows(2).all(|w| w[0] < w[1]));
+        assert_eq!(a, validation_indices(100, &t));
+        assert_eq!(validation_indices(3, &t), vec![0, 1, 2]);
+    }
+}

@@ -1,0 +1,316 @@
+//! Training runs end to end on a small synthetic sample set: the same seed gives the same
+//! metrics twice, a run stopped after epoch k and resumed ends exactly like an uninterrupted
+//! one, checkpoints and the best model are where they should be, a NaN loss stops the run
+//! with its last checkpoint intact, and evaluation reports the model beside the baselines.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use vehpose_data::format::{SceneSet, WriteOptions};
+use vehpose_data::samples::{Condition, SampleSet};
+use vehpose_data::scene::Split;
+use vehpose_data::segment::{Protocol, SegmentConfig, SegmentSetOptions, segment_set};
+use vehpose_data::synth::{SynthConfig, generate_set};
+use vehpose_model::run::{
+    EpochRecord, Preset, RunSpec, SessionOptions, Silent, SpecOverrides, create_run,
+    load_run_model, train_run,
+};
+use vehpose_model::{Error, Variant, evaluate, inference_device, training_device};
+
+const COND: Condition = Condition { np: 1, k: 1 };
+
+/// The backend's random generator (weights, dropout) is one per process; tests that train
+/// take turns so that a run's draws are its own.
+fn backend_lock() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// A sample folder shared by the tests of this file (built once).
+fn samples() -> &'static Path {
+    static DIR: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    &DIR.get_or_init(|| {
+        let tmp = tempfile::tempdir().unwrap();
+        let scenes = tmp.path().join("scenes");
+        let cfg = SynthConfig {
+            scenes: 6,
+            seed: 3,
+            fps: 10.0,
+            duration_s: 8.0,
+            ..SynthConfig::default()
+        };
+        generate_set(&cfg, &scenes, WriteOptions::default()).unwrap();
+        let set = SceneSet::open(&scenes).unwrap();
+        let out = tmp.path().join("samples");
+        let mut seg = SegmentConfig::new(Protocol::native10hz());
+        seg.stride = 10;
+        segment_set(&set, &seg, &out, &SegmentSetOptions::default()).unwrap();
+        (tmp, out)
+    })
+    .1
+}
+
+fn spec(variant: Variant, epochs: usize, seed: u64) -> RunSpec {
+    let mut spec = RunSpec::resolve(
+        samples(),
+        COND,
+        variant,
+        None,
+        &SpecOverrides {
+            preset: Some(Preset::Tiny),
+            epochs: Some(epochs),
+            seed: Some(seed),
+            grouping: None,
+        },
+    )
+    .unwrap();
+    spec.train.learning_rate = 1e-3;
+    spec.train.batch_size = 8;
+    spec.train.max_batches = Some(4);
+    spec.train.max_validation = Some(24);
+    spec
+}
+
+fn run_to_end(dir: &Path, spec: &RunSpec, stops: &[usize]) -> Vec<EpochRecord> {
+    let _turn = backend_lock();
+    create_run(dir, spec, false).unwrap();
+    for &s in stops {
+        let out = train_run(
+            dir,
+            &training_device(),
+            &SessionOptions {
+                stop_after: Some(s),
+            },
+            &mut Silent,
+        )
+        .unwrap();
+        assert!(!out.finished);
+    }
+    let out = train_run(
+        dir,
+        &training_device(),
+        &SessionOptions::default(),
+        &mut Silent,
+    )
+    .unwrap();
+    assert!(out.finished);
+    out.history
+}
+
+/// The deterministic part of a record (not the wall times).
+fn numbers(h: &[EpochRecord]) -> Vec<(usize, f64, f64, f64, bool)> {
+    h.iter()
+        .map(|r| {
+            (
+                r.epoch,
+                r.train_loss,
+                r.validation_loss,
+                r.validation_jpe,
+                r.best,
+            )
+        })
+        .collect()
+}
+
+/// The best model's tensors by name (the file's header order is not significant).
+fn weights(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let bytes = std::fs::read(dir.join("best").join("model.safetensors")).unwrap();
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    st.tensors()
+        .into_iter()
+        .map(|(name, view)| (name, view.data().to_vec()))
+        .collect()
+}
+
+fn same_weights(a: &Path, b: &Path) -> bool {
+    let (wa, wb) = (weights(a), weights(b));
+    assert!(!wa.is_empty());
+    wa == wb
+}
+
+#[test]
+fn same_seed_same_metrics_and_resume_equals_uninterrupted() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = spec(Variant::Full, 3, 11);
+    let a = run_to_end(&tmp.path().join("a"), &s, &[]);
+    let b = run_to_end(&tmp.path().join("b"), &s, &[]);
+    assert_eq!(a.len(), 3);
+    assert_eq!(numbers(&a), numbers(&b), "same seed, same metrics");
+    assert!(
+        same_weights(&tmp.path().join("a"), &tmp.path().join("b")),
+        "same weights"
+    );
+
+    // Stopped after epoch 1, then after epoch 2, then resumed to the end.
+    let c = run_to_end(&tmp.path().join("c"), &s, &[1, 1]);
+    assert_eq!(numbers(&a), numbers(&c), "resumed run, same metrics");
+    assert!(
+        same_weights(&tmp.path().join("a"), &tmp.path().join("c")),
+        "same weights"
+    );
+    let last = |d: &str| {
+        let m = load_run_model(&tmp.path().join(d), true, &inference_device()).unwrap();
+        let set = SampleSet::open(samples(), COND, Split::Test).unwrap();
+        let idx: Vec<usize> = (0..set.len().min(16)).collect();
+        evaluate(&m, &set, &idx, &[2, 6, 10], 8, &inference_device()).unwrap()
+    };
+    assert_eq!(last("a"), last("c"), "last checkpoints agree");
+
+    // Another seed gives another run.
+    let d = run_to_end(&tmp.path().join("d"), &spec(Variant::Full, 3, 12), &[]);
+    assert_ne!(numbers(&a), numbers(&d));
+}
+
+#[test]
+fn a_run_folder_holds_config_checkpoint_best_and_log() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let h = run_to_end(&dir, &spec(Variant::Tbiformer, 2, 1), &[]);
+    for f in [
+        "run.toml",
+        "metrics.jsonl",
+        "checkpoint/model.bpk",
+        "checkpoint/optimizer.bpk",
+        "checkpoint/state.json",
+        "checkpoint/config.json",
+        "best/model.safetensors",
+        "best/config.json",
+        "best/best.json",
+    ] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+    let lines = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
+    assert_eq!(lines.lines().count(), 2);
+    assert!(h[0].best);
+    // The run configuration round-trips.
+    assert_eq!(
+        RunSpec::load(&dir).unwrap().model.variant,
+        Variant::Tbiformer
+    );
+    // A second run into the same folder is refused.
+    assert!(create_run(&dir, &spec(Variant::Tbiformer, 2, 1), false).is_err());
+    // Training a finished run again does nothing.
+    let _turn = backend_lock();
+    let again = train_run(
+        &dir,
+        &training_device(),
+        &SessionOptions::default(),
+        &mut Silent,
+    )
+    .unwrap();
+    assert!(again.finished);
+    assert_eq!(numbers(&again.history), numbers(&h));
+}
+
+#[test]
+fn a_nan_loss_stops_the_run_and_keeps_the_last_checkpoint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let mut s = spec(Variant::Full, 3, 2);
+    let _turn = backend_lock();
+    create_run(&dir, &s, false).unwrap();
+    train_run(
+        &dir,
+        &training_device(),
+        &SessionOptions {
+            stop_after: Some(1),
+        },
+        &mut Silent,
+    )
+    .unwrap();
+    let before = std::fs::read(dir.join("checkpoint/model.bpk")).unwrap();
+    // An absurd learning rate makes the weights, then the loss, overflow.
+    s.train.learning_rate = 1e30;
+    std::fs::write(dir.join("run.toml"), s.to_toml().unwrap()).unwrap();
+    let err = train_run(
+        &dir,
+        &training_device(),
+        &SessionOptions::default(),
+        &mut Silent,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(err, Error::NonFiniteLoss { epoch: 2, .. }),
+        "{err}"
+    );
+    let msg = err.to_string();
+    assert!(
+        msg.contains("epoch 2") && msg.contains("epoch 1 in"),
+        "{msg}"
+    );
+    assert_eq!(
+        std::fs::read(dir.join("checkpoint/model.bpk")).unwrap(),
+        before
+    );
+}
+
+#[test]
+fn evaluation_reports_model_and_baselines_on_the_same_samples() {
+    let set = SampleSet::open(samples(), COND, Split::Test).unwrap();
+    assert!(set.len() > 4);
+    let cfg = spec(Variant::Full, 1, 0).model;
+    let model = cfg.init(&inference_device());
+    let idx: Vec<usize> = (0..set.len()).collect();
+    let ev = evaluate(&model, &set, &idx, &[2, 6, 10], 7, &inference_device()).unwrap();
+    assert_eq!(ev.samples, set.len());
+    for r in [&ev.model, &ev.zero_velocity, &ev.constant_velocity] {
+        assert_eq!(r.samples, set.len());
+        assert_eq!(r.horizons.len(), 3);
+        assert!((r.horizons[2].seconds - 1.0).abs() < 1e-9);
+    }
+    // The baselines do not depend on the batch size; the model's numbers neither.
+    let ev2 = evaluate(&model, &set, &idx, &[2, 6, 10], 64, &inference_device()).unwrap();
+    assert_eq!(ev.zero_velocity, ev2.zero_velocity);
+    assert!((ev.model.overall.jpe - ev2.model.overall.jpe).abs() < 1e-3);
+    // Errors grow with the horizon for the zero-velocity baseline on walking people.
+    let z = &ev.zero_velocity.horizons;
+    assert!(z[0].jpe < z[1].jpe && z[1].jpe < z[2].jpe);
+}
+
+#[test]
+fn a_config_file_sets_model_and_training_fields_and_bad_ones_are_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("c.toml");
+    std::fs::write(
+        &path,
+        "preset = \"small\"\n[model]\nd_model = 32\nheads = 4\n[train]\nepochs = 3\nlearning_rate = 1e-4\n",
+    )
+    .unwrap();
+    let s = RunSpec::resolve(
+        samples(),
+        COND,
+        Variant::Full,
+        Some(&path),
+        &SpecOverrides::default(),
+    )
+    .unwrap();
+    assert_eq!((s.model.d_model, s.model.heads, s.model.d_ff), (32, 4, 256));
+    assert_eq!((s.train.epochs, s.train.learning_rate), (3, 1e-4));
+    assert_eq!(
+        (s.model.t_in, s.model.t_out),
+        (20, 10),
+        "lengths from the protocol"
+    );
+    for (text, needle) in [
+        ("[model]\nd_modle = 3\n", "d_modle"),
+        ("[train]\nepochz = 3\n", "epochz"),
+        ("[model]\nt_in = 50\n", "t_in"),
+        ("[train]\nlearning_rate = -1.0\n", "learning_rate"),
+        ("preset = \"huge\"\n", "huge"),
+    ] {
+        std::fs::write(&path, text).unwrap();
+        let err = RunSpec::resolve(
+            samples(),
+            COND,
+            Variant::Full,
+            Some(&path),
+            &SpecOverrides::default(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("c.toml") && err.contains(needle),
+            "{text:?}: {err}"
+        );
+    }
+}
