@@ -13,6 +13,7 @@ use vehpose_data::segment::{
 };
 use vehpose_data::synth::{SynthConfig, generate_set};
 
+mod import;
 mod demo;
 mod training;
 
@@ -69,6 +70,12 @@ enum Command {
     /// The main job on built-in synthetic data: synth → segment → stats → train tbiformer and
     /// full → evaluate beside the baselines → report.md.
     Demo(DemoArgs),
+    /// Import real data into the native scene format: Waymo v2, Waymo Open Motion,
+    /// Argoverse 2, MRT arrays, BVH motion capture.
+    Import(import::ImportArgs),
+    /// Give every box-only pedestrian of a real driving log a motion-capture body that
+    /// follows its track.
+    Lift(import::LiftArgs),
 }
 
 #[derive(Args, Debug)]
@@ -198,6 +205,8 @@ fn init_logging(verbose: u8) {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Synth(a) => synth(&a),
+        Command::Import(a) => import::import(&a),
+        Command::Lift(a) => import::lift(&a),
         Command::Inspect(a) => inspect(&a.path, a.json),
         Command::Resample(a) => resample(&a),
         Command::Segment(a) => segment(&a),

@@ -222,6 +222,14 @@ fn waymo_v2_boxes_land_where_the_transform_says() {
         assert_eq!(m.counts.box_tracks, 1);
         let set = SceneSet::open(&out).unwrap();
         assert_eq!(set.read_scene(0).unwrap(), *s);
+        assert!(out.join("box_tracks/part-00000.parquet").is_file());
+        // Without the manifest, the folders are scanned, the box tracks included.
+        std::fs::remove_file(out.join("manifest.json")).unwrap();
+        let scanned = SceneSet::open(&out).unwrap();
+        assert_eq!(scanned.manifest().counts.box_tracks, 1);
+        let back = scanned.read_scene(0).unwrap();
+        assert_eq!(back.box_tracks, s.box_tracks);
+        assert_eq!(back.vehicles, s.vehicles);
     }
 }
 

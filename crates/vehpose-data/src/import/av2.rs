@@ -90,7 +90,7 @@ impl Se3 {
 /// quaternion).
 pub fn quat_to_matrix(q: [f64; 4]) -> Option<[[f64; 3]; 3]> {
     let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
-    if !(n > 1e-12) {
+    if n.is_nan() || n <= 1e-12 {
         return None;
     }
     let [w, x, y, z] = q.map(|v| v / n);

@@ -336,9 +336,10 @@ pub fn y_up_to_z_up(p: [f64; 3]) -> [f64; 3] {
     [p[0], -p[2], p[1]]
 }
 
-/// The files of `input`: itself if it is a file, else the files in it whose name ends in
-/// `suffix`, sorted by name (an error if there are none).
-pub(crate) fn files_in(input: &Path, suffix: &str) -> Result<Vec<PathBuf>> {
+/// The files of `input`: itself if it is a file, else the files in it whose name contains
+/// `pattern` (`.bvh`; `.tfrecord` also matches Waymo's `training.tfrecord-00000-of-01000`),
+/// sorted by name (an error if there are none).
+pub fn files_in(input: &Path, pattern: &str) -> Result<Vec<PathBuf>> {
     if input.is_file() {
         return Ok(vec![input.to_path_buf()]);
     }
@@ -350,7 +351,7 @@ pub(crate) fn files_in(input: &Path, suffix: &str) -> Result<Vec<PathBuf>> {
             p.is_file()
                 && p.file_name()
                     .and_then(|n| n.to_str())
-                    .is_some_and(|n| n.ends_with(suffix) && !n.starts_with('.'))
+                    .is_some_and(|n| n.contains(pattern) && !n.starts_with('.'))
         })
         .collect();
     out.sort();
@@ -359,7 +360,7 @@ pub(crate) fn files_in(input: &Path, suffix: &str) -> Result<Vec<PathBuf>> {
             input,
             std::io::Error::new(
                 std::io::ErrorKind::NotFound,
-                format!("no *{suffix} file in this folder"),
+                format!("no file named *{pattern}* in this folder"),
             ),
         ));
     }

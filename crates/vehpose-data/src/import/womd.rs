@@ -96,7 +96,7 @@ pub fn read_tfrecords(path: &Path) -> Result<Vec<(u64, Vec<u8>)>> {
     let mut pos = 0usize;
     while pos < bytes.len() {
         let k = out.len();
-        let record = || format!("record {k} (byte offset {pos})");
+        let record = || format!("{k} (byte offset {pos})");
         let rest = &bytes[pos..];
         if rest.len() < 12 {
             return Err(Error::record(
@@ -163,7 +163,7 @@ pub fn read_scenarios(path: &Path) -> Result<Vec<Scenario>> {
             Scenario::decode(payload.as_slice()).map_err(|e| {
                 Error::record(
                     path,
-                    format!("record {k} (byte offset {offset})"),
+                    format!("{k} (byte offset {offset})"),
                     format!("not a Waymo Open Motion Scenario: {e}"),
                 )
             })
@@ -184,7 +184,7 @@ pub fn import(files: &[std::path::PathBuf]) -> Result<Import> {
                 .scenario_id
                 .clone()
                 .unwrap_or_else(|| format!("{}-{k}", super::stem(path)));
-            let rec = format!("record {k} (scenario {id:?})");
+            let rec = format!("{k} (scenario {id:?})");
             let times: Vec<i64> = sc
                 .timestamps_seconds
                 .iter()
