@@ -201,8 +201,8 @@ impl MotionLibrary {
             // Crossings closer than 0.3 s to the previous one are noise near zero.
             let debounce = (0.3 * fps).round() as usize;
             let mut crossings: Vec<usize> = Vec::new();
-            for f in 1..poses.len() {
-                if speed[f] > 0.3
+            for (f, &sp) in speed.iter().enumerate().skip(1) {
+                if sp > 0.3
                     && fwd_diff(f - 1) <= 0.0
                     && fwd_diff(f) > 0.0
                     && crossings.last().is_none_or(|&c| f - c >= debounce)

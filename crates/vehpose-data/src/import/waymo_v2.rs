@@ -176,13 +176,13 @@ pub fn read_vehicle_poses(path: &Path) -> Result<Vec<SegmentPoses>> {
                 message: format!("column `{TRANSFORM}`: {e}"),
             })?;
         let values = values.as_primitive::<arrow::datatypes::Float64Type>();
-        for r in 0..batch.num_rows() {
+        for (r, span) in spans.iter().enumerate() {
             let row = row0 + r;
             let record = || format!("row {row}");
             let s = super::columns::non_null(path, &seg, r, SEGMENT, &record, || seg.value(r))?;
             let t = super::columns::non_null(path, &ts, r, TIMESTAMP, &record, || ts.value(r))?;
             let record = || format!("row {row} (segment {s:?}, timestamp {t} µs)");
-            let Some((start, len)) = spans[r] else {
+            let Some((start, len)) = *span else {
                 return Err(Error::record(
                     path,
                     record(),
