@@ -271,3 +271,81 @@ fn lift_gives_av2_pedestrians_cmu_bodies_that_follow_their_tracks() {
     assert!(worst_root < 0.25, "{worst_root}");
     assert!(worst_height < 0.25, "{worst_height}");
 }
+
+#[test]
+fn lift_walks_at_the_track_speed_and_stands_when_the_track_stands() {
+    use vehpose_data::lift::{LiftReport, MotionLibrary, lift_scene};
+    use vehpose_data::{BoxTrack, Scene, VehicleBox};
+    let Some(real) = real() else { return };
+    let motion = vec![
+        real.join("cmu-mocap/131_01.bvh"),
+        real.join("cmu-mocap/two-person/22_08.bvh"),
+    ];
+    let lib = MotionLibrary::build(&motion, &bvh::BvhOptions::default()).unwrap();
+    // 10 Hz: 6 s walking along +y at 1.3 m/s, then 4 s standing still; box 1.75 m tall.
+    let n = 100;
+    let boxes: Vec<Option<VehicleBox>> = (0..n)
+        .map(|f| {
+            let t = f as f64 / 10.0;
+            let y = 1.3 * t.min(6.0);
+            Some(VehicleBox {
+                center: [5.0, y, 0.875],
+                length: 0.6,
+                width: 0.6,
+                height: 1.75,
+                heading: std::f64::consts::FRAC_PI_2,
+            })
+        })
+        .collect();
+    let scene = Scene {
+        id: "track".into(),
+        source: "test".into(),
+        split: None,
+        timestamps_us: (0..n as i64).map(|f| f * 100_000).collect(),
+        pedestrians: vec![],
+        vehicles: vec![],
+        box_tracks: vec![BoxTrack {
+            id: "p".into(),
+            category: Some("pedestrian".into()),
+            boxes,
+        }],
+    };
+    let mut report = LiftReport::default();
+    let lifted = lift_scene(&scene, &lib, &mut report).unwrap();
+    let poses: Vec<_> = lifted.pedestrians[0]
+        .poses
+        .iter()
+        .map(|p| p.unwrap())
+        .collect();
+    println!("{report:?}");
+    // Walking: the feet alternate (left − right ankle along y changes sign) and the body
+    // faces +y (left hip at smaller x than the right hip when facing +y).
+    let d: Vec<f64> = (10..55).map(|f| poses[f][3][1] - poses[f][6][1]).collect();
+    let sign_changes = d
+        .windows(2)
+        .filter(|w| w[0].signum() != w[1].signum())
+        .count();
+    println!("ankle crossings while walking: {sign_changes}");
+    assert!(sign_changes >= 4, "{d:?}");
+    assert!(
+        poses[30][1][0] < poses[30][4][0],
+        "facing +y: left hip to the west"
+    );
+    // Standing (from 7 s on, after the blend): the feet stay put.
+    let still = (75..n)
+        .map(|f| {
+            let (a, b) = (poses[f][3], poses[70][3]);
+            (a[0] - b[0]).hypot(a[1] - b[1])
+        })
+        .fold(0.0, f64::max);
+    println!("left ankle drift while standing {still} m");
+    assert!(still < 0.15, "{still}");
+    assert!(
+        report.standing_frames >= 35 && report.walking_frames >= 55,
+        "{report:?}"
+    );
+    // Feet on the ground, head top at the box height.
+    let ground_ankle = poses[80][3][2].min(poses[80][6][2]);
+    assert!(ground_ankle > 0.0 && ground_ankle < 0.2, "{ground_ankle}");
+    assert!((poses[80][8][2] - 1.75).abs() < 0.2, "{}", poses[80][8][2]);
+}
