@@ -32,7 +32,6 @@ preset = "small"
 learning_rate = 1e-3
 batch_size = 32
 epochs = 8
-seed = 1
 rotate = true
 max_validation = 512
 "#;
@@ -45,7 +44,6 @@ preset = "tiny"
 learning_rate = 1e-3
 batch_size = 16
 epochs = 2
-seed = 1
 max_batches = 3
 max_validation = 64
 "#;
@@ -78,7 +76,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     );
     crate::synth(&SynthArgs {
         scenes: plan.scenes,
-        seed: 7,
+        seed: a.seed,
         fps: 10.0,
         duration: plan.duration,
         pedestrians: 27.0,
@@ -136,7 +134,10 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
             plan.condition,
             variant,
             Some(&config_path),
-            &SpecOverrides::default(),
+            &SpecOverrides {
+                seed: Some(a.seed),
+                ..SpecOverrides::default()
+            },
         )?;
         create_run(&run, &spec, true)?;
         let t0 = Instant::now();
@@ -153,6 +154,16 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         curves.push(loss_curve(variant.name(), &history(&run)?));
         evals.push(file);
     }
+    let figure = a.out.join("figure5.png");
+    let tbi_run = a.out.join("runs").join("tbiformer");
+    let full_run = a.out.join("runs").join("full");
+    let scenes =
+        crate::training::forecast_scenes(&full_run, Some(&tbi_run), Split::Test, &[], Some(1))?;
+    vehpose_viz::figure5(&scenes[0], &figure)?;
+    let grid = a.out.join("figure5_grid.png");
+    let scenes =
+        crate::training::forecast_scenes(&full_run, Some(&tbi_run), Split::Test, &[], Some(4))?;
+    vehpose_viz::figure5_grid(&scenes, &grid)?;
     let curves_path = a.out.join("loss_curves.png");
     vehpose_viz::loss_curves(&curves, "demo: tbiformer vs full", &curves_path)?;
     let report = report(
@@ -192,11 +203,11 @@ fn report(
     let mut s = String::new();
     writeln!(
         s,
-        "# vehpose demo report\n\n{} synthetic scenes of {} s at 10 Hz (seed 7), segmented with the \
+        "# vehpose demo report\n\n{} synthetic scenes of {} s at 10 Hz (seed {}), segmented with the \
          native 10 Hz protocol (2 s observed, 1 s forecast, stride 0.5 s), split by scene 70 / 15 / 15 %. \
          Both networks were trained on {} with `demo.toml` and evaluated on the test split \
          ({} samples); the best epoch on validation was kept. Total time {:.0} s.\n",
-        plan.scenes, plan.duration, plan.condition, full.evaluation.samples, total
+        plan.scenes, plan.duration, a.seed, plan.condition, full.evaluation.samples, total
     )?;
     for (name, secs) in train_seconds {
         writeln!(s, "- training {name}: {secs:.0} s")?;
@@ -226,7 +237,10 @@ fn report(
     )?;
     writeln!(
         s,
-        "## Learning curves\n\n![loss curves](loss_curves.png)\n\n## Samples per condition (Table 1, Figure 3)\n\n![figure 3]({})\n",
+        "## Forecasts (Figure 5)\n\nThe test sample where full and tbiformer differ most at 1.0 s \
+         (ground truth green, tbiformer blue, full red, vehicles black; `vehpose viz`), then the \
+         four such samples:\n\n![figure 5](figure5.png)\n\n![figure 5 grid](figure5_grid.png)\n\n\
+         ## Learning curves\n\n![loss curves](loss_curves.png)\n\n## Samples per condition (Table 1, Figure 3)\n\n![figure 3]({})\n",
         rel(&a.out.join("samples").join("figure3.png"), &a.out)
     )?;
     let table1 =

@@ -13,8 +13,8 @@ use vehpose_data::segment::{
 };
 use vehpose_data::synth::{SynthConfig, generate_set};
 
-mod import;
 mod demo;
+mod import;
 mod training;
 
 // Scenes are read into many short-lived buffers of a few hundred KiB, and training makes
@@ -67,6 +67,8 @@ enum Command {
     Ablate(training::AblateArgs),
     /// Forecast observed windows (JSON, or the groups of a native scene set) with a trained run.
     Predict(training::PredictArgs),
+    /// The paper's Figure 5: ground truth, the baseline and ours on test samples (PNG).
+    Viz(training::VizArgs),
     /// The main job on built-in synthetic data: synth → segment → stats → train tbiformer and
     /// full → evaluate beside the baselines → report.md.
     Demo(DemoArgs),
@@ -175,6 +177,9 @@ struct DemoArgs {
     /// A small, fast run (as used by the tests).
     #[arg(long)]
     quick: bool,
+    /// Seed of the synthetic scenes and of the training runs.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
 }
 
 fn main() {
@@ -217,6 +222,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Grid(a) => training::grid(&a),
         Command::Ablate(a) => training::ablate(&a),
         Command::Predict(a) => training::predict(&a),
+        Command::Viz(a) => training::viz(&a),
         Command::Demo(a) => demo::demo(&a),
     }
 }

@@ -1050,3 +1050,195 @@ pub fn predict(a: &PredictArgs) -> Result<()> {
     );
     Ok(())
 }
+
+#[derive(Args, Debug)]
+pub struct VizArgs {
+    /// The run drawn as "ours" (red).
+    #[arg(long)]
+    pub run: PathBuf,
+    /// A pedestrian-only baseline run drawn in blue (e.g. tbiformer).
+    #[arg(long)]
+    pub baseline: Option<PathBuf>,
+    /// Sample index (in the split) to draw; several, comma-separated, draw a grid.
+    #[arg(long, value_delimiter = ',')]
+    pub sample: Vec<usize>,
+    /// Instead of --sample: the N samples where the two runs' JPE at the last horizon differ
+    /// most (either way).
+    #[arg(long, conflicts_with = "sample")]
+    pub most_different: Option<usize>,
+    /// Split the samples come from.
+    #[arg(long, default_value = "test")]
+    pub split: String,
+    /// Output PNG.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn tracks(values: &[f32], persons: usize, frames: usize) -> Vec<vehpose_viz::PoseTrack> {
+    values
+        .chunks_exact(frames * 45)
+        .take(persons)
+        .map(|t| {
+            t.chunks_exact(45)
+                .map(|pose| {
+                    std::array::from_fn(|j| std::array::from_fn(|a| pose[3 * j + a] as f64))
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// JPE (m) at forecast frame `h` (1-based) of one sample, mean over persons and joints.
+fn jpe_at(pred: &[f32], truth: &[f32], t_out: usize, h: usize) -> f64 {
+    let persons = truth.len() / (t_out * 45);
+    let mut sum = 0.0;
+    for p in 0..persons {
+        let at = (p * t_out + h - 1) * 45;
+        for j in 0..15 {
+            let d: f64 = (0..3)
+                .map(|a| (pred[at + 3 * j + a] as f64 - truth[at + 3 * j + a] as f64).powi(2))
+                .sum();
+            sum += d.sqrt();
+        }
+    }
+    sum / (persons * 15) as f64
+}
+
+/// The scenes of Figure 5 for samples of a run's split: ours, and the baseline if given.
+pub fn forecast_scenes(
+    run: &Path,
+    baseline: Option<&Path>,
+    split: Split,
+    pick: &[usize],
+    most_different: Option<usize>,
+) -> Result<Vec<vehpose_viz::ForecastScene>> {
+    let spec = RunSpec::load(run)?;
+    let device = eval_device();
+    let ours = load_run_model(run, false, &device)?;
+    let base = baseline
+        .map(|b| load_run_model(b, false, &device))
+        .transpose()?;
+    let set = SampleSet::open(&spec.samples, spec.condition, split)?;
+    if set.is_empty() {
+        bail!("{}: no {split} samples to draw", set.dir().display());
+    }
+    let (t_in, t_out) = (spec.model.t_in, spec.model.t_out);
+    let indices: Vec<usize> = match most_different {
+        Some(n) => {
+            let Some(base) = &base else {
+                bail!("--most-different needs --baseline");
+            };
+            let all: Vec<usize> = (0..set.len()).collect();
+            let po = vehpose_model::eval::forecast_samples(&ours, &set, &all, 64, &device)?;
+            let pb = vehpose_model::eval::forecast_samples(base, &set, &all, 64, &device)?;
+            let mut gain: Vec<(f64, usize)> = Vec::with_capacity(all.len());
+            for chunk in all.chunks(256) {
+                let w =
+                    vehpose_model::train::SplitWindows::from_batch(&set.batch(chunk)?, t_in, t_out);
+                let per = w.future.len() / chunk.len();
+                for (s, &i) in chunk.iter().enumerate() {
+                    let truth = &w.future[s * per..(s + 1) * per];
+                    gain.push((
+                        (jpe_at(&pb[i], truth, t_out, t_out) - jpe_at(&po[i], truth, t_out, t_out))
+                            .abs(),
+                        i,
+                    ));
+                }
+            }
+            gain.sort_by(|a, b| b.0.total_cmp(&a.0));
+            gain.iter().take(n.max(1)).map(|g| g.1).collect()
+        }
+        None if pick.is_empty() => vec![0],
+        None => pick.to_vec(),
+    };
+    if let Some(&bad) = indices.iter().find(|&&i| i >= set.len()) {
+        bail!(
+            "sample {bad} is out of range: {} has {} {split} samples",
+            set.dir().display(),
+            set.len()
+        );
+    }
+    let po = vehpose_model::eval::forecast_samples(&ours, &set, &indices, 64, &device)?;
+    let pb = base
+        .as_ref()
+        .map(|b| vehpose_model::eval::forecast_samples(b, &set, &indices, 64, &device))
+        .transpose()?;
+    let horizons = spec.protocol.horizons.clone();
+    let mut scenes = Vec::new();
+    for (n, &i) in indices.iter().enumerate() {
+        let data = set.get(i)?;
+        let key = set.key(i)?;
+        let p = spec.condition.np;
+        let t = t_in + t_out;
+        let observed: Vec<f32> = data
+            .poses
+            .chunks_exact(t * 45)
+            .flat_map(|tr| tr[..t_in * 45].to_vec())
+            .collect();
+        let future: Vec<f32> = data
+            .poses
+            .chunks_exact(t * 45)
+            .flat_map(|tr| tr[t_in * 45..].to_vec())
+            .collect();
+        let mut forecasts = Vec::new();
+        if let (Some(pb), Some(b)) = (&pb, baseline) {
+            let name = RunSpec::load(b)?.model.variant.name().to_string();
+            forecasts.push((name, vehpose_viz::BASELINE_COLOUR, tracks(&pb[n], p, t_out)));
+        }
+        forecasts.push((
+            format!("{} (ours)", spec.model.variant.name()),
+            vehpose_viz::OURS_COLOUR,
+            tracks(&po[n], p, t_out),
+        ));
+        let vehicles = data
+            .corners
+            .chunks_exact(t * 24)
+            .map(|tr| {
+                tr.chunks_exact(24)
+                    .map(|c| std::array::from_fn(|k| std::array::from_fn(|a| c[3 * k + a] as f64)))
+                    .collect()
+            })
+            .collect();
+        scenes.push(vehpose_viz::ForecastScene {
+            title: format!(
+                "{split} sample {i}: scene {}, frames {}–{}, {}",
+                key.scene,
+                key.start,
+                key.start + t - 1,
+                spec.condition
+            ),
+            observed: tracks(&observed, p, t_in),
+            truth: tracks(&future, p, t_out),
+            forecasts,
+            vehicles,
+            fps: spec.protocol.fps,
+            horizons: horizons.clone(),
+        });
+    }
+    Ok(scenes)
+}
+
+/// `vehpose viz`: the paper's Figure 5 for one sample, or a grid of several.
+pub fn viz(a: &VizArgs) -> Result<()> {
+    let split = Split::parse(&a.split)
+        .with_context(|| format!("unknown split {:?}: use test, validation or train", a.split))?;
+    let scenes = forecast_scenes(
+        &a.run,
+        a.baseline.as_deref(),
+        split,
+        &a.sample,
+        a.most_different,
+    )?;
+    if scenes.len() == 1 {
+        vehpose_viz::figure5(&scenes[0], &a.out)?;
+    } else {
+        vehpose_viz::figure5_grid(&scenes, &a.out)?;
+    }
+    println!(
+        "wrote {} ({} sample{})",
+        a.out.display(),
+        scenes.len(),
+        if scenes.len() == 1 { "" } else { "s" }
+    );
+    Ok(())
+}

@@ -38,6 +38,8 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
     for f in [
         "report.md",
         "loss_curves.png",
+        "figure5.png",
+        "figure5_grid.png",
         "samples/figure3.png",
         "runs/tbiformer/eval-test.json",
         "runs/full/eval-test.json",
@@ -60,6 +62,36 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
             "{needle} not in the report:\n{report}"
         );
     }
+
+    // Figure 5 of one sample and a grid; an index out of range is named.
+    let (full, tbi) = (demo.join("runs/full"), demo.join("runs/tbiformer"));
+    let png = tmp.path().join("f5.png");
+    let o = vehpose(&[
+        "viz",
+        "--run",
+        s(&full),
+        "--baseline",
+        s(&tbi),
+        "--sample",
+        "0",
+        "--out",
+        s(&png),
+    ]);
+    assert!(o.status.success() && png.is_file(), "{}", text(&o));
+    let o = vehpose(&[
+        "viz",
+        "--run",
+        s(&full),
+        "--sample",
+        "99999",
+        "--out",
+        s(&png),
+    ]);
+    assert!(
+        !o.status.success() && text(&o).contains("99999"),
+        "{}",
+        text(&o)
+    );
 
     // train → eval → predict on the demo's samples.
     let samples = demo.join("samples");

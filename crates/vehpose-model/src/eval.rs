@@ -104,6 +104,37 @@ pub fn evaluate(
     })
 }
 
+/// The model's forecasts of the samples at `indices` (normalised sample coordinates):
+/// one `[P][T_out][15][3]` vector per sample, with identities in input order.
+pub fn forecast_samples(
+    model: &VehPoseModel,
+    set: &SampleSet,
+    indices: &[usize],
+    batch_size: usize,
+    device: &Device,
+) -> Result<Vec<Vec<f32>>> {
+    let cfg = model.config();
+    let mut out = Vec::with_capacity(indices.len());
+    for chunk in indices.chunks(batch_size.max(1)) {
+        let windows = SplitWindows::from_batch(&set.batch(chunk)?, cfg.t_in, cfg.t_out);
+        let batch = Batch::prepare::<ChaCha8Rng>(
+            cfg,
+            &windows.raw(false),
+            &mut IdentityRule::Ordered,
+            device,
+        );
+        let positions: Vec<f32> = model
+            .forward(&batch)
+            .positions
+            .into_data()
+            .try_into_vec::<f32>()
+            .map_err(|e| Error::weights(set.dir(), format!("prediction: {e:?}")))?;
+        let per = positions.len() / chunk.len();
+        out.extend(positions.chunks_exact(per).map(<[f32]>::to_vec));
+    }
+    Ok(out)
+}
+
 /// Horizon frames every 0.2 s up to 1.0 s (or the end of the forecast) at `fps`: the
 /// horizons Table 3 of the paper averages over.
 pub fn every_fifth_of_a_second(fps: f64, t_out: usize) -> Vec<usize> {

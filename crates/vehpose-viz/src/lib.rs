@@ -317,3 +317,382 @@ fn draw_loss_curves(curves: &[LossCurve], title: &str, path: &Path) -> Result<()
     root.present().map_err(|e| draw_err(path, e))?;
     Ok(())
 }
+
+/// One pose per frame of a pedestrian: `[T][15][3]`, metres, z up.
+pub type PoseTrack = Vec<[[f64; 3]; 15]>;
+
+/// Ground truth in the paper's Figure 5 (green).
+pub const TRUTH_COLOUR: RGBColor = RGBColor(0, 158, 60);
+/// The pedestrian-only baseline, TBIFormer (blue).
+pub const BASELINE_COLOUR: RGBColor = RGBColor(31, 90, 220);
+/// Ours, the vehicle-conditioned network (red).
+pub const OURS_COLOUR: RGBColor = RGBColor(220, 30, 30);
+
+/// One sample for the paper's Figure 5: the observed and true future poses of its
+/// pedestrians, the vehicles' box corners over the whole window, and the forecasts to compare.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForecastScene {
+    /// Panel title (e.g. scene id and window).
+    pub title: String,
+    /// `[P]` observed tracks of `T_in` frames.
+    pub observed: Vec<PoseTrack>,
+    /// `[P]` true futures of `T_out` frames.
+    pub truth: Vec<PoseTrack>,
+    /// (label, colour, `[P]` forecasts of `T_out` frames).
+    pub forecasts: Vec<(String, RGBColor, Vec<PoseTrack>)>,
+    /// `[K]` vehicles: 8 corners (Waymo order) per frame of the window (`T_in + T_out`).
+    pub vehicles: Vec<Vec<[[f64; 3]; 8]>>,
+    /// Frame rate of the tracks.
+    pub fps: f64,
+    /// 1-based future frames to show (the paper: 0.2 / 0.6 / 1.0 s).
+    pub horizons: Vec<usize>,
+}
+
+impl ForecastScene {
+    fn t_in(&self) -> usize {
+        self.observed.first().map_or(0, |t| t.len())
+    }
+
+    /// Vehicle corners at window frame `f` (clamped to the known frames).
+    fn vehicle_at(&self, k: usize, f: usize) -> &[[f64; 3]; 8] {
+        let track = &self.vehicles[k];
+        &track[f.min(track.len() - 1)]
+    }
+
+    /// A cube around the pedestrians for the perspective view: (x, y) ranges of one span S
+    /// (at least 4 m) centred on their poses, so that the view keeps true proportions with
+    /// heights drawn over 0..S.
+    fn pedestrian_cube(&self) -> ((f64, f64), (f64, f64), f64) {
+        let pts: Vec<&[f64; 3]> = self
+            .observed
+            .iter()
+            .chain(&self.truth)
+            .flatten()
+            .flatten()
+            .filter(|p| p.iter().all(|v| v.is_finite()))
+            .collect();
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for p in &pts {
+            x0 = x0.min(p[0]);
+            x1 = x1.max(p[0]);
+            y0 = y0.min(p[1]);
+            y1 = y1.max(p[1]);
+        }
+        if pts.is_empty() {
+            return ((-2.0, 2.0), (-2.0, 2.0), 4.0);
+        }
+        let span = ((x1 - x0).max(y1 - y0) + 1.5).clamp(4.0, 16.0);
+        let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+        (
+            (cx - span / 2.0, cx + span / 2.0),
+            (cy - span / 2.0, cy + span / 2.0),
+            span,
+        )
+    }
+
+    /// Horizontal extent (x, y) of everything drawn, with a margin, as a square.
+    fn extent(&self) -> ((f64, f64), (f64, f64)) {
+        let mut pts: Vec<[f64; 3]> = Vec::new();
+        for t in self.observed.iter().chain(&self.truth) {
+            pts.extend(t.iter().flatten());
+        }
+        for (_, _, f) in &self.forecasts {
+            pts.extend(f.iter().flatten().flatten());
+        }
+        let t_last = self.t_in() + self.horizons.iter().copied().max().unwrap_or(0);
+        for k in 0..self.vehicles.len() {
+            for f in [0, self.t_in().saturating_sub(1), t_last.saturating_sub(1)] {
+                pts.extend(self.vehicle_at(k, f).iter());
+            }
+        }
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for p in pts.iter().filter(|p| p.iter().all(|v| v.is_finite())) {
+            x0 = x0.min(p[0]);
+            x1 = x1.max(p[0]);
+            y0 = y0.min(p[1]);
+            y1 = y1.max(p[1]);
+        }
+        if x0 > x1 {
+            return ((-1.0, 1.0), (-1.0, 1.0));
+        }
+        let half = ((x1 - x0).max(y1 - y0) / 2.0 + 0.5).max(1.5);
+        let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+        ((cx - half, cx + half), (cy - half, cy + half))
+    }
+}
+
+/// The paper's Figure 5 for one sample: a perspective view (top row) and a top view
+/// (bottom row) at each horizon — ground truth green, the baseline blue, ours red, the
+/// observed history faded, vehicles as black boxes, skeleton bones drawn, a legend and
+/// axes in metres.
+pub fn figure5(scene: &ForecastScene, path: &Path) -> Result<()> {
+    check_scene(scene)?;
+    atomically(path, |tmp| {
+        let cols = scene.horizons.len() as u32;
+        let root = BitMapBackend::new(tmp, (420 * cols, 40 + 2 * 380 + 40)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| draw_err(path, e))?;
+        let (head, rest) = root.split_vertically(40);
+        let (body, foot) = rest.split_vertically(2 * 380);
+        register_fonts();
+        head.titled(&scene.title, (FONT, 19).into_font().style(FontStyle::Bold))
+            .map_err(|e| draw_err(path, e))?;
+        let rows = body.split_evenly((2, cols as usize));
+        for (i, &h) in scene.horizons.iter().enumerate() {
+            draw_perspective(scene, h, &rows[i], path)?;
+            draw_top(scene, h, &rows[cols as usize + i], path)?;
+        }
+        draw_legend(scene, &foot, path)?;
+        root.present().map_err(|e| draw_err(path, e))
+    })
+}
+
+/// Several samples, one row each: the perspective view at each horizon.
+pub fn figure5_grid(scenes: &[ForecastScene], path: &Path) -> Result<()> {
+    let Some(first) = scenes.first() else {
+        return Err(Error::Empty("no sample to draw".into()));
+    };
+    for s in scenes {
+        check_scene(s)?;
+    }
+    atomically(path, |tmp| {
+        let cols = first.horizons.len();
+        let root = BitMapBackend::new(tmp, (380 * cols as u32, 360 * scenes.len() as u32 + 40))
+            .into_drawing_area();
+        root.fill(&WHITE).map_err(|e| draw_err(path, e))?;
+        register_fonts();
+        let (body, foot) = root.split_vertically(360 * scenes.len() as u32);
+        let rows = body.split_evenly((scenes.len(), 1));
+        for (s, row) in scenes.iter().zip(&rows) {
+            let (head, panels) = row.split_vertically(24);
+            head.titled(&s.title, (FONT, 15))
+                .map_err(|e| draw_err(path, e))?;
+            for (i, panel) in panels.split_evenly((1, cols)).iter().enumerate() {
+                draw_perspective(s, s.horizons[i], panel, path)?;
+            }
+        }
+        draw_legend(first, &foot, path)?;
+        root.present().map_err(|e| draw_err(path, e))
+    })
+}
+
+fn check_scene(s: &ForecastScene) -> Result<()> {
+    let p = s.observed.len();
+    if p == 0 || s.truth.len() != p || s.forecasts.iter().any(|f| f.2.len() != p) {
+        return Err(Error::Empty(
+            "a forecast scene needs the same pedestrians observed, true and forecast".into(),
+        ));
+    }
+    let t_out = s.truth[0].len();
+    if s.horizons.is_empty() || s.horizons.iter().any(|&h| h == 0 || h > t_out) {
+        return Err(Error::Empty(format!(
+            "horizons {:?} are not within the {t_out} forecast frames",
+            s.horizons
+        )));
+    }
+    if s.vehicles.iter().any(|v| v.is_empty()) {
+        return Err(Error::Empty("a vehicle has no frame".into()));
+    }
+    Ok(())
+}
+
+type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+
+/// Perspective view at horizon `h`: world (x, y, z-up) drawn as plotters' (x, z, y).
+fn draw_perspective(s: &ForecastScene, h: usize, area: &Area<'_>, path: &Path) -> Result<()> {
+    let ((x0, x1), (y0, y1), z1) = s.pedestrian_cube();
+    let mut chart = ChartBuilder::on(area)
+        .caption(format!("{:.1} s", h as f64 / s.fps), (FONT, 16))
+        .margin(6)
+        .build_cartesian_3d(x0..x1, 0.0..z1, y0..y1)
+        .map_err(|e| draw_err(path, e))?;
+    chart.with_projection(|mut p| {
+        p.pitch = 0.45;
+        p.yaw = 0.65;
+        p.scale = 0.85;
+        p.into_matrix()
+    });
+    chart
+        .configure_axes()
+        .light_grid_style(RGBColor(225, 225, 225))
+        .label_style((FONT, 11))
+        .max_light_lines(2)
+        .draw()
+        .map_err(|e| draw_err(path, e))?;
+    let to3 = |p: &[f64; 3]| (p[0], p[2], p[1]);
+    let t_in = s.t_in();
+    // Vehicles at the horizon frame: the 12 edges in black, clipped to the view's cube.
+    for k in 0..s.vehicles.len() {
+        let c = s.vehicle_at(k, t_in - 1 + h);
+        for (a, b) in vehpose_data::BOX_EDGES {
+            if let Some((p, q)) = clip_xy(c[a], c[b], (x0, x1), (y0, y1)) {
+                chart
+                    .draw_series(LineSeries::new([to3(&p), to3(&q)], BLACK.stroke_width(2)))
+                    .map_err(|e| draw_err(path, e))?;
+            }
+        }
+    }
+    let bones = |pose: &[[f64; 3]; 15], style: ShapeStyle| -> Vec<PathElement<(f64, f64, f64)>> {
+        vehpose_data::BONES
+            .iter()
+            .map(|&(a, b)| PathElement::new(vec![to3(&pose[a]), to3(&pose[b])], style))
+            .collect()
+    };
+    // History, faded: every fifth observed frame.
+    for track in &s.observed {
+        for f in (0..t_in).rev().step_by(5) {
+            chart
+                .draw_series(bones(
+                    &track[f],
+                    RGBColor(150, 150, 150).mix(0.35).stroke_width(1),
+                ))
+                .map_err(|e| draw_err(path, e))?;
+        }
+    }
+    for track in &s.truth {
+        chart
+            .draw_series(bones(&track[h - 1], TRUTH_COLOUR.stroke_width(2)))
+            .map_err(|e| draw_err(path, e))?;
+    }
+    for (_, colour, tracks) in &s.forecasts {
+        for track in tracks {
+            chart
+                .draw_series(bones(&track[h - 1], colour.stroke_width(2)))
+                .map_err(|e| draw_err(path, e))?;
+        }
+    }
+    Ok(())
+}
+
+/// The part of segment `p`–`q` whose (x, y) lies in the rectangle (Liang–Barsky), if any.
+fn clip_xy(
+    p: [f64; 3],
+    q: [f64; 3],
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+) -> Option<([f64; 3], [f64; 3])> {
+    let d = [q[0] - p[0], q[1] - p[1]];
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (den, num) in [
+        (-d[0], p[0] - x0),
+        (d[0], x1 - p[0]),
+        (-d[1], p[1] - y0),
+        (d[1], y1 - p[1]),
+    ] {
+        if den == 0.0 {
+            if num < 0.0 {
+                return None;
+            }
+        } else {
+            let t = num / den;
+            if den < 0.0 {
+                t0 = t0.max(t);
+            } else {
+                t1 = t1.min(t);
+            }
+        }
+    }
+    if t0 > t1 {
+        return None;
+    }
+    let at = |t: f64| std::array::from_fn(|a| p[a] + t * (q[a] - p[a]));
+    Some((at(t0), at(t1)))
+}
+
+/// Top view at horizon `h`: vehicle footprints, root trajectories up to `h`, skeletons at `h`.
+fn draw_top(s: &ForecastScene, h: usize, area: &Area<'_>, path: &Path) -> Result<()> {
+    let ((x0, x1), (y0, y1)) = s.extent();
+    let mut chart = ChartBuilder::on(area)
+        .caption(format!("top view, {:.1} s", h as f64 / s.fps), (FONT, 15))
+        .margin(8)
+        .x_label_area_size(30)
+        .y_label_area_size(40)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| draw_err(path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .label_style((FONT, 11))
+        .axis_desc_style((FONT, 12))
+        .light_line_style(RGBColor(238, 238, 238))
+        .draw()
+        .map_err(|e| draw_err(path, e))?;
+    let t_in = s.t_in();
+    let xy = |p: &[f64; 3]| (p[0], p[1]);
+    for k in 0..s.vehicles.len() {
+        let c = s.vehicle_at(k, t_in - 1 + h);
+        let footprint: Vec<(f64, f64)> = c[..4].iter().map(xy).collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                footprint.clone(),
+                BLACK.mix(0.25).filled(),
+            )))
+            .map_err(|e| draw_err(path, e))?;
+        let mut outline = footprint;
+        outline.push(outline[0]);
+        chart
+            .draw_series(LineSeries::new(outline, BLACK.stroke_width(2)))
+            .map_err(|e| draw_err(path, e))?;
+    }
+    let root = vehpose_data::skeleton::ROOT;
+    for (obs, truth) in s.observed.iter().zip(&s.truth) {
+        chart
+            .draw_series(LineSeries::new(
+                obs.iter().map(|p| xy(&p[root])),
+                RGBColor(150, 150, 150).stroke_width(2),
+            ))
+            .map_err(|e| draw_err(path, e))?;
+        let mut fut = vec![xy(&obs[t_in - 1][root])];
+        fut.extend(truth[..h].iter().map(|p| xy(&p[root])));
+        chart
+            .draw_series(LineSeries::new(fut, TRUTH_COLOUR.stroke_width(2)))
+            .map_err(|e| draw_err(path, e))?;
+        chart
+            .draw_series(vehpose_data::BONES.iter().map(|&(a, b)| {
+                PathElement::new(
+                    vec![xy(&truth[h - 1][a]), xy(&truth[h - 1][b])],
+                    TRUTH_COLOUR.stroke_width(2),
+                )
+            }))
+            .map_err(|e| draw_err(path, e))?;
+    }
+    for (_, colour, tracks) in &s.forecasts {
+        for (obs, track) in s.observed.iter().zip(tracks) {
+            let mut fut = vec![xy(&obs[t_in - 1][root])];
+            fut.extend(track[..h].iter().map(|p| xy(&p[root])));
+            chart
+                .draw_series(LineSeries::new(fut, colour.stroke_width(2)))
+                .map_err(|e| draw_err(path, e))?;
+            chart
+                .draw_series(vehpose_data::BONES.iter().map(|&(a, b)| {
+                    PathElement::new(
+                        vec![xy(&track[h - 1][a]), xy(&track[h - 1][b])],
+                        colour.stroke_width(2),
+                    )
+                }))
+                .map_err(|e| draw_err(path, e))?;
+        }
+    }
+    Ok(())
+}
+
+fn draw_legend(s: &ForecastScene, area: &Area<'_>, path: &Path) -> Result<()> {
+    let mut items: Vec<(String, RGBColor)> = vec![
+        ("ground truth".into(), TRUTH_COLOUR),
+        ("observed history".into(), RGBColor(150, 150, 150)),
+        ("vehicles".into(), BLACK),
+    ];
+    items.extend(s.forecasts.iter().map(|(l, c, _)| (l.clone(), *c)));
+    let mut x = 20;
+    for (label, colour) in items {
+        area.draw(&PathElement::new(
+            vec![(x, 20), (x + 30, 20)],
+            colour.stroke_width(4),
+        ))
+        .map_err(|e| draw_err(path, e))?;
+        area.draw(&Text::new(label.clone(), (x + 38, 12), (FONT, 15)))
+            .map_err(|e| draw_err(path, e))?;
+        x += 60 + 9 * label.chars().count() as i32;
+    }
+    Ok(())
+}
