@@ -2,27 +2,9 @@
 //! user sees on bad input (non-zero exit, a message naming the problem, no partial output).
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn vehpose(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_vehpose"))
-        .args(args)
-        .env("RUST_LOG", "warn")
-        .output()
-        .expect("run vehpose")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+mod common;
+use common::{s, text, vehpose};
 
 #[test]
 fn synth_then_inspect_then_resample() {

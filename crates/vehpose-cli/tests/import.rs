@@ -4,27 +4,9 @@
 //! output folder, no staging folder left behind).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn vehpose(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_vehpose"))
-        .args(args)
-        .env("RUST_LOG", "warn")
-        .output()
-        .expect("run vehpose")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+mod common;
+use common::{s, text, vehpose};
 
 fn real() -> Option<PathBuf> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real");

@@ -2,28 +2,8 @@
 //! train → eval → predict on the demo's samples; grid and ablate write their tables and
 //! keep finished cells; bad input gives a clear error and no output.
 
-use std::path::Path;
-use std::process::{Command, Output};
-
-fn vehpose(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_vehpose"))
-        .args(args)
-        .env("RUST_LOG", "warn")
-        .output()
-        .expect("vehpose runs")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+mod common;
+use common::{s, text, vehpose};
 
 /// A tiny training configuration for the commands below.
 const TINY: &str = "preset = \"tiny\"\n[train]\nlearning_rate = 1e-3\nbatch_size = 8\nepochs = 1\nmax_batches = 2\nmax_validation = 16\n";

@@ -194,6 +194,55 @@ fn axis_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     ((lo - pad).max(0.0), hi + pad)
 }
 
+type EpochChart<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// A panel with epochs on x (integer labels) and `y_desc` on y, its mesh drawn.
+fn epoch_chart<'a, 'b>(
+    area: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    caption: &str,
+    y_desc: &str,
+    (x_range, y_range): (std::ops::Range<f64>, std::ops::Range<f64>),
+    max_epoch: f64,
+    path: &Path,
+) -> Result<EpochChart<'a, 'b>> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, 17))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x_range, y_range)
+        .map_err(|e| draw_err(path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("epoch")
+        .x_labels((max_epoch as usize).clamp(2, 12))
+        .x_label_formatter(&|x| format!("{}", x.round() as i64))
+        .y_desc(y_desc)
+        .label_style((FONT, 14))
+        .axis_desc_style((FONT, 15))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|e| draw_err(path, e))?;
+    Ok(chart)
+}
+
+/// The legend box of a panel's labelled series, upper right.
+fn series_legend<'a, 'b: 'a>(chart: &mut EpochChart<'a, 'b>, path: &Path) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, 13))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .draw()
+        .map_err(|e| draw_err(path, e))?;
+    Ok(())
+}
+
 fn draw_loss_curves(curves: &[LossCurve], title: &str, path: &Path) -> Result<()> {
     register_fonts();
     let root = BitMapBackend::new(path, (1100, 460)).into_drawing_area();
@@ -213,24 +262,14 @@ fn draw_loss_curves(curves: &[LossCurve], title: &str, path: &Path) -> Result<()
             .iter()
             .flat_map(|c| c.train_loss.iter().chain(&c.validation_loss).map(|p| p.1)),
     );
-    let mut chart = ChartBuilder::on(&panels[0])
-        .caption("loss (MPJPE of displacements)", (FONT, 17))
-        .margin(12)
-        .x_label_area_size(44)
-        .y_label_area_size(64)
-        .build_cartesian_2d(x_range.clone(), lo..hi)
-        .map_err(|e| draw_err(path, e))?;
-    chart
-        .configure_mesh()
-        .x_desc("epoch")
-        .x_labels((max_epoch as usize).clamp(2, 12))
-        .x_label_formatter(&|x| format!("{}", x.round() as i64))
-        .y_desc("loss (mm)")
-        .label_style((FONT, 14))
-        .axis_desc_style((FONT, 15))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()
-        .map_err(|e| draw_err(path, e))?;
+    let mut chart = epoch_chart(
+        &panels[0],
+        "loss (MPJPE of displacements)",
+        "loss (mm)",
+        (x_range.clone(), lo..hi),
+        max_epoch,
+        path,
+    )?;
     for (c, &colour) in curves.iter().zip(RUN_COLOURS.iter().cycle()) {
         chart
             .draw_series(LineSeries::new(
@@ -255,38 +294,21 @@ fn draw_loss_curves(curves: &[LossCurve], title: &str, path: &Path) -> Result<()
                 PathElement::new(vec![(x, y), (x + 8, y)], colour.stroke_width(2))
             });
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, 13))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.4))
-        .draw()
-        .map_err(|e| draw_err(path, e))?;
+    series_legend(&mut chart, path)?;
     // Right: validation JPE.
     let (lo, hi) = axis_range(
         curves
             .iter()
             .flat_map(|c| c.validation_jpe.iter().map(|p| p.1)),
     );
-    let mut chart = ChartBuilder::on(&panels[1])
-        .caption("validation JPE (mean over horizons)", (FONT, 17))
-        .margin(12)
-        .x_label_area_size(44)
-        .y_label_area_size(64)
-        .build_cartesian_2d(x_range, lo..hi)
-        .map_err(|e| draw_err(path, e))?;
-    chart
-        .configure_mesh()
-        .x_desc("epoch")
-        .x_labels((max_epoch as usize).clamp(2, 12))
-        .x_label_formatter(&|x| format!("{}", x.round() as i64))
-        .y_desc("JPE (mm)")
-        .label_style((FONT, 14))
-        .axis_desc_style((FONT, 15))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()
-        .map_err(|e| draw_err(path, e))?;
+    let mut chart = epoch_chart(
+        &panels[1],
+        "validation JPE (mean over horizons)",
+        "JPE (mm)",
+        (x_range, lo..hi),
+        max_epoch,
+        path,
+    )?;
     for (c, &colour) in curves.iter().zip(RUN_COLOURS.iter().cycle()) {
         chart
             .draw_series(LineSeries::new(
@@ -306,14 +328,7 @@ fn draw_loss_curves(curves: &[LossCurve], title: &str, path: &Path) -> Result<()
             )
             .map_err(|e| draw_err(path, e))?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, 13))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.4))
-        .draw()
-        .map_err(|e| draw_err(path, e))?;
+    series_legend(&mut chart, path)?;
     root.present().map_err(|e| draw_err(path, e))?;
     Ok(())
 }
