@@ -1,7 +1,9 @@
 //! Analysis (not a test): where do the vehicles help? Splits the test samples of two runs
 //! (ours and a pedestrian-only baseline, same condition) by how much the pedestrians' speed
 //! changes between the last 0.5 s observed and the last 0.5 s of the forecast, and prints the
-//! JPE at the last horizon of both runs and of constant velocity per bin.
+//! JPE at the last horizon of both runs and of constant velocity per bin. Then ours once more
+//! with every sample's vehicles swapped for another sample's (a rotation of the batch): if
+//! the numbers do not move, the network does not use the vehicles.
 //!
 //! `cargo run --release -p vehpose-cli --example interaction_subset -- OUT/runs/full OUT/runs/tbiformer`
 
@@ -100,5 +102,49 @@ fn main() -> anyhow::Result<()> {
             100.0 * (o - b) / b
         );
     }
+    // Ours with the vehicles of another sample: rotate the corners by one sample in each batch.
+    let cfg = ours.config().clone();
+    let (mut same, mut swapped, mut count) = (0.0, 0.0, 0usize);
+    for chunk in all.chunks(64) {
+        if chunk.len() < 2 {
+            continue;
+        }
+        let w = SplitWindows::from_batch(&set.batch(chunk)?, t_in, t_out);
+        let mut moved = w.clone();
+        let per = w.corners.len() / chunk.len();
+        moved.corners.rotate_left(per);
+        for (windows, sum) in [(&w, &mut same), (&moved, &mut swapped)] {
+            let batch = vehpose_model::Batch::prepare::<rand_chacha::ChaCha8Rng>(
+                &cfg,
+                &windows.raw(false),
+                &mut vehpose_model::IdentityRule::Ordered,
+                &device,
+            );
+            let pos: Vec<f32> = ours
+                .forward(&batch)
+                .positions
+                .into_data()
+                .try_into_vec::<f32>()
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let pf = w.future.len() / chunk.len();
+            for s in 0..chunk.len() {
+                *sum += jpe(
+                    &pos[s * pf..(s + 1) * pf],
+                    &w.future[s * pf..(s + 1) * pf],
+                    t_out,
+                    t_out,
+                );
+            }
+        }
+        count += chunk.len();
+    }
+    println!(
+        "\n{} with its own vehicles: JPE {:.1}s {:.3} mm; with another sample's vehicles: {:.3} mm ({} samples)",
+        spec.model.variant.name(),
+        t_out as f64 / fps,
+        same / count as f64,
+        swapped / count as f64,
+        count
+    );
     Ok(())
 }
