@@ -15,19 +15,9 @@ use vehpose_model::eval::forecast_samples;
 use vehpose_model::run::{RunSpec, load_run_model};
 use vehpose_model::train::SplitWindows;
 
+/// JPE in mm at forecast frame `h`.
 fn jpe(pred: &[f32], truth: &[f32], t_out: usize, h: usize) -> f64 {
-    let persons = truth.len() / (t_out * 45);
-    let mut sum = 0.0;
-    for p in 0..persons {
-        let at = (p * t_out + h - 1) * 45;
-        for j in 0..15 {
-            let d: f64 = (0..3)
-                .map(|a| (pred[at + 3 * j + a] as f64 - truth[at + 3 * j + a] as f64).powi(2))
-                .sum();
-            sum += d.sqrt();
-        }
-    }
-    1000.0 * sum / (persons * 15) as f64
+    1000.0 * vehpose_data::metrics::jpe_at(pred, truth, t_out, h)
 }
 
 /// Mean horizontal root speed (m/s) over the last `n` frames of each track, averaged.

@@ -1088,22 +1088,6 @@ fn tracks(values: &[f32], persons: usize, frames: usize) -> Vec<vehpose_viz::Pos
         .collect()
 }
 
-/// JPE (m) at forecast frame `h` (1-based) of one sample, mean over persons and joints.
-fn jpe_at(pred: &[f32], truth: &[f32], t_out: usize, h: usize) -> f64 {
-    let persons = truth.len() / (t_out * 45);
-    let mut sum = 0.0;
-    for p in 0..persons {
-        let at = (p * t_out + h - 1) * 45;
-        for j in 0..15 {
-            let d: f64 = (0..3)
-                .map(|a| (pred[at + 3 * j + a] as f64 - truth[at + 3 * j + a] as f64).powi(2))
-                .sum();
-            sum += d.sqrt();
-        }
-    }
-    sum / (persons * 15) as f64
-}
-
 /// The scenes of Figure 5 for samples of a run's split: ours, and the baseline if given.
 pub fn forecast_scenes(
     run: &Path,
@@ -1139,8 +1123,9 @@ pub fn forecast_scenes(
                 for (s, &i) in chunk.iter().enumerate() {
                     let truth = &w.future[s * per..(s + 1) * per];
                     gain.push((
-                        (jpe_at(&pb[i], truth, t_out, t_out) - jpe_at(&po[i], truth, t_out, t_out))
-                            .abs(),
+                        (vehpose_data::metrics::jpe_at(&pb[i], truth, t_out, t_out)
+                            - vehpose_data::metrics::jpe_at(&po[i], truth, t_out, t_out))
+                        .abs(),
                         i,
                     ));
                 }

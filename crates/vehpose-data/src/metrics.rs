@@ -186,6 +186,19 @@ fn pose_errors(pred: &[f32], truth: &[f32]) -> [f64; 3] {
     [jpe / J as f64, ape / J as f64, fde]
 }
 
+/// JPE (metres) of one sample at the 1-based forecast frame `h`: the mean over its persons
+/// and joints of ‖p̂ − p‖; `pred` and `truth` are `[P][t_out][15][3]`.
+pub fn jpe_at(pred: &[f32], truth: &[f32], t_out: usize, h: usize) -> f64 {
+    let persons = truth.len() / (t_out * POSE);
+    let sum: f64 = (0..persons)
+        .map(|p| {
+            let at = (p * t_out + h - 1) * POSE;
+            pose_errors(&pred[at..at + POSE], &truth[at..at + POSE])[0]
+        })
+        .sum();
+    sum / persons as f64
+}
+
 /// Zero-velocity baseline: every future frame repeats the last observed pose.
 /// `observed` is `[P][t_in][15][3]`; returns `[P][t_out][15][3]`.
 pub fn zero_velocity(observed: &[f32], persons: usize, t_in: usize, t_out: usize) -> Vec<f32> {
@@ -228,6 +241,18 @@ mod tests {
             v[frame * POSE + joint * 3 + a] += d[a];
         }
         v
+    }
+
+    #[test]
+    fn one_sample_jpe_matches_the_accumulator() {
+        let truth = vec![0.0f32; 2 * 3 * POSE];
+        // Person 0, frame 2, joint 4 off by 3 m; person 1 exact: (3/15)/2 = 0.1 m.
+        let pred = shifted(&truth, 2, 4, [3.0, 0.0, 0.0]);
+        assert!((jpe_at(&pred, &truth, 3, 3) - 0.1).abs() < 1e-12);
+        assert_eq!(jpe_at(&pred, &truth, 3, 1), 0.0);
+        let mut acc = MetricAccumulator::new(&[3], 3, 10.0).unwrap();
+        acc.add(&pred, &truth, 2).unwrap();
+        assert!((acc.report().horizons[0].jpe - 100.0).abs() < 1e-9);
     }
 
     #[test]

@@ -650,28 +650,21 @@ fn draw_top(s: &ForecastScene, h: usize, area: &Area<'_>, path: &Path) -> Result
             .map_err(|e| draw_err(path, e))?;
     }
     let root = vehpose_data::skeleton::ROOT;
-    for (obs, truth) in s.observed.iter().zip(&s.truth) {
+    for obs in &s.observed {
         chart
             .draw_series(LineSeries::new(
                 obs.iter().map(|p| xy(&p[root])),
                 RGBColor(150, 150, 150).stroke_width(2),
             ))
             .map_err(|e| draw_err(path, e))?;
-        let mut fut = vec![xy(&obs[t_in - 1][root])];
-        fut.extend(truth[..h].iter().map(|p| xy(&p[root])));
-        chart
-            .draw_series(LineSeries::new(fut, TRUTH_COLOUR.stroke_width(2)))
-            .map_err(|e| draw_err(path, e))?;
-        chart
-            .draw_series(vehpose_data::BONES.iter().map(|&(a, b)| {
-                PathElement::new(
-                    vec![xy(&truth[h - 1][a]), xy(&truth[h - 1][b])],
-                    TRUTH_COLOUR.stroke_width(2),
-                )
-            }))
-            .map_err(|e| draw_err(path, e))?;
     }
-    for (_, colour, tracks) in &s.forecasts {
+    // The truth, then each forecast: the root's path up to `h` and the skeleton at `h`.
+    let futures = std::iter::once((&TRUTH_COLOUR, &s.truth)).chain(
+        s.forecasts
+            .iter()
+            .map(|(_, colour, tracks)| (colour, tracks)),
+    );
+    for (colour, tracks) in futures {
         for (obs, track) in s.observed.iter().zip(tracks) {
             let mut fut = vec![xy(&obs[t_in - 1][root])];
             fut.extend(track[..h].iter().map(|p| xy(&p[root])));
