@@ -2,6 +2,8 @@
 //! DejaVu font so they look the same on every machine.
 
 use plotters::prelude::*;
+/// The colour type of the figures' layers (plotters').
+pub use plotters::style::RGBColor;
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 use vehpose_data::scene::Split;
