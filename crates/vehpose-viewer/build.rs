@@ -11,7 +11,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn main() {
-    let manifest = PathBuf::from(env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"));
+    let manifest =
+        PathBuf::from(env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"));
     let out_dir = PathBuf::from(env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     let web = manifest.join("web");
     for f in ["package.json", "package-lock.json", "src", "index.html"] {
@@ -39,7 +40,13 @@ fn main() {
     if fs::read(&stamp).ok().as_deref() != Some(&lock[..]) {
         run(
             Command::new(npm())
-                .args(["ci", "--no-audit", "--no-fund", "--ignore-scripts", "--loglevel=error"])
+                .args([
+                    "ci",
+                    "--no-audit",
+                    "--no-fund",
+                    "--ignore-scripts",
+                    "--loglevel=error",
+                ])
                 .current_dir(&work),
             "npm ci",
         );
@@ -47,7 +54,11 @@ fn main() {
             fail(&format!("{}: {e}", stamp.display()));
         }
     }
-    let esbuild = work.join("node_modules").join("esbuild").join("bin").join("esbuild");
+    let esbuild = work
+        .join("node_modules")
+        .join("esbuild")
+        .join("bin")
+        .join("esbuild");
     run(
         Command::new("node")
             .arg(&esbuild)
@@ -73,7 +84,10 @@ fn npm() -> &'static str {
 fn run(cmd: &mut Command, what: &str) {
     match cmd.status() {
         Ok(s) if s.success() => {}
-        Ok(s) => fail(&format!("{what} failed ({s}) in {:?}", cmd.get_current_dir())),
+        Ok(s) => fail(&format!(
+            "{what} failed ({s}) in {:?}",
+            cmd.get_current_dir()
+        )),
         Err(e) => fail(&format!(
             "could not start {:?} for {what}: {e}. The viewer bundles three.js from the npm \
              registry at build time and needs Node.js (18 or newer) and npm on PATH; or set \
@@ -93,7 +107,11 @@ fn copy(from: &Path, to: &Path) {
         return;
     }
     if let Err(e) = fs::copy(from, to) {
-        fail(&format!("copying {} to {}: {e}", from.display(), to.display()));
+        fail(&format!(
+            "copying {} to {}: {e}",
+            from.display(),
+            to.display()
+        ));
     }
 }
 

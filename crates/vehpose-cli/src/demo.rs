@@ -23,6 +23,10 @@ struct Plan {
     config: &'static str,
 }
 
+/// How many test samples the demo's `viewer.html` holds: those where the two networks
+/// differ most.
+const VIEWER_SAMPLES: usize = 24;
+
 /// The training configuration of the full demo: the small network, a learning rate for a
 /// short schedule, and enough epochs for a few minutes per model on 2 cores.
 const DEMO_CONFIG: &str = r#"# vehpose demo: a small network trained for a few minutes on a CPU.
@@ -157,13 +161,26 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     let figure = a.out.join("figure5.png");
     let tbi_run = a.out.join("runs").join("tbiformer");
     let full_run = a.out.join("runs").join("full");
-    let scenes =
-        crate::training::forecast_scenes(&full_run, Some(&tbi_run), Split::Test, &[], Some(1))?;
+    // The samples where the two networks differ most: Figure 5 shows the first, the grid
+    // four, the viewer all of them.
+    let (indices, scenes) = crate::training::forecast_scenes(
+        &full_run,
+        Some(&tbi_run),
+        Split::Test,
+        &crate::training::Pick::MostDifferent(VIEWER_SAMPLES),
+    )?;
     vehpose_viz::figure5(&scenes[0], &figure)?;
     let grid = a.out.join("figure5_grid.png");
-    let scenes =
-        crate::training::forecast_scenes(&full_run, Some(&tbi_run), Split::Test, &[], Some(4))?;
-    vehpose_viz::figure5_grid(&scenes, &grid)?;
+    vehpose_viz::figure5_grid(&scenes[..scenes.len().min(4)], &grid)?;
+    let viewer = a.out.join("viewer.html");
+    crate::view::write_viewer(
+        &full_run,
+        Some(&tbi_run),
+        Split::Test,
+        &indices,
+        &scenes,
+        &viewer,
+    )?;
     let curves_path = a.out.join("loss_curves.png");
     vehpose_viz::loss_curves(&curves, "demo: tbiformer vs full", &curves_path)?;
     let report = report(
@@ -240,6 +257,8 @@ fn report(
         "## Forecasts (Figure 5)\n\nThe test sample where full and tbiformer differ most at 1.0 s \
          (ground truth green, tbiformer blue, full red, vehicles black; `vehpose viz`), then the \
          four such samples:\n\n![figure 5](figure5.png)\n\n![figure 5 grid](figure5_grid.png)\n\n\
+         [viewer.html](viewer.html) plays the {VIEWER_SAMPLES} samples where they differ most in 3D \
+         in a browser (`vehpose view`; the file works offline).\n\n\
          ## Learning curves\n\n![loss curves](loss_curves.png)\n\n## Samples per condition (Table 1, Figure 3)\n\n![figure 3]({})\n",
         rel(&a.out.join("samples").join("figure3.png"), &a.out)
     )?;

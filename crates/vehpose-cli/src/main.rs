@@ -16,6 +16,7 @@ use vehpose_data::synth::{SynthConfig, generate_set};
 mod demo;
 mod import;
 mod training;
+mod view;
 
 // Scenes are read into many short-lived buffers of a few hundred KiB, and training makes
 // tensors of up to a GiB every step; glibc's allocator maps and unmaps each of them, and the
@@ -69,6 +70,9 @@ enum Command {
     Predict(training::PredictArgs),
     /// The paper's Figure 5: ground truth, the baseline and ours on test samples (PNG).
     Viz(training::VizArgs),
+    /// The interactive 3D viewer of a run's forecasts (three.js in the browser): served on
+    /// localhost, written as one HTML file (--out), or as a screenshot (--screenshot).
+    View(view::ViewArgs),
     /// The main job on built-in synthetic data: synth → segment → stats → train tbiformer and
     /// full → evaluate beside the baselines → report.md.
     Demo(DemoArgs),
@@ -223,6 +227,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Ablate(a) => training::ablate(&a),
         Command::Predict(a) => training::predict(&a),
         Command::Viz(a) => training::viz(&a),
+        Command::View(a) => view::view(&a),
         Command::Demo(a) => demo::demo(&a),
     }
 }

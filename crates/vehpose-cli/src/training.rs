@@ -1088,14 +1088,25 @@ fn tracks(values: &[f32], persons: usize, frames: usize) -> Vec<vehpose_viz::Pos
         .collect()
 }
 
-/// The scenes of Figure 5 for samples of a run's split: ours, and the baseline if given.
+/// Which samples of a split to draw.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Pick {
+    /// These split indices.
+    Samples(Vec<usize>),
+    /// The N samples where ours and the baseline differ most in JPE at the last horizon.
+    MostDifferent(usize),
+    /// The first N samples of the split (all when there are fewer).
+    First(usize),
+}
+
+/// The scenes of Figure 5 for samples of a run's split: ours, and the baseline if given;
+/// with the split index of each.
 pub fn forecast_scenes(
     run: &Path,
     baseline: Option<&Path>,
     split: Split,
-    pick: &[usize],
-    most_different: Option<usize>,
-) -> Result<Vec<vehpose_viz::ForecastScene>> {
+    pick: &Pick,
+) -> Result<(Vec<usize>, Vec<vehpose_viz::ForecastScene>)> {
     let spec = RunSpec::load(run)?;
     let device = eval_device();
     let ours = load_run_model(run, false, &device)?;
@@ -1107,8 +1118,8 @@ pub fn forecast_scenes(
         bail!("{}: no {split} samples to draw", set.dir().display());
     }
     let (t_in, t_out) = (spec.model.t_in, spec.model.t_out);
-    let indices: Vec<usize> = match most_different {
-        Some(n) => {
+    let indices: Vec<usize> = match pick {
+        &Pick::MostDifferent(n) => {
             let Some(base) = &base else {
                 bail!("--most-different needs --baseline");
             };
@@ -1133,8 +1144,9 @@ pub fn forecast_scenes(
             gain.sort_by(|a, b| b.0.total_cmp(&a.0));
             gain.iter().take(n.max(1)).map(|g| g.1).collect()
         }
-        None if pick.is_empty() => vec![0],
-        None => pick.to_vec(),
+        &Pick::First(n) => (0..n.clamp(1, set.len())).collect(),
+        Pick::Samples(list) if list.is_empty() => vec![0],
+        Pick::Samples(list) => list.clone(),
     };
     if let Some(&bad) = indices.iter().find(|&&i| i >= set.len()) {
         bail!(
@@ -1200,20 +1212,18 @@ pub fn forecast_scenes(
             horizons: horizons.clone(),
         });
     }
-    Ok(scenes)
+    Ok((indices, scenes))
 }
 
 /// `vehpose viz`: the paper's Figure 5 for one sample, or a grid of several.
 pub fn viz(a: &VizArgs) -> Result<()> {
     let split = Split::parse(&a.split)
         .with_context(|| format!("unknown split {:?}: use test, validation or train", a.split))?;
-    let scenes = forecast_scenes(
-        &a.run,
-        a.baseline.as_deref(),
-        split,
-        &a.sample,
-        a.most_different,
-    )?;
+    let pick = match a.most_different {
+        Some(n) => Pick::MostDifferent(n),
+        None => Pick::Samples(a.sample.clone()),
+    };
+    let (_, scenes) = forecast_scenes(&a.run, a.baseline.as_deref(), split, &pick)?;
     if scenes.len() == 1 {
         vehpose_viz::figure5(&scenes[0], &a.out)?;
     } else {

@@ -231,17 +231,21 @@ impl ViewerSet {
             samples.push(ViewerSample {
                 index,
                 title: scene.title.clone(),
-                observed: scene.observed.iter().map(|t| round_track(t)).collect(),
-                truth: scene.truth.iter().map(|t| round_track(t)).collect(),
+                observed: scene.observed.iter().map(round_track).collect(),
+                truth: scene.truth.iter().map(round_track).collect(),
                 forecasts: scene
                     .forecasts
                     .iter()
-                    .map(|(_, _, tr)| tr.iter().map(|t| round_track(t)).collect())
+                    .map(|(_, _, tr)| tr.iter().map(round_track).collect())
                     .collect(),
                 vehicles: scene
                     .vehicles
                     .iter()
-                    .map(|v| v.iter().map(|c| c.map(|p| p.map(|x| round(x, 1e4)))).collect())
+                    .map(|v| {
+                        v.iter()
+                            .map(|c| c.map(|p| p.map(|x| round(x, 1e4))))
+                            .collect()
+                    })
                     .collect(),
             });
         }
@@ -261,7 +265,10 @@ impl ViewerSet {
             t_out,
             horizons,
             bones: vehpose_data::BONES.iter().map(|&(a, b)| [a, b]).collect(),
-            box_edges: vehpose_data::BOX_EDGES.iter().map(|&(a, b)| [a, b]).collect(),
+            box_edges: vehpose_data::BOX_EDGES
+                .iter()
+                .map(|&(a, b)| [a, b])
+                .collect(),
             box_faces: BOX_FACES.to_vec(),
             truth: Layer {
                 name: "ground truth".into(),
@@ -289,7 +296,9 @@ fn page_with(set: Option<&ViewerSet>) -> Result<String> {
     let (head, rest) = TEMPLATE
         .split_once(DATA_MARK)
         .expect("the template has a data mark");
-    let (middle, tail) = rest.split_once(JS_MARK).expect("the template has a script mark");
+    let (middle, tail) = rest
+        .split_once(JS_MARK)
+        .expect("the template has a script mark");
     let data = match set {
         Some(s) => script_json(s)?,
         None => String::new(),
@@ -333,7 +342,9 @@ fn check_tracks(
         )));
     }
     if tracks.is_empty() {
-        return Err(Error::Invalid(format!("sample {index}: {what} has no persons")));
+        return Err(Error::Invalid(format!(
+            "sample {index}: {what} has no persons"
+        )));
     }
     for (p, t) in tracks.iter().enumerate() {
         if t.len() != frames {
@@ -355,7 +366,13 @@ fn check_tracks(
 }
 
 fn flat(tracks: &[PoseTrack]) -> Vec<f32> {
-    tracks.iter().flatten().flatten().flatten().map(|&v| v as f32).collect()
+    tracks
+        .iter()
+        .flatten()
+        .flatten()
+        .flatten()
+        .map(|&v| v as f32)
+        .collect()
 }
 
 fn round(v: f64, scale: f64) -> f64 {
@@ -363,7 +380,9 @@ fn round(v: f64, scale: f64) -> f64 {
 }
 
 fn round_track(t: &PoseTrack) -> Track {
-    t.iter().map(|pose| pose.map(|p| p.map(|x| round(x, 1e4)))).collect()
+    t.iter()
+        .map(|pose| pose.map(|p| p.map(|x| round(x, 1e4))))
+        .collect()
 }
 
 fn hex(c: &vehpose_viz::RGBColor) -> String {

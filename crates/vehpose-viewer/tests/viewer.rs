@@ -29,7 +29,9 @@ fn body(x: f64, y: f64) -> [[f64; 3]; 15] {
 
 /// A walk along x at 1.2 m/s (10 Hz) from frame `from` for `n` frames, shifted by `dy`.
 fn walk(from: usize, n: usize, dy: f64) -> PoseTrack {
-    (from..from + n).map(|t| body(0.12 * t as f64, dy)).collect()
+    (from..from + n)
+        .map(|t| body(0.12 * t as f64, dy))
+        .collect()
 }
 
 fn car(cx: f64, cy: f64) -> [[f64; 3]; 8] {
@@ -115,7 +117,9 @@ fn bad_scenes_are_refused_with_the_sample_named() {
 
     let mut short = scene("short");
     short.forecasts[1].2[0].pop();
-    let e = ViewerSet::from_scenes(info(), &[short], &[2]).unwrap_err().to_string();
+    let e = ViewerSet::from_scenes(info(), &[short], &[2])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("sample 2") && e.contains("9 frames"), "{e}");
 
     assert!(ViewerSet::from_scenes(info(), &[], &[]).is_err());
@@ -127,9 +131,14 @@ fn the_page_carries_the_data_and_the_bundle() {
     let page = s.page().unwrap();
     // The title's "</script>" is escaped, so only the page's own two elements close.
     assert_eq!(page.matches("</script>").count(), 2);
-    assert!(vehpose_viewer::VIEWER_JS.len() > 100_000, "three.js is bundled");
+    assert!(
+        vehpose_viewer::VIEWER_JS.len() > 100_000,
+        "three.js is bundled"
+    );
     assert!(page.contains(vehpose_viewer::VIEWER_JS));
-    let start = page.find("id=\"vehpose-data\" type=\"application/json\">").unwrap();
+    let start = page
+        .find("id=\"vehpose-data\" type=\"application/json\">")
+        .unwrap();
     let json = &page[start..];
     let json = &json[json.find('>').unwrap() + 1..json.find("</script>").unwrap()];
     let back: ViewerSet = serde_json::from_str(json).unwrap();
@@ -196,7 +205,10 @@ fn the_server_answers_the_page_the_index_and_each_sample() {
 #[test]
 fn a_taken_port_is_a_clear_error() {
     let first = ViewerServer::bind("127.0.0.1:0").unwrap();
-    let addr = first.url().trim_start_matches("http://").trim_end_matches('/');
+    let addr = first
+        .url()
+        .trim_start_matches("http://")
+        .trim_end_matches('/');
     let e = ViewerServer::bind(addr).err().unwrap().to_string();
     assert!(e.contains(addr), "{e}");
 }
@@ -212,14 +224,22 @@ fn chromium_draws_the_served_and_the_offline_viewer() {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
-    let colours = [TRUTH_COLOUR, BASELINE_COLOUR, OURS_COLOUR, vehpose_viz::RGBColor(0, 0, 0)]
-        .map(|c| [c.0, c.1, c.2]);
+    let colours = [
+        TRUTH_COLOUR,
+        BASELINE_COLOUR,
+        OURS_COLOUR,
+        vehpose_viz::RGBColor(0, 0, 0),
+    ]
+    .map(|c| [c.0, c.1, c.2]);
     let check = |png: &std::path::Path| {
         let c = browser::census(png, &colours, 12).unwrap();
         assert_eq!((c.width, c.height), (1000, 700));
         let total = (c.width * c.height) as usize;
         assert!(c.foreground > total / 50, "nearly blank: {c:?}");
-        for (name, n) in ["truth", "baseline", "ours", "vehicle edges"].iter().zip(&c.near) {
+        for (name, n) in ["truth", "baseline", "ours", "vehicle edges"]
+            .iter()
+            .zip(&c.near)
+        {
             assert!(*n > 60, "{name}: only {n} pixels in {c:?}");
         }
     };

@@ -424,7 +424,7 @@ class Viewer {
     const pts = this.allPoints();
     const zmin = Math.min(...pts.map((p) => p[2]));
     const c = this.centre();
-    this.grid = groundGrid(40);
+    this.grid = groundGrid(60);
     this.grid.position.set(Math.round(c.x), Math.round(c.y), zmin - 0.02);
     this.scene.add(this.grid);
   }
@@ -447,9 +447,16 @@ class Viewer {
     const sphere = box.getBoundingSphere(new THREE.Sphere());
     const people = new THREE.Box3().setFromPoints(s.observed.map((track) => track[f]).flat().map((p) => new THREE.Vector3(...p)));
     const around = people.getBoundingSphere(new THREE.Sphere());
-    // Close on the pedestrians, with the nearest vehicles at least in part in view.
-    const r = Math.max(around.radius + 1, 0.45 * sphere.radius, 2.5);
-    const target = this.centre().lerp(sphere.center, 0.2);
+    // Close on the pedestrians, with the nearest vehicle in view if it is within ~9 m.
+    const target = this.centre().lerp(sphere.center, 0.1);
+    const nearest = Math.min(
+      ...s.vehicles.map((v) => {
+        const c = v[Math.min(f, v.length - 1)];
+        const mid = c.reduce((a, p) => a.add(new THREE.Vector3(...p)), new THREE.Vector3()).divideScalar(c.length);
+        return Math.hypot(mid.x - target.x, mid.y - target.y);
+      }),
+    );
+    const r = Math.min(Math.max(around.radius + 1.5, Number.isFinite(nearest) ? nearest + 3 : 0, 3), 12);
     target.z = people.min.z + 0.9;
     const dist = (1.15 * r) / Math.sin((this.camera.fov * Math.PI) / 360);
     this.controls.target.copy(target);
