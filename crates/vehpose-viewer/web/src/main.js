@@ -38,8 +38,8 @@ function dataSource() {
 // Scene objects
 
 const UP = new THREE.Vector3(0, 1, 0);
-const BONE_RADIUS = 0.022;
-const JOINT_RADIUS = 0.034;
+const BONE_RADIUS = 0.028;
+const JOINT_RADIUS = 0.042;
 const boneGeometry = new THREE.CylinderGeometry(1, 1, 1, 10, 1);
 const jointGeometry = new THREE.SphereGeometry(1, 12, 8);
 
@@ -270,7 +270,10 @@ class Viewer {
     m.samples.forEach((s, k) => {
       const o = document.createElement('option');
       o.value = String(k);
-      o.textContent = `${k + 1}/${m.samples.length}: ${s.title}`;
+      // Each entry says each model's JPE at the last horizon, to pick samples by.
+      const last = m.horizons[m.horizons.length - 1] - 1;
+      const jpe = s.errors.map((e) => `${e.model} ${e.jpe_mm[last].toFixed(0)}`).join(' / ');
+      o.textContent = `${k + 1}/${m.samples.length} · ${jpe} mm · ${s.title}`;
       select.appendChild(o);
     });
     select.addEventListener('change', () => this.load(Number(select.value)));
@@ -447,7 +450,7 @@ class Viewer {
     const sphere = box.getBoundingSphere(new THREE.Sphere());
     const people = new THREE.Box3().setFromPoints(s.observed.map((track) => track[f]).flat().map((p) => new THREE.Vector3(...p)));
     const around = people.getBoundingSphere(new THREE.Sphere());
-    // Close on the pedestrians, with the nearest vehicle in view if it is within ~9 m.
+    // Close on the pedestrians, with the nearest vehicle (mostly) in view if it is within ~10 m.
     const target = this.centre().lerp(sphere.center, 0.1);
     const nearest = Math.min(
       ...s.vehicles.map((v) => {
@@ -456,7 +459,7 @@ class Viewer {
         return Math.hypot(mid.x - target.x, mid.y - target.y);
       }),
     );
-    const r = Math.min(Math.max(around.radius + 1.5, Number.isFinite(nearest) ? nearest + 3 : 0, 3), 12);
+    const r = Math.min(Math.max(around.radius + 1.5, Number.isFinite(nearest) ? 0.75 * nearest + 2 : 0, 3), 10);
     target.z = people.min.z + 0.9;
     const dist = (1.15 * r) / Math.sin((this.camera.fov * Math.PI) / 360);
     this.controls.target.copy(target);
