@@ -26,6 +26,7 @@ fn main() {
         if let Err(e) = fs::copy(&prebuilt, &bundle) {
             fail(&format!("VEHPOSE_VIEWER_JS={}: {e}", prebuilt.display()));
         }
+        println!("cargo:rustc-env=VEHPOSE_VIEWER_NODE_MODULES=");
         return;
     }
 
@@ -54,6 +55,11 @@ fn main() {
             fail(&format!("{}: {e}", stamp.display()));
         }
     }
+    // The browser tests drive Chromium with the installed playwright-core.
+    println!(
+        "cargo:rustc-env=VEHPOSE_VIEWER_NODE_MODULES={}",
+        work.join("node_modules").display()
+    );
     let esbuild = work
         .join("node_modules")
         .join("esbuild")

@@ -22,6 +22,11 @@ use vehpose_viz::{ForecastScene, PoseTrack};
 /// `build.rs` with esbuild.
 pub const VIEWER_JS: &str = include_str!(concat!(env!("OUT_DIR"), "/viewer.js"));
 
+/// Where the build installed the viewer's npm packages (empty when the bundle came from
+/// `VEHPOSE_VIEWER_JS`); the browser tests take playwright-core from there.
+#[doc(hidden)]
+pub const NODE_MODULES: &str = env!("VEHPOSE_VIEWER_NODE_MODULES");
+
 /// The page around the script; `/*VEHPOSE_DATA*/` and `/*VEHPOSE_JS*/` are filled in.
 const TEMPLATE: &str = include_str!("../web/index.html");
 const DATA_MARK: &str = "/*VEHPOSE_DATA*/";

@@ -265,3 +265,40 @@ fn chromium_draws_the_served_and_the_offline_viewer() {
     browser::screenshot(&chromium, &url, &png, (1000, 700), 4000).unwrap();
     check(&png);
 }
+
+/// The controls, driven as a person would by `web/tests/interact.mjs` (playwright-core and
+/// headless Chromium): stepping samples by button, key and list, play / pause, the slider
+/// and arrow keys, every toggle, top and reset view, orbit and zoom, and no page errors.
+#[test]
+fn chromium_works_every_control() {
+    let Some(chromium) = browser::find_chromium() else {
+        eprintln!("skipped: no Chromium (install Debian's `chromium` or set VEHPOSE_CHROMIUM)");
+        return;
+    };
+    let modules = std::path::Path::new(vehpose_viewer::NODE_MODULES);
+    if !modules.join("playwright-core").is_dir() {
+        eprintln!(
+            "skipped: playwright-core is not installed (the bundle came from VEHPOSE_VIEWER_JS)"
+        );
+        return;
+    }
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("web/tests/interact.mjs");
+    let three =
+        ViewerSet::from_scenes(info(), &[scene("a"), scene("b"), scene("c")], &[0, 1, 2]).unwrap();
+    with_server(three, |url| {
+        let out = std::process::Command::new("node")
+            .arg(&script)
+            .arg(url)
+            .arg(&chromium)
+            .arg(modules)
+            .output()
+            .expect("node runs (the build used it)");
+        let said = format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(out.status.success(), "{said}");
+        assert!(said.contains("all viewer controls work"), "{said}");
+    });
+}

@@ -315,8 +315,17 @@ class Viewer {
     toggle('vehicles', '#000000', () => this.show.vehicles, (v) => (this.show.vehicles = v));
     toggle('observed history', '#9a9a9a', () => this.show.history, (v) => (this.show.history = v));
 
+    // Buttons and check boxes give the focus back, so that the keys below keep their
+    // meaning (space on a focused button would click it as well).
+    $('panel').addEventListener('click', (e) => {
+      const t = e.target;
+      if (t instanceof HTMLButtonElement || (t instanceof HTMLInputElement && t.type === 'checkbox')) t.blur();
+    });
     window.addEventListener('keydown', (e) => {
-      if (e.target instanceof HTMLSelectElement) return;
+      const t = e.target;
+      if (t instanceof HTMLSelectElement) return;
+      // A focused slider steps itself with the arrows (and then pauses, as on a drag).
+      if (t instanceof HTMLInputElement && t.type === 'range' && e.key.startsWith('Arrow')) return;
       if (e.key === ' ') {
         this.setPlaying(!this.playing);
         e.preventDefault();
@@ -517,6 +526,28 @@ class Viewer {
     o.models.forEach((bodies, i) => bodies.forEach((b) => (b.visible = future && this.show.models[i])));
     o.modelTrails.forEach((ts, i) => ts.forEach((t) => (t.visible = future && this.show.models[i])));
     o.vehicles.forEach((v) => (v.visible = this.show.vehicles));
+  }
+
+  /** Which layers are drawn now (for tests and scripts). */
+  visibleLayers() {
+    const o = this.objects;
+    return {
+      truth: o.truth.some((b) => b.group.visible),
+      models: o.models.map((bodies) => bodies.some((b) => b.group.visible)),
+      vehicles: o.vehicles.some((v) => v.group.visible),
+      history: o.ghosts.some((g) => g.group.visible) || o.trails.some((t) => t.line.visible),
+    };
+  }
+
+  /** The camera seen from its target: distance (m), azimuth and elevation (degrees). */
+  cameraState() {
+    const d = new THREE.Vector3().subVectors(this.camera.position, this.controls.target);
+    const distance = d.length();
+    return {
+      distance,
+      azimuth: (Math.atan2(d.y, d.x) * 180) / Math.PI,
+      elevation: (Math.asin(d.z / Math.max(distance, 1e-9)) * 180) / Math.PI,
+    };
   }
 
   /** The sample's errors: JPE / APE / FDE at the horizons and their mean, per model. */
