@@ -265,7 +265,7 @@ class Viewer {
   buildControls() {
     const m = this.meta;
     $('title').textContent = m.title;
-    $('subtitle').textContent = `${m.split} split · ${m.condition} · ${m.fps} Hz · ${m.t_in} observed + ${m.t_out} forecast frames`;
+    $('subtitle').textContent = `${m.split} split · ${m.condition} · ${m.fps} Hz · ${m.t_in} observed + ${m.t_out} forecast frames · grid 1 m`;
     const select = $('sample');
     m.samples.forEach((s, k) => {
       const o = document.createElement('option');
@@ -365,7 +365,7 @@ class Viewer {
     const m = this.meta;
     const persons = sample.truth.length;
     const truthColor = new THREE.Color(m.truth.color);
-    const o = { truth: [], models: [], ghosts: [], vehicles: [], trails: [], modelTrails: [] };
+    const o = { truth: [], models: [], ghosts: [], vehicles: [], vehicleTrails: [], trails: [], modelTrails: [] };
     for (let p = 0; p < persons; p++) {
       o.truth.push(new Body(this.scene, m.bones, truthColor));
       // Faded history: every few observed frames, in the truth colour.
@@ -390,8 +390,14 @@ class Viewer {
         }),
       );
     });
-    for (let v = 0; v < sample.vehicles.length; v++) {
+    for (const track of sample.vehicles) {
       o.vehicles.push(new VehicleBox(this.scene, m.box_edges, m.box_faces));
+      // The path of the box's bottom centre, drawn up to the shown frame.
+      const path = track.map((c) => {
+        const mid = [0, 1, 2, 3].map((i) => c[i]);
+        return [0, 1, 2].map((a) => mid.reduce((sum, p) => sum + p[a], 0) / 4);
+      });
+      o.vehicleTrails.push(new Trail(this.scene, path, 0x000000, 0.45));
     }
     this.objects = o;
     this.placeGround();
@@ -410,6 +416,7 @@ class Viewer {
       ...o.truth,
       ...o.ghosts,
       ...o.vehicles,
+      ...o.vehicleTrails,
       ...o.trails,
       ...o.models.flat(),
       ...o.modelTrails.flat(),
@@ -507,6 +514,7 @@ class Viewer {
       v.setCorners(track[Math.min(f, track.length - 1)]);
     });
     o.trails.forEach((t) => t.upTo(f + 1));
+    o.vehicleTrails.forEach((t) => t.upTo(f + 1));
     o.modelTrails.forEach((ts) => ts.forEach((t) => t.upTo(future ? h + 2 : 0)));
     const sec = (f - (m.t_in - 1)) / m.fps;
     $('clock').textContent =
@@ -526,6 +534,7 @@ class Viewer {
     o.models.forEach((bodies, i) => bodies.forEach((b) => (b.visible = future && this.show.models[i])));
     o.modelTrails.forEach((ts, i) => ts.forEach((t) => (t.visible = future && this.show.models[i])));
     o.vehicles.forEach((v) => (v.visible = this.show.vehicles));
+    o.vehicleTrails.forEach((t) => (t.visible = this.show.vehicles));
   }
 
   /** Which layers are drawn now (for tests and scripts). */
