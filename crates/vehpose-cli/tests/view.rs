@@ -8,7 +8,6 @@ use common::{s, text, vehpose};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::process::{Command, Stdio};
 use vehpose_viewer::{ViewerMeta, ViewerSet, browser};
-use vehpose_viz::{BASELINE_COLOUR, OURS_COLOUR, TRUTH_COLOUR};
 
 /// Kills the server when the test ends, passing or not.
 struct Child(std::process::Child);
@@ -125,19 +124,10 @@ fn view_writes_serves_and_draws_the_forecasts() {
             let page = format!("{url}?sample={k}&frame={last}&play=0&panel=0");
             let cap = browser::screenshot(&chromium, &page, &png, (1000, 700), 5000).unwrap();
             assert!(cap.dom.contains(&format!("data-sample=\"{k}\"")));
-            let colours = [
-                TRUTH_COLOUR,
-                BASELINE_COLOUR,
-                OURS_COLOUR,
-                vehpose_viz::RGBColor(0, 0, 0),
-            ]
-            .map(|c| [c.0, c.1, c.2]);
+            let colours = browser::LAYER_COLOURS.map(|(_, c)| c);
             let c = browser::census(&png, &colours, 12).unwrap();
             assert!(c.foreground > 7000, "nearly blank: {c:?}");
-            for (name, n) in ["truth", "tbiformer", "ours", "vehicles"]
-                .iter()
-                .zip(&c.near)
-            {
+            for ((name, _), n) in browser::LAYER_COLOURS.iter().zip(&c.near) {
                 assert!(*n > 40, "{name}: only {n} pixels: {c:?}");
             }
             // And the command's own screenshot, with the panel.

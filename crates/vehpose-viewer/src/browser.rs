@@ -115,6 +115,19 @@ fn tail(s: &str) -> String {
     lines[lines.len().saturating_sub(5)..].join(" | ")
 }
 
+/// The colours the viewer draws its layers in, those of the paper's Figure 5: ground truth,
+/// the baseline, ours, and the vehicles' edges. What a check of a screenshot looks for.
+pub const LAYER_COLOURS: [(&str, [u8; 3]); 4] = [
+    ("ground truth", rgb(vehpose_viz::TRUTH_COLOUR)),
+    ("baseline", rgb(vehpose_viz::BASELINE_COLOUR)),
+    ("ours", rgb(vehpose_viz::OURS_COLOUR)),
+    ("vehicle edges", [0, 0, 0]),
+];
+
+const fn rgb(c: vehpose_viz::RGBColor) -> [u8; 3] {
+    [c.0, c.1, c.2]
+}
+
 /// How many pixels of a picture are near each of some colours.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PixelCensus {

@@ -3,7 +3,7 @@
 use std::io::{Read, Write};
 use std::net::TcpStream;
 use vehpose_viewer::{SetInfo, ViewerServer, ViewerSet, browser};
-use vehpose_viz::{BASELINE_COLOUR, ForecastScene, OURS_COLOUR, PoseTrack, TRUTH_COLOUR};
+use vehpose_viz::{BASELINE_COLOUR, ForecastScene, OURS_COLOUR, PoseTrack};
 
 /// A standing body with its pelvis at (x, y).
 fn body(x: f64, y: f64) -> [[f64; 3]; 15] {
@@ -224,22 +224,13 @@ fn chromium_draws_the_served_and_the_offline_viewer() {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
-    let colours = [
-        TRUTH_COLOUR,
-        BASELINE_COLOUR,
-        OURS_COLOUR,
-        vehpose_viz::RGBColor(0, 0, 0),
-    ]
-    .map(|c| [c.0, c.1, c.2]);
+    let colours = browser::LAYER_COLOURS.map(|(_, c)| c);
     let check = |png: &std::path::Path| {
         let c = browser::census(png, &colours, 12).unwrap();
         assert_eq!((c.width, c.height), (1000, 700));
         let total = (c.width * c.height) as usize;
         assert!(c.foreground > total / 50, "nearly blank: {c:?}");
-        for (name, n) in ["truth", "baseline", "ours", "vehicle edges"]
-            .iter()
-            .zip(&c.near)
-        {
+        for ((name, _), n) in browser::LAYER_COLOURS.iter().zip(&c.near) {
             assert!(*n > 60, "{name}: only {n} pixels in {c:?}");
         }
     };
