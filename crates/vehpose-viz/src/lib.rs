@@ -138,14 +138,7 @@ fn draw_figure3(report: &SegmentationReport, path: &Path) -> Result<()> {
                 .draw_series(pts.iter().map(|&p| Circle::new(p, 3, colour.filled())))
                 .map_err(|e| draw_err(path, e))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT, 13))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .draw()
-            .map_err(|e| draw_err(path, e))?;
+        series_legend(&mut chart, path)?;
     }
     root.present().map_err(|e| draw_err(path, e))?;
     Ok(())
