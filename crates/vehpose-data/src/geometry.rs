@@ -102,6 +102,32 @@ impl VehicleBox {
     }
 }
 
+/// Horizontal distance (m) from the point `(x, y)` to the footprint of a box given by its
+/// corners in the Waymo order (the bottom face, corners 0–3, a rectangle): 0 inside it.
+pub fn footprint_distance(corners: &[[f64; 3]], x: f64, y: f64) -> f64 {
+    let (c0, c1, c3) = (corners[0], corners[1], corners[3]);
+    // Half extents along the length (front → back edge) and the width (left → right).
+    let ex = [(c0[0] - c1[0]) / 2.0, (c0[1] - c1[1]) / 2.0];
+    let ey = [(c0[0] - c3[0]) / 2.0, (c0[1] - c3[1]) / 2.0];
+    let (hl, hw) = (ex[0].hypot(ex[1]), ey[0].hypot(ey[1]));
+    // Unit axes; a degenerate (zero-length) side takes the normal of the other.
+    let ux = if hl > 1e-12 {
+        [ex[0] / hl, ex[1] / hl]
+    } else if hw > 1e-12 {
+        [ey[1] / hw, -ey[0] / hw]
+    } else {
+        [1.0, 0.0]
+    };
+    let center = [
+        (corners[0][0] + corners[2][0]) / 2.0,
+        (corners[0][1] + corners[2][1]) / 2.0,
+    ];
+    let d = [x - center[0], y - center[1]];
+    let along = (d[0] * ux[0] + d[1] * ux[1]).abs() - hl;
+    let across = (-d[0] * ux[1] + d[1] * ux[0]).abs() - hw;
+    along.max(0.0).hypot(across.max(0.0))
+}
+
 /// How the vehicle encoder groups the 8 corners before pooling (SPEC §1; the paper's
 /// ablation, Table 3). Every group of one grouping has the same number of corners.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -192,6 +218,35 @@ mod tests {
 
     fn close(a: [f64; 3], b: [f64; 3]) -> bool {
         dist3(a, b) < 1e-12
+    }
+
+    #[test]
+    fn footprint_distance_of_a_turned_box() {
+        // A 4 × 2 m box at (10, 5) turned by 90°: its footprint spans x 9..11, y 3..7.
+        let b = VehicleBox {
+            center: [10.0, 5.0, 0.75],
+            length: 4.0,
+            width: 2.0,
+            height: 1.5,
+            heading: std::f64::consts::FRAC_PI_2,
+        };
+        let c = b.corners();
+        let d = |x, y| footprint_distance(&c, x, y);
+        assert!(d(10.0, 5.0) < 1e-12 && d(10.9, 6.9) < 1e-12, "inside");
+        assert!((d(10.0, 8.0) - 1.0).abs() < 1e-12, "1 m beyond the front");
+        assert!((d(6.0, 5.0) - 3.0).abs() < 1e-12, "3 m beside it");
+        assert!(
+            (d(12.0, 8.0) - 2f64.sqrt()).abs() < 1e-12,
+            "diagonal from a corner"
+        );
+        // A box of no size is a point.
+        let p = VehicleBox {
+            length: 0.0,
+            width: 0.0,
+            ..b
+        }
+        .corners();
+        assert!((footprint_distance(&p, 13.0, 9.0) - 5.0).abs() < 1e-12);
     }
 
     #[test]

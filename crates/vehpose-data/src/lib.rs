@@ -21,4 +21,5 @@ pub mod metrics;
 pub mod resample;
 pub mod samples;
 pub mod segment;
+pub mod subsets;
 pub mod synth;

@@ -99,22 +99,27 @@ impl MetricAccumulator {
                 i % n
             )));
         }
-        for (k, &h) in self.horizons.iter().enumerate() {
-            let mut s = [0.0; 3];
-            for p in 0..persons {
-                let at = (p * self.t_out + h - 1) * POSE;
-                let e = pose_errors(&pred[at..at + POSE], &truth[at..at + POSE]);
-                for (a, b) in s.iter_mut().zip(e) {
-                    *a += b / persons as f64;
-                }
-            }
-            for (a, b) in self.sums[k].iter_mut().zip(s) {
+        self.add_errors(&sample_errors(
+            pred,
+            truth,
+            persons,
+            self.t_out,
+            &self.horizons,
+        ));
+        Ok(())
+    }
+
+    /// Adds one sample given by its (JPE, APE, FDE) in metres at each horizon, as
+    /// [`sample_errors`] computes them.
+    pub fn add_errors(&mut self, errors: &[[f64; 3]]) {
+        assert_eq!(errors.len(), self.horizons.len(), "one entry per horizon");
+        for (sum, e) in self.sums.iter_mut().zip(errors) {
+            for (a, b) in sum.iter_mut().zip(e) {
                 *a += b;
             }
         }
         self.weight += 1.0;
         self.samples += 1;
-        Ok(())
     }
 
     /// Adds every sample of another accumulator of the same protocol.
@@ -184,6 +189,32 @@ fn pose_errors(pred: &[f32], truth: &[f32]) -> [f64; 3] {
         .sum::<f64>()
         .sqrt();
     [jpe / J as f64, ape / J as f64, fde]
+}
+
+/// (JPE, APE, FDE) in metres of one sample at each 1-based horizon frame: the means over its
+/// `persons`; `pred` and `truth` are `[P][t_out][15][3]` (shapes unchecked: see
+/// [`MetricAccumulator::add`]). The per-sample values paired comparisons are built on.
+pub fn sample_errors(
+    pred: &[f32],
+    truth: &[f32],
+    persons: usize,
+    t_out: usize,
+    horizons: &[usize],
+) -> Vec<[f64; 3]> {
+    horizons
+        .iter()
+        .map(|&h| {
+            let mut s = [0.0; 3];
+            for p in 0..persons {
+                let at = (p * t_out + h - 1) * POSE;
+                let e = pose_errors(&pred[at..at + POSE], &truth[at..at + POSE]);
+                for (a, b) in s.iter_mut().zip(e) {
+                    *a += b / persons as f64;
+                }
+            }
+            s
+        })
+        .collect()
 }
 
 /// JPE (metres) of one sample at the 1-based forecast frame `h`: the mean over its persons
