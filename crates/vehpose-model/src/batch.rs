@@ -14,10 +14,16 @@
 //!   concatenated (9 channels; joint-major, then x, y, z) and cut into the `L` overlapping
 //!   windows of `kernel` coefficients; a window's features are ordered (tap, channel). The
 //!   model's per-part linear map of a window is exactly a `Conv1d(9, D, kernel)` per part;
-//! - the vehicle tokens: per vehicle, the DCT of the corner displacements, each corner group's
-//!   mean (pooling over its corners), cut into the same `L` windows (features (tap, xyz));
+//! - the vehicle tokens: per vehicle and corner group, the group's mean corner trajectory
+//!   (pooling over its corners) in the form of [`VehicleInput`]: the paper's DCT of its
+//!   displacements cut into the same `L` windows of `kernel` coefficients, or its position
+//!   relative to the group's mean pedestrian root over each TRPE window (features (row, xyz));
 //! - vehicle-center tokens (variant `vehicle-center`): the same for the box center (mean of the
 //!   8 corners);
+//! - with [`InputFrame::Facing`], all of it after turning the sample so that its pedestrians
+//!   face +x (the rotation back is kept for the model's output), and with
+//!   `ModelConfig::standardize` every channel divided by its training-set RMS
+//!   ([`crate::inputs::InputScale`]);
 //! - temporal + identity encodings per token (see [`crate::encoding`]);
 //! - the TRPE bucket indices per (query token, key agent) (see [`crate::trpe`]);
 //! - the decoder query input: the last `kernel` displacements of all 15 joints (time domain,
@@ -27,11 +33,12 @@ use burn::prelude::*;
 use burn::tensor::TensorData;
 use rand::Rng;
 use vehpose_data::geometry::NUM_CORNERS;
-use vehpose_data::skeleton::{BodyPart, NUM_JOINTS, ROOT};
+use vehpose_data::skeleton::{BodyPart, NUM_JOINTS};
 
 use crate::config::{ModelConfig, Variant};
 use crate::dct::dct_matrix;
 use crate::encoding::{IdentityRule, assign, identity, temporal};
+use crate::inputs::{InputFrame, InputScaleFit, VehicleInput, facing_yaw, root_track, rotate_z};
 use crate::trpe::{cross_buckets, pair_buckets, query_agent_buckets, window_starts};
 
 const J3: usize = NUM_JOINTS * 3;
@@ -76,11 +83,12 @@ pub struct Batch {
     pub part_windows: Tensor<4>,
     /// `[B, P·5·L, D]` temporal + identity encodings of the pedestrian tokens.
     pub ped_encoding: Tensor<3>,
-    /// `[B, K·L, 3·kernel]` vehicle-center windows (variant `vehicle-center`, K > 0).
+    /// `[B, K·L, F]` vehicle-center windows (variant `vehicle-center`, K > 0; `F` features
+    /// of [`VehicleInput::features`]).
     pub center_windows: Option<Tensor<3>>,
     /// `[B, K·L, D]` their encodings.
     pub center_encoding: Option<Tensor<3>>,
-    /// `[B, K·B_V·L, 3·kernel]` vehicle group windows (vehicle branch, K > 0).
+    /// `[B, K·B_V·L, F]` vehicle group windows (vehicle branch, K > 0).
     pub vehicle_windows: Option<Tensor<3>>,
     /// `[B, K·B_V·L, D]` their encodings.
     pub vehicle_encoding: Option<Tensor<3>>,
@@ -92,24 +100,22 @@ pub struct Batch {
     pub query_input: Tensor<3>,
     /// `[B, P, D]` identity encodings of the queries.
     pub query_encoding: Tensor<3>,
-    /// `[B, P, 45]` last observed pose.
+    /// `[B, P, 45]` last observed pose (sample frame).
     pub last_pose: Tensor<3>,
+    /// `[B, 3, 3]` per sample: row vectors of the network's facing frame times this are in
+    /// the sample frame (`InputFrame::Facing`; `None` in the sample frame).
+    pub frame_rotation: Option<Tensor<3>>,
     /// `[B, P, T_out, 45]` ground-truth future displacements.
     pub target_displacements: Option<Tensor<4>>,
     /// `[B, P, T_out, 45]` ground-truth future positions.
     pub target_positions: Option<Tensor<4>>,
 }
 
-/// Sliding windows of `kernel` rows over a `[n, ch]` sequence, written as `(tap, ch)` rows.
-fn push_windows(seq: &[f64], ch: usize, kernel: usize, l_n: usize, out: &mut Vec<f32>) {
-    for l in 0..l_n {
-        for tap in 0..kernel {
-            out.extend(
-                seq[(l + tap) * ch..(l + tap + 1) * ch]
-                    .iter()
-                    .map(|&v| v as f32),
-            );
-        }
+/// Windows of `width` rows of a `[rows, ch]` sequence, the `l`-th starting at row
+/// `starts[l]`, each written as `(row, ch)` values.
+fn push_windows(seq: &[f64], ch: usize, width: usize, starts: &[usize], out: &mut Vec<f32>) {
+    for &s in starts {
+        out.extend(seq[s * ch..(s + width) * ch].iter().map(|&v| v as f32));
     }
 }
 
@@ -135,6 +141,188 @@ fn add_code(dst: &mut [f32], a: &[f32], b: Option<&[f32]>) {
     }
 }
 
+/// The unscaled inputs of one sample in the network's frame ([`crate::inputs`]): what
+/// [`Batch::prepare`] windows and [`InputScaleFit`] measures.
+struct SampleInputs {
+    /// Per pedestrian: displacement DCT coefficients `[n_in, 45]`.
+    coef: Vec<Vec<f64>>,
+    /// Per pedestrian: the last `kernel` displacements `[kernel, 45]` (decoder queries).
+    query: Vec<Vec<f64>>,
+    /// Per pedestrian: the root trajectory.
+    roots: Vec<Vec<[f64; 3]>>,
+    /// Per vehicle: the box center trajectory (mean of the 8 corners).
+    centers: Vec<Vec<[f64; 3]>>,
+    /// Per vehicle and corner group: feature rows `[rows, 3]` (`n_in` coefficients, or
+    /// `T_in` frames of relative positions).
+    groups: Vec<Vec<Vec<f64>>>,
+    /// Per vehicle: the same rows for its center (variant `vehicle-center`).
+    center_rows: Vec<Vec<f64>>,
+}
+
+impl SampleInputs {
+    /// Sample `s` of `raw` for `cfg`, turned by `-yaw` about z (the facing frame; 0 for the
+    /// sample frame). Vehicle features are computed for `k_n` vehicles, of the groups when
+    /// `branch`, of the centers when `centers`.
+    fn compute(
+        cfg: &ModelConfig,
+        raw: &RawBatch<'_>,
+        s: usize,
+        yaw: f64,
+        k_n: usize,
+        branch: bool,
+        centers: bool,
+    ) -> Self {
+        let (p_n, t_in, kernel) = (raw.persons, cfg.t_in, cfg.kernel);
+        let turned = |src: &[f32]| -> Vec<f64> {
+            let mut v = src.to_vec();
+            if yaw != 0.0 {
+                rotate_z(&mut v, -yaw);
+            }
+            v.into_iter().map(f64::from).collect()
+        };
+        let mut out = SampleInputs {
+            coef: Vec::with_capacity(p_n),
+            query: Vec::with_capacity(p_n),
+            roots: Vec::with_capacity(p_n),
+            centers: Vec::with_capacity(k_n),
+            groups: Vec::with_capacity(k_n),
+            center_rows: Vec::with_capacity(k_n),
+        };
+        for p in 0..p_n {
+            let base = (s * p_n + p) * t_in * J3;
+            let x = turned(&raw.pedestrians[base..base + t_in * J3]);
+            out.roots.push(root_track(&x, t_in));
+            out.coef.push(dct_displacements(&x, J3, cfg));
+            let t = cfg.t_disp();
+            out.query.push(
+                (t - kernel..t)
+                    .flat_map(|tt| (0..J3).map(move |c| (tt, c)))
+                    .map(|(tt, c)| x[(tt + 1) * J3 + c] - x[tt * J3 + c])
+                    .collect(),
+            );
+        }
+        // The group's mean root per frame: the reference of the relative vehicle features.
+        let mean_root: Vec<[f64; 3]> = (0..t_in)
+            .map(|t| {
+                let mut m = [0.0; 3];
+                for r in &out.roots {
+                    for a in 0..3 {
+                        m[a] += r[t][a] / p_n as f64;
+                    }
+                }
+                m
+            })
+            .collect();
+        // Rows of a `[T_in, 3]` trajectory of corner means in the configured form.
+        let rows = |traj: &[f64]| -> Vec<f64> {
+            match cfg.vehicle_input {
+                VehicleInput::Paper => dct_displacements(traj, 3, cfg),
+                VehicleInput::Relative => (0..t_in * 3)
+                    .map(|i| traj[i] - mean_root[i / 3][i % 3])
+                    .collect(),
+            }
+        };
+        for k in 0..k_n {
+            let base = (s * raw.vehicles + k) * t_in * C3;
+            let v = turned(&raw.boxes[base..base + t_in * C3]);
+            let mean_of = |corners: &[usize]| -> Vec<f64> {
+                (0..t_in * 3)
+                    .map(|i| {
+                        let (t, a) = (i / 3, i % 3);
+                        corners.iter().map(|&c| v[t * C3 + c * 3 + a]).sum::<f64>()
+                            / corners.len() as f64
+                    })
+                    .collect()
+            };
+            let all: Vec<usize> = (0..NUM_CORNERS).collect();
+            let center = mean_of(&all);
+            if branch {
+                out.groups.push(
+                    cfg.grouping
+                        .groups()
+                        .iter()
+                        .map(|g| rows(&mean_of(g)))
+                        .collect(),
+                );
+            }
+            if centers {
+                out.center_rows.push(rows(&center));
+            }
+            out.centers
+                .push(center.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect());
+        }
+        out
+    }
+}
+
+/// Whether `cfg`'s network sees the vehicles (and how): `(K seen, vehicle branch, centers)`.
+fn vehicle_use(cfg: &ModelConfig, vehicles: usize) -> (usize, bool, bool) {
+    let k_n = if cfg.variant == Variant::Tbiformer {
+        0
+    } else {
+        vehicles
+    };
+    (
+        k_n,
+        cfg.variant.has_vehicle_branch() && k_n > 0,
+        cfg.variant == Variant::VehicleCenter && k_n > 0,
+    )
+}
+
+/// The frame yaw of sample `s` of `raw` under `cfg` (0 in the sample frame).
+fn sample_yaw(cfg: &ModelConfig, raw: &RawBatch<'_>, s: usize) -> f64 {
+    match cfg.frame {
+        InputFrame::Sample => 0.0,
+        InputFrame::Facing => {
+            let per = raw.persons * cfg.t_in * J3;
+            facing_yaw(
+                &raw.pedestrians[s * per..(s + 1) * per],
+                raw.persons,
+                cfg.t_in,
+            )
+        }
+    }
+}
+
+fn check_shapes(cfg: &ModelConfig, raw: &RawBatch<'_>) {
+    assert!(raw.persons >= 1, "a sample needs at least one pedestrian");
+    assert_eq!(
+        raw.pedestrians.len(),
+        raw.batch * raw.persons * cfg.t_in * J3,
+        "pedestrians must be [B, P, T_in, 15, 3]"
+    );
+    assert_eq!(
+        raw.boxes.len(),
+        raw.batch * raw.vehicles * cfg.t_in * C3,
+        "vehicles must be [B, K, T_in, 8, 3]"
+    );
+    if let Some(f) = raw.future {
+        assert_eq!(
+            f.len(),
+            raw.batch * raw.persons * cfg.t_out * J3,
+            "future must be [B, P, T_out, 15, 3]"
+        );
+    }
+}
+
+/// Accumulates the per-channel sums of squares of `raw`'s inputs under `cfg` (its
+/// standardisation switched off) into `fit`.
+pub fn accumulate_scale(cfg: &ModelConfig, raw: &RawBatch<'_>, fit: &mut InputScaleFit) {
+    check_shapes(cfg, raw);
+    let (k_n, branch, centers) = vehicle_use(cfg, raw.vehicles);
+    for s in 0..raw.batch {
+        let inputs =
+            SampleInputs::compute(cfg, raw, s, sample_yaw(cfg, raw, s), k_n, branch, centers);
+        for (coef, query) in inputs.coef.iter().zip(&inputs.query) {
+            fit.add_pedestrian(coef);
+            fit.add_query(query);
+        }
+        for rows in inputs.groups.iter().flatten().chain(&inputs.center_rows) {
+            fit.add_vehicle(rows);
+        }
+    }
+}
+
 impl Batch {
     /// Prepares a raw batch for `cfg`'s network on `device`.
     pub fn prepare<R: Rng>(
@@ -143,35 +331,22 @@ impl Batch {
         rule: &mut IdentityRule<'_, R>,
         device: &Device,
     ) -> Batch {
+        check_shapes(cfg, raw);
         let (b_n, p_n) = (raw.batch, raw.persons);
-        let k_n = if cfg.variant == Variant::Tbiformer {
-            0
-        } else {
-            raw.vehicles
-        };
+        let (k_n, branch, centers) = vehicle_use(cfg, raw.vehicles);
         let (t_in, t_out, kernel) = (cfg.t_in, cfg.t_out, cfg.kernel);
         let (l_n, d, h) = (cfg.tokens_per_part(), cfg.d_model, cfg.heads);
-        assert!(p_n >= 1, "a sample needs at least one pedestrian");
-        assert_eq!(
-            raw.pedestrians.len(),
-            b_n * p_n * t_in * J3,
-            "pedestrians must be [B, P, T_in, 15, 3]"
-        );
-        assert_eq!(
-            raw.boxes.len(),
-            b_n * raw.vehicles * t_in * C3,
-            "vehicles must be [B, K, T_in, 8, 3]"
-        );
-        if let Some(f) = raw.future {
-            assert_eq!(
-                f.len(),
-                b_n * p_n * t_out * J3,
-                "future must be [B, P, T_out, 15, 3]"
-            );
-        }
+        let scale = cfg.input_scale.as_ref().filter(|_| cfg.standardize);
         let groups = cfg.grouping.groups();
         let g_n = groups.len();
         let starts = window_starts(t_in, kernel, l_n);
+        // Vehicle feature windows: `kernel` coefficients from coefficient `l` (paper), or
+        // the `kernel + 1` frames of TRPE window `l` (relative).
+        let (veh_starts, veh_width): (Vec<usize>, usize) = match cfg.vehicle_input {
+            VehicleInput::Paper => ((0..l_n).collect(), kernel),
+            VehicleInput::Relative => (starts.clone(), kernel + 1),
+        };
+        let coef_starts: Vec<usize> = (0..l_n).collect();
         let tpe: Vec<Vec<f32>> = (0..l_n).map(|l| temporal(l, d)).collect();
         let zero = vec![0.0f32; d];
         let ie = |id: usize| {
@@ -181,9 +356,8 @@ impl Batch {
                 zero.clone()
             }
         };
-        let branch = cfg.variant.has_vehicle_branch() && k_n > 0;
-        let centers = cfg.variant == Variant::VehicleCenter && k_n > 0;
         let n_tok = p_n * 5 * l_n;
+        let vf = cfg.vehicle_input.features(kernel);
 
         let mut part_windows = Vec::with_capacity(b_n * n_tok * 9 * kernel);
         let mut ped_enc = vec![0f32; b_n * n_tok * d];
@@ -192,7 +366,11 @@ impl Batch {
         let mut last_pose = Vec::with_capacity(b_n * p_n * J3);
         let mut center_windows = Vec::new();
         let mut center_enc = vec![0f32; if centers { b_n * k_n * l_n * d } else { 0 }];
-        let mut veh_windows = Vec::new();
+        let mut veh_windows = Vec::with_capacity(if branch {
+            b_n * k_n * g_n * l_n * vf
+        } else {
+            0
+        });
         let mut veh_enc = vec![0f32; if branch { b_n * k_n * g_n * l_n * d } else { 0 }];
         let self_agents = p_n + if centers { k_n } else { 0 };
         let mut self_idx: Vec<i64> = Vec::with_capacity(
@@ -201,32 +379,51 @@ impl Batch {
         let mut cross_idx: Vec<i64> = Vec::new();
         let mut tgt_disp = Vec::new();
         let mut tgt_pos = Vec::new();
+        let mut rotation = Vec::with_capacity(if cfg.frame == InputFrame::Facing {
+            b_n * 9
+        } else {
+            0
+        });
+        // Vehicle feature rows, scaled in place: row `r` of the paper form is coefficient
+        // `r`; the relative form has one scale for every frame.
+        let scale_vehicle_rows = |rows: &mut [f64]| {
+            if let Some(sc) = scale {
+                let paper = cfg.vehicle_input == VehicleInput::Paper;
+                for (r, xyz) in rows.chunks_exact_mut(3).enumerate() {
+                    for (a, v) in xyz.iter_mut().enumerate() {
+                        *v *= sc.vehicle_factor(if paper { r } else { 0 }, a);
+                    }
+                }
+            }
+        };
 
         for s in 0..b_n {
             let (ped_ids, veh_ids) = assign(rule, p_n, k_n);
-            let mut roots = Vec::with_capacity(p_n);
+            let yaw = sample_yaw(cfg, raw, s);
+            if cfg.frame == InputFrame::Facing {
+                // Row vectors of the facing frame back to the sample frame: x · R(yaw)ᵀ.
+                let (sn, cs) = yaw.sin_cos();
+                rotation.extend([cs, sn, 0.0, -sn, cs, 0.0, 0.0, 0.0, 1.0].map(|v| v as f32));
+            }
+            let mut inputs = SampleInputs::compute(cfg, raw, s, yaw, k_n, branch, centers);
             for p in 0..p_n {
-                let base = (s * p_n + p) * t_in * J3;
-                let x: Vec<f64> = raw.pedestrians[base..base + t_in * J3]
-                    .iter()
-                    .map(|&v| v as f64)
-                    .collect();
-                roots.push(
-                    (0..t_in)
-                        .map(|t| {
-                            let o = t * J3 + ROOT * 3;
-                            [x[o], x[o + 1], x[o + 2]]
-                        })
-                        .collect::<Vec<_>>(),
-                );
-                let coef = dct_displacements(&x, J3, cfg); // [n_in, 45]
+                let coef = &mut inputs.coef[p]; // [n_in, 45]
+                let query = &mut inputs.query[p]; // [kernel, 45]
+                if let Some(sc) = scale {
+                    for (i, v) in coef.iter_mut().enumerate() {
+                        *v *= sc.pedestrian_factor(i / J3, i % 3);
+                    }
+                    for (i, v) in query.iter_mut().enumerate() {
+                        *v *= sc.query_factor(i % 3);
+                    }
+                }
                 for part in BodyPart::ALL {
                     let js = part.joints();
                     let seq: Vec<f64> = (0..cfg.n_in())
                         .flat_map(|k| js.iter().flat_map(move |&j| (0..3).map(move |c| (k, j, c))))
                         .map(|(k, j, c)| coef[k * J3 + j * 3 + c])
                         .collect();
-                    push_windows(&seq, 9, kernel, l_n, &mut part_windows);
+                    push_windows(&seq, 9, kernel, &coef_starts, &mut part_windows);
                 }
                 let code = ie(ped_ids[p]);
                 for part in 0..5 {
@@ -236,21 +433,18 @@ impl Batch {
                     }
                 }
                 query_enc[(s * p_n + p) * d..(s * p_n + p + 1) * d].copy_from_slice(&code);
-                let t = cfg.t_disp();
-                for tt in t - kernel..t {
-                    for c in 0..J3 {
-                        query_input.push((x[(tt + 1) * J3 + c] - x[tt * J3 + c]) as f32);
-                    }
-                }
-                let last = &x[(t_in - 1) * J3..t_in * J3];
-                last_pose.extend(last.iter().map(|&v| v as f32));
+                query_input.extend(query.iter().map(|&v| v as f32));
+                // The last pose and the targets stay in the sample frame.
+                let base = (s * p_n + p) * t_in * J3;
+                let last = &raw.pedestrians[base + (t_in - 1) * J3..base + t_in * J3];
+                last_pose.extend_from_slice(last);
                 if let Some(f) = raw.future {
                     let fb = (s * p_n + p) * t_out * J3;
                     let fut = &f[fb..fb + t_out * J3];
                     for tt in 0..t_out {
                         for c in 0..J3 {
                             let prev = if tt == 0 {
-                                last[c]
+                                last[c] as f64
                             } else {
                                 fut[(tt - 1) * J3 + c] as f64
                             };
@@ -261,37 +455,11 @@ impl Batch {
                 }
             }
             // Vehicles.
-            let mut vcenters = Vec::with_capacity(k_n);
             for (k, &veh_id) in veh_ids.iter().enumerate().take(k_n) {
-                let base = (s * raw.vehicles + k) * t_in * C3;
-                let v: Vec<f64> = raw.boxes[base..base + t_in * C3]
-                    .iter()
-                    .map(|&x| x as f64)
-                    .collect();
-                let center: Vec<[f64; 3]> = (0..t_in)
-                    .map(|t| {
-                        let mut c = [0.0; 3];
-                        for corner in 0..NUM_CORNERS {
-                            for (a, ca) in c.iter_mut().enumerate() {
-                                *ca += v[t * C3 + corner * 3 + a] / NUM_CORNERS as f64;
-                            }
-                        }
-                        c
-                    })
-                    .collect();
                 if branch {
-                    let coef = dct_displacements(&v, C3, cfg); // [n_in, 24]
-                    for grp in groups {
-                        let seq: Vec<f64> = (0..cfg.n_in())
-                            .flat_map(|t| (0..3).map(move |c| (t, c)))
-                            .map(|(t, c)| {
-                                grp.iter()
-                                    .map(|&corner| coef[t * C3 + corner * 3 + c])
-                                    .sum::<f64>()
-                                    / grp.len() as f64
-                            })
-                            .collect();
-                        push_windows(&seq, 3, kernel, l_n, &mut veh_windows);
+                    for rows in inputs.groups[k].iter_mut() {
+                        scale_vehicle_rows(rows);
+                        push_windows(rows, 3, veh_width, &veh_starts, &mut veh_windows);
                     }
                     let code = ie(veh_id);
                     for g in 0..g_n {
@@ -302,22 +470,21 @@ impl Batch {
                     }
                 }
                 if centers {
-                    let flat: Vec<f64> = center.iter().flatten().copied().collect();
-                    let coef = dct_displacements(&flat, 3, cfg);
-                    push_windows(&coef, 3, kernel, l_n, &mut center_windows);
-                    let code = ie(veh_ids[k]);
+                    let rows = &mut inputs.center_rows[k];
+                    scale_vehicle_rows(rows);
+                    push_windows(rows, 3, veh_width, &veh_starts, &mut center_windows);
+                    let code = ie(veh_id);
                     for (l, tp) in tpe.iter().enumerate() {
                         let tok = (s * k_n + k) * l_n + l;
                         add_code(&mut center_enc[tok * d..(tok + 1) * d], tp, Some(&code));
                     }
                 }
-                vcenters.push(center);
             }
             // TRPE, self-attention: agents = pedestrians (+ vehicle centers).
-            let mut agents = roots.clone();
+            let mut agents = inputs.roots.clone();
             let mut qparts = vec![5usize; p_n];
             if centers {
-                agents.extend(vcenters.iter().cloned());
+                agents.extend(inputs.centers.iter().cloned());
                 qparts.extend(std::iter::repeat_n(1, k_n));
             }
             let pb = pair_buckets(&agents, &starts, kernel, &cfg.trpe);
@@ -326,7 +493,7 @@ impl Batch {
                 self_idx.extend(rows.iter().map(|&v| v as i64));
             }
             if cfg.variant == Variant::Full && k_n > 0 {
-                let cb = cross_buckets(&roots, &vcenters, &starts, kernel, &cfg.trpe);
+                let cb = cross_buckets(&inputs.roots, &inputs.centers, &starts, kernel, &cfg.trpe);
                 let rows = query_agent_buckets(&cb, &vec![5; p_n], k_n, l_n);
                 for _ in 0..h {
                     cross_idx.extend(rows.iter().map(|&v| v as i64));
@@ -370,7 +537,7 @@ impl Batch {
             center_windows: centers.then(|| {
                 f(
                     std::mem::take(&mut center_windows),
-                    vec![b_n, k_n * l_n, 3 * kernel],
+                    vec![b_n, k_n * l_n, vf],
                 )
             }),
             center_encoding: centers
@@ -378,7 +545,7 @@ impl Batch {
             vehicle_windows: branch.then(|| {
                 f(
                     std::mem::take(&mut veh_windows),
-                    vec![b_n, k_n * g_n * l_n, 3 * kernel],
+                    vec![b_n, k_n * g_n * l_n, vf],
                 )
             }),
             vehicle_encoding: branch
@@ -388,6 +555,7 @@ impl Batch {
             query_input: f(query_input, vec![b_n, p_n, J3 * kernel]),
             query_encoding: f(query_enc, vec![b_n, p_n, d]),
             last_pose: f(last_pose, vec![b_n, p_n, J3]),
+            frame_rotation: (cfg.frame == InputFrame::Facing).then(|| f(rotation, vec![b_n, 3, 3])),
             target_displacements: raw.future.map(|_| t4(std::mem::take(&mut tgt_disp))),
             target_positions: raw.future.map(|_| t4(std::mem::take(&mut tgt_pos))),
         }

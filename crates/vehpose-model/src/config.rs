@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 use vehpose_data::geometry::CornerGrouping;
 use vehpose_data::skeleton::NUM_BODY_PARTS;
 
+use crate::inputs::{InputFrame, InputScale, VehicleInput};
 use crate::trpe::TrpeConfig;
 
 /// Which network (the paper's Table 3 ablation).
@@ -85,6 +86,22 @@ pub struct ModelConfig {
     pub identity_encoding: bool,
     /// TRPE distance and bucketing.
     pub trpe: TrpeConfig,
+    /// The frame the network sees (`sample`: the paper's; `facing`: turned so that the
+    /// pedestrians face +x). See [`crate::inputs`] for why.
+    pub frame: InputFrame,
+    /// What the vehicle encoder sees (`paper`: corner-displacement DCT; `relative`: corner
+    /// positions relative to the pedestrians).
+    pub vehicle_input: VehicleInput,
+    /// Divide every input channel by its RMS over the training split (fitted when the run
+    /// is created and kept in `input_scale`).
+    pub standardize: bool,
+    /// The fitted scales (`None` until fitted; unused unless `standardize`).
+    pub input_scale: Option<InputScale>,
+    /// The decoder's cross-attention reads the vehicle tokens beside the fused pedestrian
+    /// tokens (vehicle branch only). The paper's decoder reads the fused tokens alone, so a
+    /// vehicle reaches a forecast only through PVI-CA's re-weighting of the pedestrian
+    /// tokens; this gives the pedestrian's query a direct look at each vehicle.
+    pub decoder_reads_vehicles: bool,
 }
 
 impl Default for ModelConfig {
@@ -112,6 +129,11 @@ impl ModelConfig {
             dropout: 0.2,
             identity_encoding: true,
             trpe: TrpeConfig::default(),
+            frame: InputFrame::Sample,
+            vehicle_input: VehicleInput::Paper,
+            standardize: false,
+            input_scale: None,
+            decoder_reads_vehicles: false,
         }
     }
 
@@ -178,6 +200,16 @@ impl ModelConfig {
         NUM_BODY_PARTS
     }
 
+    /// Features per vehicle (or vehicle-center) token.
+    pub fn vehicle_features(&self) -> usize {
+        self.vehicle_input.features(self.kernel)
+    }
+
+    /// Whether the network needs an [`InputScale`] it does not have yet.
+    pub fn needs_scale(&self) -> bool {
+        self.standardize && self.input_scale.is_none()
+    }
+
     /// Head width.
     pub fn d_head(&self) -> usize {
         self.d_model / self.heads
@@ -204,6 +236,9 @@ impl ModelConfig {
         }
         if !(0.0..1.0).contains(&self.dropout) {
             return Err("dropout must be in [0, 1)".into());
+        }
+        if let Some(scale) = &self.input_scale {
+            scale.validate(self.n_in(), self.vehicle_input)?;
         }
         Ok(())
     }

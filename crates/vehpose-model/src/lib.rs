@@ -22,6 +22,7 @@ pub mod dct;
 pub mod encoding;
 pub mod error;
 pub mod eval;
+pub mod inputs;
 pub mod model;
 pub mod run;
 pub mod summary;

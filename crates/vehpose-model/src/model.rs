@@ -317,14 +317,14 @@ impl PartEmbedding {
 /// Vehicle encoder MLP: `W₂ ReLU(W₁ window + TPE + IE)`.
 #[derive(Module, Debug)]
 pub struct VehicleEncoder {
-    /// `3·kernel → D`.
+    /// `F → D` (`F` = [`ModelConfig::vehicle_features`]).
     pub fc1: Linear,
     /// `D → D`.
     pub fc2: Linear,
 }
 
 impl VehicleEncoder {
-    /// `windows [B, U, 3k]`, `encoding [B, U, D]` → `[B, U, D]`.
+    /// `windows [B, U, F]`, `encoding [B, U, D]` → `[B, U, D]`.
     pub fn forward(&self, windows: Tensor<3>, encoding: Tensor<3>) -> Tensor<3> {
         self.fc2.forward(relu(self.fc1.forward(windows) + encoding))
     }
@@ -412,12 +412,12 @@ impl ModelConfig {
         VehPoseModel {
             part_embedding: PartEmbedding::new(self.parts(), 9 * k, d, device),
             center_embedding: (self.variant == Variant::VehicleCenter)
-                .then(|| LinearConfig::new(3 * k, d).init(device)),
+                .then(|| LinearConfig::new(self.vehicle_features(), d).init(device)),
             blocks: (0..self.encoder_blocks)
                 .map(|_| blk.init_sbi(device))
                 .collect(),
             vehicle_encoder: branch.then(|| VehicleEncoder {
-                fc1: LinearConfig::new(3 * k, d).init(device),
+                fc1: LinearConfig::new(self.vehicle_features(), d).init(device),
                 fc2: LinearConfig::new(d, d).init(device),
             }),
             fusion: branch.then(|| {
@@ -473,7 +473,12 @@ impl VehPoseModel {
         ) {
             (Some(enc), Some(fuse), Some(w), Some(e)) => {
                 let hv = enc.forward(w.clone(), e.clone()); //                     [B,U,D]
-                fuse.forward(h, hv, batch.cross_rel.as_ref()) //                   [B,N,D]
+                let fused = fuse.forward(h, hv.clone(), batch.cross_rel.as_ref()); // [B,N,D]
+                if cfg.decoder_reads_vehicles {
+                    Tensor::cat(vec![fused, hv], 1) //                              [B,N+U,D]
+                } else {
+                    fused
+                }
             }
             _ => h,
         };
@@ -487,7 +492,12 @@ impl VehPoseModel {
         let (nc, t) = (cfg.n_out(), cfg.t_out);
         let coef = coef.reshape([b * p, nc, J3]).swap_dims(1, 2); //               [B·P,45,n]
         let syn: Tensor<3> = self.synthesis.clone().unsqueeze_dim(0); //           [1,n,2T]
-        let out = coef.matmul(syn).swap_dims(1, 2); //                             [B·P,2T,45]
+        let mut out = coef.matmul(syn).swap_dims(1, 2); //                         [B·P,2T,45]
+        if let Some(rot) = &batch.frame_rotation {
+            // Facing frame → sample frame, per sample.
+            let rows: Tensor<3> = out.reshape([b, p * 2 * t * NUM_JOINTS, 3]); //     [B,P·2T·15,3]
+            out = rows.matmul(rot.clone()).reshape([b * p, 2 * t, J3]); //            [B·P,2T,45]
+        }
         let disp = out.clone().narrow(1, 0, t).reshape([b, p, t, J3]); //          [B,P,T,45]
         let offs = out.narrow(1, t, t).reshape([b, p, t, J3]); //                  [B,P,T,45]
         let last: Tensor<4> = batch.last_pose.clone().unsqueeze_dim(2); //         [B,P,1,45]

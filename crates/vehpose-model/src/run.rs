@@ -27,11 +27,12 @@ use vehpose_data::scene::Split;
 use vehpose_data::segment::Protocol;
 use vehpose_data::staging::{StagedDir, write_file_atomic};
 
-use crate::batch::Batch;
+use crate::batch::{Batch, accumulate_scale};
 use crate::config::{ModelConfig, Variant};
 use crate::encoding::IdentityRule;
 use crate::error::{Error, Result};
 use crate::eval::{Evaluation, evaluate};
+use crate::inputs::{InputScale, InputScaleFit};
 use crate::model::VehPoseModel;
 use crate::train::{SplitWindows, TrainConfig, Trainer};
 
@@ -144,6 +145,12 @@ impl RunSpec {
                         "[model] variant is chosen with --variant, not in the file",
                     ));
                 }
+                if key == "input_scale" {
+                    return Err(Error::config(
+                        cfg_path,
+                        "[model] input_scale is fitted on the training split (set standardize = true), not written by hand",
+                    ));
+                }
                 if !table.contains_key(&key) && !matches!(key.as_str(), "dct_in" | "dct_out") {
                     return Err(Error::config(
                         cfg_path,
@@ -182,6 +189,9 @@ impl RunSpec {
         }
         model.validate().map_err(|m| Error::config(cfg_path, m))?;
         train.validate().map_err(|m| Error::config(cfg_path, m))?;
+        if model.needs_scale() {
+            model.input_scale = Some(fit_input_scale(&model, &set)?);
+        }
         let samples = std::fs::canonicalize(samples).map_err(|e| Error::io(samples, e))?;
         Ok(Self {
             samples,
@@ -203,6 +213,24 @@ impl RunSpec {
     pub fn to_toml(&self) -> Result<String> {
         toml::to_string_pretty(self).map_err(|e| Error::config(Path::new(RUN_FILE), e.to_string()))
     }
+}
+
+/// Most training samples the input standardisation is fitted on.
+const SCALE_FIT_SAMPLES: usize = 4096;
+
+/// Fits the per-channel input scales of `model` on (up to [`SCALE_FIT_SAMPLES`] evenly
+/// spaced) samples of the training split `set`, as the network sees them at evaluation (no
+/// augmentation). Deterministic: the same samples give the same scales.
+pub fn fit_input_scale(model: &ModelConfig, set: &SampleSet) -> Result<InputScale> {
+    let n = set.len();
+    let take = n.min(SCALE_FIT_SAMPLES);
+    let indices: Vec<usize> = (0..take).map(|i| i * n / take.max(1)).collect();
+    let mut fit = InputScaleFit::new(model.n_in(), model.vehicle_input);
+    for chunk in indices.chunks(256) {
+        let windows = SplitWindows::from_batch(&set.batch(chunk)?, model.t_in, model.t_out);
+        accumulate_scale(model, &windows.raw(false), &mut fit);
+    }
+    Ok(fit.finish())
 }
 
 /// The metrics of one epoch, one line of `metrics.jsonl`.

@@ -153,6 +153,13 @@ impl Data {
     }
 }
 
+/// The backend's random generator (initial weights, dropout) is one per process: tests
+/// that build or train networks take turns, so that a seeded test draws its own numbers.
+fn backend_lock() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn eval_batch(cfg: &ModelConfig, d: &Data, device: &Device) -> Batch {
     Batch::prepare::<ChaCha8Rng>(cfg, &d.raw(), &mut IdentityRule::Ordered, device)
 }
@@ -163,6 +170,7 @@ fn tiny(variant: Variant) -> ModelConfig {
 
 #[test]
 fn output_shapes_every_variant() {
+    let _turn = backend_lock();
     let device = Device::flex();
     for variant in Variant::ALL {
         let cfg = tiny(variant);
@@ -186,6 +194,7 @@ fn output_shapes_every_variant() {
 
 #[test]
 fn positions_are_last_pose_plus_cumulative_displacements() {
+    let _turn = backend_lock();
     let device = Device::flex();
     let cfg = tiny(Variant::Full);
     let model = cfg.init(&device);
@@ -218,6 +227,7 @@ fn outputs(
 
 #[test]
 fn without_identity_encoding_persons_permute_and_vehicles_do_not_matter_in_order() {
+    let _turn = backend_lock();
     let device = Device::flex();
     for variant in Variant::ALL {
         let cfg = ModelConfig {
@@ -246,6 +256,7 @@ fn without_identity_encoding_persons_permute_and_vehicles_do_not_matter_in_order
 
 #[test]
 fn with_identity_encoding_eval_is_ordered_and_training_is_random() {
+    let _turn = backend_lock();
     let device = Device::flex();
     let cfg = tiny(Variant::Full);
     let model = cfg.init(&device);
@@ -312,6 +323,7 @@ fn with_identity_encoding_eval_is_ordered_and_training_is_random() {
 
 #[test]
 fn vehicles_change_full_but_not_tbiformer() {
+    let _turn = backend_lock();
     let device = Device::flex();
     let d = synth(&tiny(Variant::Full), 2, 2, 3, 3);
     let mut moved = synth(&tiny(Variant::Full), 2, 2, 3, 3);
@@ -347,8 +359,180 @@ fn vehicles_change_full_but_not_tbiformer() {
     }
 }
 
+/// Every `[x, y, z]` of `v` turned about z by `angle`.
+fn turned(v: &[f32], angle: f32) -> Vec<f32> {
+    let (s, c) = angle.sin_cos();
+    v.chunks_exact(3)
+        .flat_map(|p| [c * p[0] - s * p[1], s * p[0] + c * p[1], p[2]])
+        .collect()
+}
+
+#[test]
+fn in_the_facing_frame_forecasts_turn_with_the_sample() {
+    let _turn = backend_lock();
+    // The network sees every sample turned to face +x, so a sample turned about the vertical
+    // axis through its origin gets the same forecast, turned the same way; in the paper's
+    // sample frame it does not.
+    let device = Device::flex();
+    for (frame, equivariant) in [
+        (vehpose_model::inputs::InputFrame::Facing, true),
+        (vehpose_model::inputs::InputFrame::Sample, false),
+    ] {
+        let cfg = ModelConfig {
+            frame,
+            vehicle_input: vehpose_model::inputs::VehicleInput::Relative,
+            ..tiny(Variant::Full)
+        };
+        let model = cfg.init(&device);
+        let d = synth(&cfg, 2, 2, 2, 21);
+        let angle = 1.1f32;
+        let t = Data {
+            peds: turned(&d.peds, angle),
+            boxes: turned(&d.boxes, angle),
+            future: turned(&d.future, angle),
+            ..d
+        };
+        let a: Vec<f32> = outputs(&cfg, &model, &d, &device)
+            .to_data()
+            .to_vec()
+            .unwrap();
+        let b: Vec<f32> = outputs(&cfg, &model, &t, &device)
+            .to_data()
+            .to_vec()
+            .unwrap();
+        let err = turned(&a, angle)
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f32, f32::max);
+        if equivariant {
+            assert!(err < 1e-3, "facing frame: off by {err} m");
+        } else {
+            assert!(err > 1e-3, "sample frame: unexpectedly equivariant ({err})");
+        }
+    }
+}
+
+#[test]
+fn only_the_relative_vehicle_input_sees_where_a_standing_vehicle_is() {
+    let _turn = backend_lock();
+    // Plain cross-attention (no TRPE buckets): a vehicle that stands still has zero
+    // displacements, so the paper's input cannot tell where it stands; the relative input can.
+    let device = Device::flex();
+    for (input, sees) in [
+        (vehpose_model::inputs::VehicleInput::Paper, false),
+        (vehpose_model::inputs::VehicleInput::Relative, true),
+    ] {
+        let cfg = ModelConfig {
+            vehicle_input: input,
+            ..tiny(Variant::NoTrpe)
+        };
+        let model = cfg.init(&device);
+        let mut d = synth(&cfg, 2, 1, 1, 8);
+        // Freeze each vehicle at its first frame.
+        let per = cfg.t_in * 24;
+        for v in d.boxes.chunks_exact_mut(per) {
+            let first = v[..24].to_vec();
+            for f in v.chunks_exact_mut(24) {
+                f.copy_from_slice(&first);
+            }
+        }
+        let mut moved = Data {
+            peds: d.peds.clone(),
+            boxes: d.boxes.clone(),
+            future: d.future.clone(),
+            ..d
+        };
+        for xyz in moved.boxes.chunks_exact_mut(3) {
+            xyz[0] += 3.0;
+        }
+        let a = outputs(&cfg, &model, &d, &device);
+        let b = outputs(&cfg, &model, &moved, &device);
+        let diff: f32 = (a - b).abs().max().into_scalar();
+        if sees {
+            assert!(
+                diff > 1e-4,
+                "{input:?} does not see the vehicle move ({diff})"
+            );
+        } else {
+            assert_eq!(diff, 0.0, "{input:?} saw a standing vehicle move");
+        }
+    }
+}
+
+#[test]
+fn standardisation_divides_each_channel_by_its_scale() {
+    let _turn = backend_lock();
+    use vehpose_model::inputs::{InputScale, InputScaleFit, VehicleInput};
+    let device = Device::flex();
+    let base = ModelConfig {
+        vehicle_input: VehicleInput::Relative,
+        ..tiny(Variant::Full)
+    };
+    let d = synth(&base, 3, 1, 2, 4);
+    // Fitted on the data itself: positive scales of the right shape.
+    let mut fit = InputScaleFit::new(base.n_in(), base.vehicle_input);
+    vehpose_model::batch::accumulate_scale(&base, &d.raw(), &mut fit);
+    let fitted = fit.finish();
+    assert!(fitted.validate(base.n_in(), base.vehicle_input).is_ok());
+    assert!(fitted.pedestrian[0].iter().all(|&v| v > 0.0));
+    assert!(
+        fitted.vehicle[0][0] > 1.0,
+        "vehicles are metres away: {fitted:?}"
+    );
+    // Uniform scales of 2 (pedestrians, queries) and 4 (vehicles) halve and quarter the inputs.
+    let scale = InputScale {
+        pedestrian: vec![[2.0; 3]; base.n_in()],
+        query: [2.0; 3],
+        vehicle: vec![[4.0; 3]],
+    };
+    let scaled = ModelConfig {
+        standardize: true,
+        input_scale: Some(scale.clone()),
+        ..base.clone()
+    };
+    assert!(scaled.validate().is_ok());
+    let (a, b) = (
+        eval_batch(&base, &d, &device),
+        eval_batch(&scaled, &d, &device),
+    );
+    let v = |t: &Tensor<4>| t.to_data().to_vec::<f32>().unwrap();
+    let v3 = |t: &Tensor<3>| t.to_data().to_vec::<f32>().unwrap();
+    for (x, y) in v(&a.part_windows).iter().zip(v(&b.part_windows)) {
+        assert!((x / 2.0 - y).abs() < 1e-6);
+    }
+    for (x, y) in v3(&a.query_input).iter().zip(v3(&b.query_input)) {
+        assert!((x / 2.0 - y).abs() < 1e-6);
+    }
+    let (va, vb) = (
+        v3(a.vehicle_windows.as_ref().unwrap()),
+        v3(b.vehicle_windows.as_ref().unwrap()),
+    );
+    for (x, y) in va.iter().zip(vb) {
+        assert!((x / 4.0 - y).abs() < 1e-5);
+    }
+    // Unused unless switched on; a scale of the wrong shape is refused.
+    let off = ModelConfig {
+        input_scale: Some(scale.clone()),
+        ..base.clone()
+    };
+    assert_eq!(
+        v(&eval_batch(&off, &d, &device).part_windows),
+        v(&a.part_windows)
+    );
+    let wrong = ModelConfig {
+        input_scale: Some(InputScale {
+            vehicle: vec![[1.0; 3]; 3],
+            ..scale
+        }),
+        ..base
+    };
+    assert!(wrong.validate().is_err());
+}
+
 #[test]
 fn a_few_hundred_adam_steps_cut_the_loss_by_90_percent() {
+    let _turn = backend_lock();
     let device = Device::flex().autodiff();
     for variant in Variant::ALL {
         let cfg = ModelConfig {
@@ -390,6 +574,7 @@ fn a_few_hundred_adam_steps_cut_the_loss_by_90_percent() {
 
 #[test]
 fn training_mode_dropout_and_random_identities_run() {
+    let _turn = backend_lock();
     let device = Device::flex().autodiff();
     let cfg = tiny(Variant::Full);
     let d = synth(&cfg, 4, 2, 2, 12);
@@ -403,6 +588,7 @@ fn training_mode_dropout_and_random_identities_run() {
 
 #[test]
 fn save_and_load_round_trip() {
+    let _turn = backend_lock();
     let device = Device::flex();
     let cfg = tiny(Variant::Full);
     let model = cfg.init(&device);
@@ -420,6 +606,7 @@ fn save_and_load_round_trip() {
 
 #[test]
 fn summaries_and_parameter_counts() {
+    let _turn = backend_lock();
     for v in Variant::ALL {
         let s = summary(v);
         println!("{s}");

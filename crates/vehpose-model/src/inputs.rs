@@ -1,0 +1,337 @@
+//! What the network sees of a sample, beyond the paper's form: the frame of the inputs, the
+//! form of the vehicle features, and their standardisation. Each switch keeps the paper's
+//! behaviour as its default, so a run written before they existed means what it meant.
+//!
+//! Why they exist (measured on the demo's synthetic samples, issue 13): the paper's vehicle
+//! encoder sees only the DCT of the corners' frame-to-frame displacements. 61 % of the
+//! vehicles selected near a pedestrian stand still at the last observed frame (queued or
+//! yielding at a crossing), so their tokens are zero whatever the sample, and a moving
+//! vehicle's tokens say how fast it goes but not where it is: where a vehicle is relative to
+//! the pedestrian reaches the paper's network only through the ten TRPE distance buckets.
+//! [`VehicleInput::Relative`] gives the encoder the vehicle's position relative to the
+//! pedestrians over each token window. [`InputFrame::Facing`] turns every sample so that
+//! its pedestrians face +x: the network then knows which way a standing pedestrian will
+//! walk off (its displacement-only input cannot tell) and need not learn rotation
+//! invariance from the augmentation. [`InputScale`] divides each input channel by its RMS
+//! over the training set, so metre-sized positions and millimetre-sized displacement
+//! coefficients reach the first layers at comparable sizes.
+
+use serde::{Deserialize, Serialize};
+use vehpose_data::skeleton::{Joint, NUM_JOINTS, ROOT};
+
+/// The frame in which the network sees a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InputFrame {
+    /// The normalised sample as the paper has it: translated so that the group's mean root
+    /// at the last observed frame is the origin, axes of the world.
+    #[default]
+    Sample,
+    /// The sample additionally turned about the vertical axis through its origin so that the
+    /// pedestrians' mean facing direction at the last observed frame ([`facing_yaw`]) is +x;
+    /// forecasts are turned back, so outputs and metrics stay in the sample frame.
+    Facing,
+}
+
+/// The features the vehicle encoder (and the `vehicle-center` pseudo part) gets per token.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum VehicleInput {
+    /// The paper's: DCT over time of the corner displacements, each corner group's mean,
+    /// cut into the same `L` windows of `kernel` coefficients as the pedestrians'
+    /// (`3·kernel` features). Carries speed and manoeuvre, not position.
+    #[default]
+    Paper,
+    /// The corner group's mean position relative to the group's mean pedestrian root at the
+    /// same frame, at each of the `kernel + 1` frames of token window `l` (the window TRPE
+    /// measures, `3·(kernel + 1)` features): where the vehicle is relative to the
+    /// pedestrians, and from the differences how it moves relative to them.
+    Relative,
+}
+
+impl VehicleInput {
+    /// Features per vehicle token for sub-sequences of `kernel`.
+    pub fn features(self, kernel: usize) -> usize {
+        match self {
+            VehicleInput::Paper => 3 * kernel,
+            VehicleInput::Relative => 3 * (kernel + 1),
+        }
+    }
+}
+
+/// Per-channel scales of the network's inputs, fitted on a run's training split
+/// ([`InputScaleFit`]) and saved in its configuration: every input is divided by the RMS of
+/// its channel (no centring, so zero keeps meaning "no motion" and "at the pedestrian").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InputScale {
+    /// RMS of the pedestrians' displacement DCT coefficients per kept coefficient and axis
+    /// (pooled over joints): `[n_in][x, y, z]`.
+    pub pedestrian: Vec<[f64; 3]>,
+    /// RMS of the last observed displacements (the decoder's query input) per axis.
+    pub query: [f64; 3],
+    /// RMS of the vehicle features per row and axis: `[n_in][3]` (paper form, per DCT
+    /// coefficient) or `[1][3]` (relative positions).
+    pub vehicle: Vec<[f64; 3]>,
+}
+
+/// A channel whose RMS is below this is constant zero (e.g. the vertical displacement of a
+/// box on flat ground); it is left unscaled.
+const SCALE_FLOOR: f64 = 1e-9;
+
+fn inv(rms: f64) -> f64 {
+    if rms > SCALE_FLOOR { 1.0 / rms } else { 1.0 }
+}
+
+impl InputScale {
+    /// Multipliers `1 / RMS` of the pedestrian coefficient `k`, axis `a`.
+    pub fn pedestrian_factor(&self, k: usize, a: usize) -> f64 {
+        inv(self.pedestrian[k][a])
+    }
+
+    /// Multiplier of the query displacement axis `a`.
+    pub fn query_factor(&self, a: usize) -> f64 {
+        inv(self.query[a])
+    }
+
+    /// Multiplier of vehicle feature row `k` (paper: the coefficient; relative: 0), axis `a`.
+    pub fn vehicle_factor(&self, k: usize, a: usize) -> f64 {
+        let row = self.vehicle.get(k).or(self.vehicle.last());
+        row.map_or(1.0, |r| inv(r[a]))
+    }
+
+    /// Checks the shape against a network with `n_in` kept coefficients and `input`.
+    pub fn validate(&self, n_in: usize, input: VehicleInput) -> Result<(), String> {
+        let rows = match input {
+            VehicleInput::Paper => n_in,
+            VehicleInput::Relative => 1,
+        };
+        if self.pedestrian.len() != n_in || self.vehicle.len() != rows {
+            return Err(format!(
+                "input_scale has {} pedestrian and {} vehicle rows, the network needs {n_in} and {rows}",
+                self.pedestrian.len(),
+                self.vehicle.len()
+            ));
+        }
+        let all = self
+            .pedestrian
+            .iter()
+            .chain(&self.vehicle)
+            .chain(std::iter::once(&self.query))
+            .flatten();
+        if let Some(v) = all.into_iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
+            return Err(format!(
+                "input_scale holds {v}: scales are finite and not negative"
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Sums of squares per channel, accumulated over training samples, then turned into an
+/// [`InputScale`].
+#[derive(Debug, Clone)]
+pub struct InputScaleFit {
+    ped: Vec<[f64; 3]>,
+    ped_n: f64,
+    query: [f64; 3],
+    query_n: f64,
+    veh: Vec<[f64; 3]>,
+    veh_n: Vec<f64>,
+}
+
+impl InputScaleFit {
+    /// An empty fit for `n_in` coefficients and the vehicle input form.
+    pub fn new(n_in: usize, input: VehicleInput) -> Self {
+        let rows = match input {
+            VehicleInput::Paper => n_in,
+            VehicleInput::Relative => 1,
+        };
+        Self {
+            ped: vec![[0.0; 3]; n_in],
+            ped_n: 0.0,
+            query: [0.0; 3],
+            query_n: 0.0,
+            veh: vec![[0.0; 3]; rows],
+            veh_n: vec![0.0; rows],
+        }
+    }
+
+    /// Adds one pedestrian's coefficients `[n_in, 45]`.
+    pub fn add_pedestrian(&mut self, coef: &[f64]) {
+        for (k, row) in self.ped.iter_mut().enumerate() {
+            for j in 0..NUM_JOINTS {
+                for (a, s) in row.iter_mut().enumerate() {
+                    *s += coef[k * NUM_JOINTS * 3 + j * 3 + a].powi(2);
+                }
+            }
+        }
+        self.ped_n += NUM_JOINTS as f64;
+    }
+
+    /// Adds one query displacement `[x, y, z]` per joint (`[kernel, 45]` values).
+    pub fn add_query(&mut self, disp: &[f64]) {
+        for xyz in disp.chunks_exact(3) {
+            for (s, v) in self.query.iter_mut().zip(xyz) {
+                *s += v * v;
+            }
+            self.query_n += 1.0;
+        }
+    }
+
+    /// Adds a vehicle feature sequence `[rows, 3]` (paper: coefficients; relative: frames,
+    /// all pooled into one row).
+    pub fn add_vehicle(&mut self, seq: &[f64]) {
+        let pooled = self.veh.len() == 1;
+        for (r, xyz) in seq.chunks_exact(3).enumerate() {
+            let row = if pooled { 0 } else { r };
+            for (s, v) in self.veh[row].iter_mut().zip(xyz) {
+                *s += v * v;
+            }
+            self.veh_n[row] += 1.0;
+        }
+    }
+
+    /// The RMS scales.
+    pub fn finish(&self) -> InputScale {
+        let rms = |s: &[f64; 3], n: f64| s.map(|v| if n > 0.0 { (v / n).sqrt() } else { 0.0 });
+        InputScale {
+            pedestrian: self.ped.iter().map(|s| rms(s, self.ped_n)).collect(),
+            query: rms(&self.query, self.query_n),
+            vehicle: self
+                .veh
+                .iter()
+                .zip(&self.veh_n)
+                .map(|(s, &n)| rms(s, n))
+                .collect(),
+        }
+    }
+}
+
+/// The yaw (radians, counter-clockwise from +x) of the mean horizontal facing direction of
+/// the pedestrians of one sample at its last observed frame. A pedestrian's facing is the
+/// forward normal of the sum of its hip and shoulder lines (left minus right, crossed with
+/// z up); the mean of the unit facings is used, or the first pedestrian's when they cancel
+/// out; 0 when no skeleton gives a direction (degenerate input).
+///
+/// `poses` is `[P, T_in, 15, 3]`.
+pub fn facing_yaw(poses: &[f32], persons: usize, t_in: usize) -> f64 {
+    const LEFT_HIP: usize = Joint::LeftHip.index();
+    const RIGHT_HIP: usize = Joint::RightHip.index();
+    const LEFT_SHOULDER: usize = Joint::LeftShoulder.index();
+    const RIGHT_SHOULDER: usize = Joint::RightShoulder.index();
+    let j3 = NUM_JOINTS * 3;
+    let facing = |p: usize| -> Option<[f64; 2]> {
+        let o = (p * t_in + t_in - 1) * j3;
+        let at = |j: usize, a: usize| poses[o + j * 3 + a] as f64;
+        let ax = at(LEFT_HIP, 0) - at(RIGHT_HIP, 0) + at(LEFT_SHOULDER, 0) - at(RIGHT_SHOULDER, 0);
+        let ay = at(LEFT_HIP, 1) - at(RIGHT_HIP, 1) + at(LEFT_SHOULDER, 1) - at(RIGHT_SHOULDER, 1);
+        let (fx, fy) = (ay, -ax);
+        let n = fx.hypot(fy);
+        (n > 1e-6).then(|| [fx / n, fy / n])
+    };
+    let units: Vec<[f64; 2]> = (0..persons).filter_map(facing).collect();
+    let Some(first) = units.first().copied() else {
+        return 0.0;
+    };
+    let sum = units
+        .iter()
+        .fold([0.0, 0.0], |s, u| [s[0] + u[0], s[1] + u[1]]);
+    let d = if sum[0].hypot(sum[1]) > 0.25 * units.len() as f64 {
+        sum
+    } else {
+        first
+    };
+    d[1].atan2(d[0])
+}
+
+/// Rotates every `[x, y, z]` of `values` about z by `angle` (radians), in place.
+pub fn rotate_z(values: &mut [f32], angle: f64) {
+    let (s, c) = angle.sin_cos();
+    for xyz in values.chunks_exact_mut(3) {
+        let (x, y) = (xyz[0] as f64, xyz[1] as f64);
+        xyz[0] = (c * x - s * y) as f32;
+        xyz[1] = (s * x + c * y) as f32;
+    }
+}
+
+/// Root trajectory `[T_in][3]` of pedestrian `p` of a `[P, T_in, 15, 3]` sample.
+pub fn root_track(poses: &[f64], t_in: usize) -> Vec<[f64; 3]> {
+    let j3 = NUM_JOINTS * 3;
+    (0..t_in)
+        .map(|t| {
+            let o = t * j3 + ROOT * 3;
+            [poses[o], poses[o + 1], poses[o + 2]]
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One frame of a body facing `yaw`: hips and shoulders 0.3 m apart across it.
+    fn body(yaw: f64) -> Vec<f32> {
+        let mut p = vec![0f32; NUM_JOINTS * 3];
+        let left = [-(yaw.sin()), yaw.cos()]; // +90° from the facing
+        for (j, side) in [
+            (Joint::LeftHip, 1.0),
+            (Joint::RightHip, -1.0),
+            (Joint::LeftShoulder, 1.0),
+            (Joint::RightShoulder, -1.0),
+        ] {
+            let j = j.index();
+            p[j * 3] = (0.15 * side * left[0]) as f32;
+            p[j * 3 + 1] = (0.15 * side * left[1]) as f32;
+            p[j * 3 + 2] = 1.0;
+        }
+        p
+    }
+
+    #[test]
+    fn facing_follows_the_hips_and_shoulders() {
+        for yaw in [0.0, 0.7, 2.5, -1.9] {
+            let got = facing_yaw(&body(yaw), 1, 1);
+            let d = (got - yaw).rem_euclid(std::f64::consts::TAU);
+            assert!(d.min(std::f64::consts::TAU - d) < 1e-5, "{yaw} → {got}");
+        }
+        // Two people facing opposite ways cancel out: the first one's facing wins.
+        let mut two = body(0.3);
+        two.extend(body(0.3 + std::f64::consts::PI));
+        assert!((facing_yaw(&two, 2, 1) - 0.3).abs() < 1e-5);
+        // No skeleton: 0.
+        assert_eq!(facing_yaw(&vec![0.0; 45], 1, 1), 0.0);
+    }
+
+    #[test]
+    fn rotating_by_minus_the_facing_makes_it_face_x() {
+        let mut p = body(1.2);
+        rotate_z(&mut p, -1.2);
+        assert!(facing_yaw(&p, 1, 1).abs() < 1e-5);
+    }
+
+    #[test]
+    fn fit_gives_rms_per_channel_and_shapes_are_checked() {
+        let mut fit = InputScaleFit::new(2, VehicleInput::Relative);
+        let mut coef = vec![0.0; 2 * 45];
+        for j in 0..15 {
+            coef[j * 3] = 2.0; // coefficient 0, x
+            coef[45 + j * 3 + 2] = -1.0; // coefficient 1, z
+        }
+        fit.add_pedestrian(&coef);
+        fit.add_query(&[3.0, 0.0, 0.0, -3.0, 4.0, 0.0]);
+        fit.add_vehicle(&[1.0, 2.0, 0.0, 1.0, -2.0, 0.0]);
+        let s = fit.finish();
+        assert_eq!(s.pedestrian, vec![[2.0, 0.0, 0.0], [0.0, 0.0, 1.0]]);
+        assert_eq!(s.query, [3.0, 8f64.sqrt(), 0.0]);
+        assert_eq!(s.vehicle, vec![[1.0, 2.0, 0.0]]);
+        assert_eq!(s.pedestrian_factor(0, 0), 0.5);
+        assert_eq!(
+            s.pedestrian_factor(0, 1),
+            1.0,
+            "a zero channel stays unscaled"
+        );
+        assert!(s.validate(2, VehicleInput::Relative).is_ok());
+        assert!(s.validate(2, VehicleInput::Paper).is_err());
+        assert!(s.validate(3, VehicleInput::Relative).is_err());
+    }
+}
