@@ -104,6 +104,29 @@ pub fn evaluate(
     })
 }
 
+/// The model's forecasts `[B, P, T_out, 15, 3]` (flat) of one batch of observed windows
+/// (the future, if any, is ignored), identities in input order. `source` names the input in
+/// errors.
+pub fn forecast_windows(
+    model: &VehPoseModel,
+    windows: &SplitWindows,
+    device: &Device,
+    source: &std::path::Path,
+) -> Result<Vec<f32>> {
+    let batch = Batch::prepare::<ChaCha8Rng>(
+        model.config(),
+        &windows.raw(false),
+        &mut IdentityRule::Ordered,
+        device,
+    );
+    model
+        .forward(&batch)
+        .positions
+        .into_data()
+        .try_into_vec::<f32>()
+        .map_err(|e| Error::weights(source, format!("prediction: {e:?}")))
+}
+
 /// The model's forecasts of the samples at `indices` (normalised sample coordinates):
 /// one `[P][T_out][15][3]` vector per sample, with identities in input order.
 pub fn forecast_samples(
@@ -117,18 +140,7 @@ pub fn forecast_samples(
     let mut out = Vec::with_capacity(indices.len());
     for chunk in indices.chunks(batch_size.max(1)) {
         let windows = SplitWindows::from_batch(&set.batch(chunk)?, cfg.t_in, cfg.t_out);
-        let batch = Batch::prepare::<ChaCha8Rng>(
-            cfg,
-            &windows.raw(false),
-            &mut IdentityRule::Ordered,
-            device,
-        );
-        let positions: Vec<f32> = model
-            .forward(&batch)
-            .positions
-            .into_data()
-            .try_into_vec::<f32>()
-            .map_err(|e| Error::weights(set.dir(), format!("prediction: {e:?}")))?;
+        let positions = forecast_windows(model, &windows, device, set.dir())?;
         let per = positions.len() / chunk.len();
         out.extend(positions.chunks_exact(per).map(<[f32]>::to_vec));
     }

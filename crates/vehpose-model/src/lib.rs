@@ -24,6 +24,7 @@ pub mod error;
 pub mod eval;
 pub mod inputs;
 pub mod model;
+pub mod reliance;
 pub mod run;
 pub mod summary;
 pub mod train;

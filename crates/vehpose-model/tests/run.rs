@@ -249,7 +249,10 @@ fn evaluation_reports_model_and_baselines_on_the_same_samples() {
     let set = SampleSet::open(samples(), COND, Split::Test).unwrap();
     assert!(set.len() > 4);
     let cfg = spec(Variant::Full, 1, 0).model;
-    let model = cfg.init(&inference_device());
+    let model = {
+        let _turn = backend_lock();
+        cfg.init(&inference_device())
+    };
     let idx: Vec<usize> = (0..set.len()).collect();
     let ev = evaluate(&model, &set, &idx, &[2, 6, 10], 7, &inference_device()).unwrap();
     assert_eq!(ev.samples, set.len());
@@ -313,4 +316,174 @@ fn a_config_file_sets_model_and_training_fields_and_bad_ones_are_named() {
             "{text:?}: {err}"
         );
     }
+}
+
+/// A run spec from a configuration file's text (tiny preset, a short schedule).
+fn spec_from(text: &str, variant: Variant, dir: &Path) -> RunSpec {
+    let path = dir.join("run-config.toml");
+    std::fs::write(&path, text).unwrap();
+    let mut s = RunSpec::resolve(
+        samples(),
+        COND,
+        variant,
+        Some(&path),
+        &SpecOverrides {
+            preset: Some(Preset::Tiny),
+            epochs: Some(1),
+            seed: Some(5),
+            grouping: None,
+        },
+    )
+    .unwrap();
+    s.train.batch_size = 8;
+    s.train.max_batches = Some(2);
+    s.train.max_validation = Some(16);
+    s
+}
+
+#[test]
+fn input_standardisation_is_fitted_saved_with_the_run_and_restored() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = "[model]\nstandardize = true\nvehicle_input = \"relative\"\nframe = \"facing\"\n";
+    let s = spec_from(text, Variant::Full, tmp.path());
+    let scale = s.model.input_scale.clone().expect("fitted when resolved");
+    assert!(
+        scale
+            .validate(s.model.n_in(), s.model.vehicle_input)
+            .is_ok()
+    );
+    assert!(
+        scale.pedestrian[0][0] > 0.0 && scale.vehicle[0][0] > 1.0,
+        "{scale:?}"
+    );
+    // Fitting is deterministic.
+    assert_eq!(spec_from(text, Variant::Full, tmp.path()).model, s.model);
+    let dir = tmp.path().join("run");
+    {
+        let _turn = backend_lock();
+        create_run(&dir, &s, false).unwrap();
+        train_run(
+            &dir,
+            &training_device(),
+            &SessionOptions::default(),
+            &mut Silent,
+        )
+        .unwrap();
+    }
+    assert_eq!(
+        RunSpec::load(&dir).unwrap().model.input_scale,
+        Some(scale.clone())
+    );
+    for last in [false, true] {
+        let m = load_run_model(&dir, last, &inference_device()).unwrap();
+        assert_eq!(
+            m.config().input_scale.as_ref(),
+            Some(&scale),
+            "last = {last}"
+        );
+        assert!(m.config().standardize);
+    }
+    // A scale written by hand is refused: it is fitted.
+    let path = tmp.path().join("bad.toml");
+    std::fs::write(&path, "[model]\ninput_scale = 3\n").unwrap();
+    let err = RunSpec::resolve(
+        samples(),
+        COND,
+        Variant::Full,
+        Some(&path),
+        &SpecOverrides::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("input_scale") && err.contains("fitted"),
+        "{err}"
+    );
+}
+
+#[test]
+fn reliance_is_zero_for_tbiformer_and_not_for_a_network_that_reads_its_vehicles() {
+    use vehpose_model::reliance::{Counterfactual, evaluate_reliance};
+    let set = SampleSet::open(samples(), COND, Split::Test).unwrap();
+    let idx: Vec<usize> = (0..set.len()).collect();
+    let device = inference_device();
+    let tmp = tempfile::tempdir().unwrap();
+    let relative = "[model]\nvehicle_input = \"relative\"\n";
+    let (tbi, full) = {
+        // Initial weights draw from the backend's one generator: not while another test trains.
+        let _turn = backend_lock();
+        (
+            spec_from(relative, Variant::Tbiformer, tmp.path())
+                .model
+                .init(&device),
+            spec_from(relative, Variant::Full, tmp.path())
+                .model
+                .init(&device),
+        )
+    };
+    let rt = evaluate_reliance(&tbi, &set, &idx, &[2, 6, 10], 16, &device).unwrap();
+    let rf = evaluate_reliance(&full, &set, &idx, &[2, 6, 10], 16, &device).unwrap();
+    assert_eq!(rt.counterfactuals, Counterfactual::ALL.to_vec());
+    assert_eq!(rt.samples.len(), set.len());
+    for r in &rt.samples {
+        for c in &r.counterfactuals {
+            assert_eq!((c.change, c.change_last), (0.0, 0.0));
+            assert_eq!(c.errors, r.errors);
+        }
+    }
+    let (t, f) = (rt.report(), rf.report());
+    assert!(t.ignores_vehicles());
+    assert!(!f.ignores_vehicles(), "{}", f.markdown("full"));
+    for kind in Counterfactual::ALL {
+        assert_eq!(t.change_mm(kind), Some(0.0));
+        assert!(f.change_mm(kind).unwrap() > 1.0, "{kind:?}");
+    }
+    assert!(t.markdown("tbiformer").contains("ignores its vehicles"));
+    // The subset of all samples is the whole set; the metrics agree with `evaluate`.
+    let all = &f.subsets[0];
+    assert_eq!(all.samples, set.len());
+    let ev = evaluate(&full, &set, &idx, &[2, 6, 10], 16, &device).unwrap();
+    assert!((all.model.overall.jpe - ev.model.overall.jpe).abs() < 1e-6);
+    assert!((all.constant_velocity.overall.jpe - ev.constant_velocity.overall.jpe).abs() < 1e-6);
+}
+
+#[test]
+fn swapped_vehicles_keep_where_they_were_relative_to_their_pedestrians() {
+    use vehpose_model::reliance::{Counterfactual, counterfactual};
+    use vehpose_model::train::SplitWindows;
+    let set = SampleSet::open(samples(), COND, Split::Test).unwrap();
+    let (t_in, t_out) = (20, 10);
+    let w = SplitWindows::from_batch(&set.batch(&[0, 1]).unwrap(), t_in, t_out);
+    let p = SplitWindows::from_batch(&set.batch(&[1, 0]).unwrap(), t_in, t_out);
+    let cf = counterfactual(Counterfactual::Swapped, &w, Some(&p));
+    let per = t_in * 24;
+    // Each sample gets the other's corners, unchanged in the normalised frame, whose origin
+    // is in both samples the pedestrian's root at the last observed frame.
+    assert_eq!(&cf.corners[..per], &w.corners[per..]);
+    assert_eq!(&cf.corners[per..], &w.corners[..per]);
+    for s in 0..2 {
+        let root = &w.observed[(s * t_in + t_in - 1) * 45..][..3];
+        assert!(
+            root.iter().all(|v| v.abs() < 1e-5),
+            "sample {s} origin {root:?}"
+        );
+    }
+    assert_ne!(cf.corners, w.corners);
+    assert_eq!(
+        (cf.observed.as_slice(), cf.future.as_slice()),
+        (w.observed.as_slice(), w.future.as_slice())
+    );
+    let removed = counterfactual(Counterfactual::Removed, &w, None);
+    assert_eq!((removed.vehicles, removed.corners.len()), (0, 0));
+    let away = counterfactual(Counterfactual::MovedAway, &w, None);
+    let center = |c: &[f32], t: usize| {
+        let f = &c[t * 24..(t + 1) * 24];
+        let (x, y) = (0..8).fold((0.0, 0.0), |a, k| {
+            (a.0 + f[k * 3] as f64 / 8.0, a.1 + f[k * 3 + 1] as f64 / 8.0)
+        });
+        x.hypot(y)
+    };
+    let d0 = center(&w.corners, t_in - 1);
+    let d1 = center(&away.corners, t_in - 1);
+    assert!((d1 - d0 - 42.0).abs() < 1e-3, "{d0} → {d1}");
 }
