@@ -17,6 +17,7 @@
 //! forecasting for other programs), [`summary`], [`error`].
 
 pub mod batch;
+pub mod compare;
 pub mod config;
 pub mod dct;
 pub mod encoding;

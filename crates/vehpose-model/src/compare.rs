@@ -1,0 +1,695 @@
+//! Comparisons that survive noise (issue 13): train several network configurations
+//! ("arms") over several seeds on the same samples, evaluate every run on the same test
+//! samples with the vehicle-reliance counterfactuals ([`crate::reliance`]), and report per
+//! subset the mean ± standard deviation over seeds of each metric and, against the first
+//! arm (the baseline), a paired comparison on the same samples:
+//! - the per-sample error of each arm averaged over its seeds, the difference to the
+//!   baseline's, and its 95 % confidence interval from a bootstrap that resamples whole
+//!   **scenes** (the windows of one scene overlap and share its traffic, so resampling
+//!   samples would understate the spread);
+//! - the difference of every seed pair (seed s of the arm against seed s of the baseline),
+//!   which shows the training noise the bootstrap over samples does not.
+//!
+//! A one-seed difference of 1–2 % is noise on the demo's data (two seeds swapped the
+//! winner); a claim needs the interval to exclude zero and the seeds to agree.
+//!
+//! Layout of `OUT/`: `runs/{label}/seed-{seed}/` (an ordinary run folder, resumed when
+//! interrupted, plus `records-test.json`, the per-sample records of its evaluation), and
+//! `compare.json` / `compare.md`, rewritten when every run is done. Finished runs are
+//! kept, so the command can be stopped and started again.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use burn::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use vehpose_data::samples::{Condition, SampleSet};
+use vehpose_data::scene::Split;
+use vehpose_data::staging::write_file_atomic;
+use vehpose_data::subsets::Subset;
+
+use crate::config::Variant;
+use crate::error::{Error, Result};
+use crate::reliance::{Counterfactual, SampleRecord, SampleRecords, evaluate_reliance};
+use crate::run::{
+    RUN_FILE, RunSpec, SessionOptions, SpecOverrides, TrainObserver, create_run, load_run_model,
+    train_run,
+};
+
+/// File of a run's per-sample test records.
+pub const RECORDS_FILE: &str = "records-test.json";
+/// Bootstrap resamples of the confidence intervals.
+pub const BOOTSTRAP_RESAMPLES: usize = 2000;
+
+/// One configuration under comparison.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Arm {
+    /// Name in reports and the run folder (`runs/{label}/`).
+    pub label: String,
+    pub variant: Variant,
+    /// The run configuration file (`preset`, `[model]`, `[train]`), if any.
+    pub config: Option<PathBuf>,
+}
+
+impl Arm {
+    /// Parses `LABEL=VARIANT[:CONFIG]` (or `VARIANT[:CONFIG]`, labelled by the variant).
+    pub fn parse(s: &str) -> std::result::Result<Arm, String> {
+        let (label, rest) = match s.split_once('=') {
+            Some((l, r)) => (Some(l.to_string()), r),
+            None => (None, s),
+        };
+        let (variant, config) = match rest.split_once(':') {
+            Some((v, c)) => (v, Some(PathBuf::from(c))),
+            None => (rest, None),
+        };
+        let variant = Variant::from_name(variant).ok_or_else(|| {
+            format!(
+                "{s:?}: unknown variant {variant:?} (use {})",
+                Variant::ALL.map(Variant::name).join(", ")
+            )
+        })?;
+        let label = label.unwrap_or_else(|| variant.name().to_string());
+        if label.is_empty()
+            || !label
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+            || label.starts_with('.')
+        {
+            return Err(format!(
+                "{s:?}: a label is letters, digits, '-', '_' and '.' (it names a folder)"
+            ));
+        }
+        Ok(Arm {
+            label,
+            variant,
+            config,
+        })
+    }
+}
+
+/// What to compare.
+#[derive(Debug, Clone)]
+pub struct CompareSpec {
+    pub samples: PathBuf,
+    pub condition: Condition,
+    /// Training seeds; every arm is trained once per seed.
+    pub seeds: Vec<u64>,
+    /// The arms; the first is the baseline of the paired comparisons.
+    pub arms: Vec<Arm>,
+    /// Epochs and preset applied to every arm (the seed is set per run).
+    pub overrides: SpecOverrides,
+    /// Evaluation batch size.
+    pub batch_size: usize,
+}
+
+/// Mean and sample standard deviation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MeanSd {
+    pub mean: f64,
+    pub sd: f64,
+}
+
+impl MeanSd {
+    /// Of `values` (sd 0 for fewer than two).
+    pub fn of(values: &[f64]) -> Self {
+        let n = values.len() as f64;
+        let mean = values.iter().sum::<f64>() / n.max(1.0);
+        let sd = if values.len() > 1 {
+            (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+        } else {
+            0.0
+        };
+        Self { mean, sd }
+    }
+}
+
+impl std::fmt::Display for MeanSd {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:.1} ± {:.1}", self.mean, self.sd)
+    }
+}
+
+/// The metrics of one arm over its seeds, on one subset (mm).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SubsetSummary {
+    pub subset: Subset,
+    pub samples: usize,
+    /// JPE at each horizon.
+    pub jpe: Vec<MeanSd>,
+    /// JPE averaged over the horizons.
+    pub jpe_overall: MeanSd,
+    /// APE and FDE at the last horizon (FDE there is the root's, i.e. the pelvis's, error).
+    pub ape_last: MeanSd,
+    pub fde_last: MeanSd,
+    /// Mean forecast change (mm) under each counterfactual, in [`Counterfactual::ALL`]
+    /// order of those measured.
+    pub reliance: Vec<(Counterfactual, MeanSd)>,
+}
+
+/// One arm over its seeds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArmSummary {
+    pub label: String,
+    pub variant: Variant,
+    pub seeds: Vec<u64>,
+    pub subsets: Vec<SubsetSummary>,
+}
+
+/// A paired comparison of an arm against the baseline on one subset, on the JPE at the last
+/// horizon.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairedDifference {
+    pub arm: String,
+    pub baseline: String,
+    pub subset: Subset,
+    pub samples: usize,
+    pub scenes: usize,
+    /// Seed-averaged JPE at the last horizon of the arm and of the baseline (mm).
+    pub arm_mm: f64,
+    pub baseline_mm: f64,
+    /// Arm − baseline (mm), and its 95 % scene-bootstrap interval.
+    pub difference_mm: f64,
+    pub interval_mm: [f64; 2],
+    /// (arm / baseline − 1) in %, and its 95 % scene-bootstrap interval.
+    pub relative_pct: f64,
+    pub interval_pct: [f64; 2],
+    /// The relative difference of each seed pair (%).
+    pub per_seed_pct: Vec<f64>,
+}
+
+/// The whole comparison.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CompareReport {
+    pub samples: PathBuf,
+    pub condition: Condition,
+    pub seeds: Vec<u64>,
+    /// Horizon times (s).
+    pub horizons: Vec<f64>,
+    pub arms: Vec<ArmSummary>,
+    pub paired: Vec<PairedDifference>,
+}
+
+/// The run folder of an arm and seed.
+pub fn run_dir(out: &Path, label: &str, seed: u64) -> PathBuf {
+    out.join("runs").join(label).join(format!("seed-{seed}"))
+}
+
+/// Trains (or resumes, or keeps) the run of `arm` and `seed` and returns its per-sample
+/// test records, evaluating it once.
+fn ensure_run(
+    spec: &CompareSpec,
+    arm: &Arm,
+    seed: u64,
+    out: &Path,
+    device: &Device,
+    observer: &mut dyn TrainObserver,
+) -> Result<SampleRecords> {
+    let run = run_dir(out, &arm.label, seed);
+    let records = run.join(RECORDS_FILE);
+    if records.is_file() {
+        let text = std::fs::read_to_string(&records).map_err(|e| Error::io(&records, e))?;
+        return serde_json::from_str(&text).map_err(|e| Error::config(&records, e.to_string()));
+    }
+    if !run.join(RUN_FILE).is_file() {
+        let rs = RunSpec::resolve(
+            &spec.samples,
+            spec.condition,
+            arm.variant,
+            arm.config.as_deref(),
+            &SpecOverrides {
+                seed: Some(seed),
+                ..spec.overrides.clone()
+            },
+        )?;
+        std::fs::create_dir_all(run.parent().expect("runs/label"))
+            .map_err(|e| Error::io(&run, e))?;
+        create_run(&run, &rs, false)?;
+    }
+    train_run(&run, device, &SessionOptions::default(), observer)?;
+    let rs = RunSpec::load(&run)?;
+    let eval_device = device.clone().inner();
+    let model = load_run_model(&run, false, &eval_device)?;
+    let test = SampleSet::open(&rs.samples, rs.condition, Split::Test)?;
+    let indices: Vec<usize> = (0..test.len()).collect();
+    let recs = evaluate_reliance(
+        &model,
+        &test,
+        &indices,
+        &rs.protocol.horizons,
+        spec.batch_size,
+        &eval_device,
+    )?;
+    let json = serde_json::to_vec(&recs).expect("records serialise");
+    write_file_atomic(&records, &json)?;
+    Ok(recs)
+}
+
+/// Runs the comparison into `out` (training on `device`, an autodiff device), calling
+/// `observer(label, seed)` for the observer of each training. Returns the report and
+/// writes `compare.json` and `compare.md`.
+pub fn compare(
+    spec: &CompareSpec,
+    out: &Path,
+    device: &Device,
+    observer: &mut dyn FnMut(&str, u64, &Path) -> Box<dyn TrainObserver>,
+) -> Result<CompareReport> {
+    if spec.arms.is_empty() || spec.seeds.is_empty() {
+        return Err(Error::config(
+            out,
+            "a comparison needs at least one arm and one seed",
+        ));
+    }
+    let mut labels: Vec<&str> = spec.arms.iter().map(|a| a.label.as_str()).collect();
+    labels.sort_unstable();
+    if labels.windows(2).any(|w| w[0] == w[1]) {
+        return Err(Error::config(out, "two arms have the same label"));
+    }
+    let test = SampleSet::open(&spec.samples, spec.condition, Split::Test)?;
+    if test.len() < 2 {
+        return Err(Error::config(
+            test.dir(),
+            format!(
+                "{} test samples: a comparison needs at least two",
+                test.len()
+            ),
+        ));
+    }
+    let mut records: Vec<Vec<SampleRecords>> = Vec::new();
+    for arm in &spec.arms {
+        let mut per_seed = Vec::new();
+        for &seed in &spec.seeds {
+            let run = run_dir(out, &arm.label, seed);
+            let mut obs = observer(&arm.label, seed, &run);
+            per_seed.push(ensure_run(spec, arm, seed, out, device, obs.as_mut())?);
+        }
+        records.push(per_seed);
+    }
+    let report = summarise(spec, &records)?;
+    write_file_atomic(
+        &out.join("compare.json"),
+        serde_json::to_string_pretty(&report)
+            .expect("report serialises")
+            .as_bytes(),
+    )?;
+    write_file_atomic(&out.join("compare.md"), report.markdown().as_bytes())?;
+    Ok(report)
+}
+
+/// The report of finished runs: `records[arm][seed]`.
+pub fn summarise(spec: &CompareSpec, records: &[Vec<SampleRecords>]) -> Result<CompareReport> {
+    let first = &records[0][0];
+    let n = first.samples.len();
+    for (a, per_seed) in records.iter().enumerate() {
+        for (s, r) in per_seed.iter().enumerate() {
+            let same = r.samples.len() == n
+                && r.horizons == first.horizons
+                && r.samples
+                    .iter()
+                    .zip(&first.samples)
+                    .all(|(x, y)| x.index == y.index);
+            if !same {
+                return Err(Error::config(
+                    &run_dir(Path::new(""), &spec.arms[a].label, spec.seeds[s]),
+                    "was evaluated on other test samples or horizons than the first run: \
+                     paired comparisons need the same samples",
+                ));
+            }
+        }
+    }
+    let last = first.horizons.len() - 1;
+    let members = |subset: Subset| -> Vec<usize> {
+        (0..n)
+            .filter(|&i| subset.contains(&first.samples[i].flags))
+            .collect()
+    };
+    let jpe_mm = |r: &SampleRecord, h: usize| 1000.0 * r.errors[h][0];
+    let arms: Vec<ArmSummary> = spec
+        .arms
+        .iter()
+        .zip(records)
+        .map(|(arm, per_seed)| {
+            let subsets = Subset::ALL
+                .into_iter()
+                .filter_map(|subset| {
+                    let m = members(subset);
+                    if m.is_empty() {
+                        return None;
+                    }
+                    let seed_mean = |f: &dyn Fn(&SampleRecord) -> f64| -> MeanSd {
+                        let v: Vec<f64> = per_seed
+                            .iter()
+                            .map(|r| {
+                                m.iter().map(|&i| f(&r.samples[i])).sum::<f64>() / m.len() as f64
+                            })
+                            .collect();
+                        MeanSd::of(&v)
+                    };
+                    let hn = first.horizons.len();
+                    let reliance = per_seed[0]
+                        .counterfactuals
+                        .iter()
+                        .enumerate()
+                        .map(|(k, &c)| (c, seed_mean(&|r| 1000.0 * r.counterfactuals[k].change)))
+                        .collect();
+                    Some(SubsetSummary {
+                        subset,
+                        samples: m.len(),
+                        jpe: (0..hn).map(|h| seed_mean(&|r| jpe_mm(r, h))).collect(),
+                        jpe_overall: seed_mean(&|r| {
+                            (0..hn).map(|h| jpe_mm(r, h)).sum::<f64>() / hn as f64
+                        }),
+                        ape_last: seed_mean(&|r| 1000.0 * r.errors[last][1]),
+                        fde_last: seed_mean(&|r| 1000.0 * r.errors[last][2]),
+                        reliance,
+                    })
+                })
+                .collect();
+            ArmSummary {
+                label: arm.label.clone(),
+                variant: arm.variant,
+                seeds: spec.seeds.clone(),
+                subsets,
+            }
+        })
+        .collect();
+    let mut paired = Vec::new();
+    for (a, arm) in spec.arms.iter().enumerate().skip(1) {
+        for subset in Subset::ALL {
+            let m = members(subset);
+            if m.is_empty() {
+                continue;
+            }
+            paired.push(paired_difference(
+                &arm.label,
+                &spec.arms[0].label,
+                subset,
+                &m,
+                &records[a],
+                &records[0],
+                last,
+            ));
+        }
+    }
+    Ok(CompareReport {
+        samples: spec.samples.clone(),
+        condition: spec.condition,
+        seeds: spec.seeds.clone(),
+        horizons: first
+            .horizons
+            .iter()
+            .map(|&h| h as f64 / first.fps)
+            .collect(),
+        arms,
+        paired,
+    })
+}
+
+/// The paired comparison of `arm` against `base` on the samples `m`, at horizon `h`.
+fn paired_difference(
+    arm: &str,
+    base: &str,
+    subset: Subset,
+    m: &[usize],
+    arm_runs: &[SampleRecords],
+    base_runs: &[SampleRecords],
+    h: usize,
+) -> PairedDifference {
+    let seed_avg = |runs: &[SampleRecords], i: usize| {
+        runs.iter().map(|r| r.samples[i].errors[h][0]).sum::<f64>() / runs.len() as f64 * 1000.0
+    };
+    // Per scene: sums of the arm's and the baseline's seed-averaged errors.
+    let mut scenes: BTreeMap<&str, (f64, f64, usize)> = BTreeMap::new();
+    for &i in m {
+        let e = scenes
+            .entry(base_runs[0].samples[i].scene.as_str())
+            .or_insert((0.0, 0.0, 0));
+        e.0 += seed_avg(arm_runs, i);
+        e.1 += seed_avg(base_runs, i);
+        e.2 += 1;
+    }
+    let sums: Vec<(f64, f64, usize)> = scenes.into_values().collect();
+    let stat = |pick: &mut dyn FnMut() -> usize| {
+        let (mut a, mut b, mut n) = (0.0, 0.0, 0usize);
+        for _ in 0..sums.len() {
+            let s = sums[pick()];
+            a += s.0;
+            b += s.1;
+            n += s.2;
+        }
+        let nf = n.max(1) as f64;
+        ((a - b) / nf, 100.0 * (a / b - 1.0))
+    };
+    let mut k = 0;
+    let (diff, rel) = stat(&mut || {
+        k += 1;
+        k - 1
+    });
+    let mut rng = ChaCha8Rng::seed_from_u64(0xB007_5742);
+    let (mut ds, mut rs) = (Vec::new(), Vec::new());
+    for _ in 0..BOOTSTRAP_RESAMPLES {
+        let (d, r) = stat(&mut || rng.random_range(0..sums.len()));
+        ds.push(d);
+        rs.push(r);
+    }
+    let interval = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        let at = |q: f64| v[((q * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)];
+        [at(0.025), at(0.975)]
+    };
+    let per_seed_pct = arm_runs
+        .iter()
+        .zip(base_runs)
+        .map(|(ra, rb)| {
+            let a: f64 = m.iter().map(|&i| ra.samples[i].errors[h][0]).sum();
+            let b: f64 = m.iter().map(|&i| rb.samples[i].errors[h][0]).sum();
+            100.0 * (a / b - 1.0)
+        })
+        .collect();
+    let avg =
+        |runs: &[SampleRecords]| m.iter().map(|&i| seed_avg(runs, i)).sum::<f64>() / m.len() as f64;
+    PairedDifference {
+        arm: arm.to_string(),
+        baseline: base.to_string(),
+        subset,
+        samples: m.len(),
+        scenes: sums.len(),
+        arm_mm: avg(arm_runs),
+        baseline_mm: avg(base_runs),
+        difference_mm: diff,
+        interval_mm: interval(ds),
+        relative_pct: rel,
+        interval_pct: interval(rs),
+        per_seed_pct,
+    }
+}
+
+impl CompareReport {
+    /// Markdown: per arm and subset the metrics over seeds, then the paired comparisons.
+    pub fn markdown(&self) -> String {
+        let last = self.horizons.last().copied().unwrap_or(0.0);
+        let mut s = format!(
+            "# Comparison on {} {} (test split), seeds {}\n\nMean ± standard deviation over \
+             the seeds, mm. JPE at each horizon; FDE {last:.1}s is the pelvis's error at the \
+             last horizon; \"moved\" is how far the forecasts move (mean over joints and \
+             frames) when the vehicles are swapped with another sample's, removed, or moved \
+             away.\n\n",
+            self.samples.display(),
+            self.condition,
+            self.seeds
+                .iter()
+                .map(u64::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        let mut head = vec!["arm".to_string(), "subset".into(), "samples".into()];
+        head.extend(self.horizons.iter().map(|h| format!("JPE {h:.1}s")));
+        head.extend([
+            "JPE overall".into(),
+            format!("APE {last:.1}s"),
+            format!("FDE {last:.1}s"),
+        ]);
+        let kinds: Vec<Counterfactual> = self
+            .arms
+            .first()
+            .and_then(|a| a.subsets.first())
+            .map(|s| s.reliance.iter().map(|(c, _)| *c).collect())
+            .unwrap_or_default();
+        head.extend(kinds.iter().map(|c| format!("moved, {}", c.heading())));
+        s.push_str(&format!(
+            "| {} |\n|{}\n",
+            head.join(" | "),
+            " --- |".repeat(head.len())
+        ));
+        for arm in &self.arms {
+            for sub in &arm.subsets {
+                let mut row = vec![
+                    arm.label.clone(),
+                    sub.subset.name().into(),
+                    sub.samples.to_string(),
+                ];
+                row.extend(sub.jpe.iter().map(MeanSd::to_string));
+                row.extend([
+                    sub.jpe_overall.to_string(),
+                    sub.ape_last.to_string(),
+                    sub.fde_last.to_string(),
+                ]);
+                row.extend(
+                    sub.reliance
+                        .iter()
+                        .map(|(_, m)| format!("{:.2} ± {:.2}", m.mean, m.sd)),
+                );
+                s.push_str(&format!("| {} |\n", row.join(" | ")));
+            }
+        }
+        if !self.paired.is_empty() {
+            s.push_str(&format!(
+                "\n## Paired differences in JPE {last:.1}s against the baseline\n\nSeed-averaged \
+                 errors of the same test samples; 95 % intervals from {BOOTSTRAP_RESAMPLES} \
+                 bootstrap resamples of whole scenes; then the difference of each seed pair.\n\n\
+                 | arm | baseline | subset | samples (scenes) | arm (mm) | baseline (mm) | \
+                 difference (mm) [95 % CI] | relative [95 % CI] | per seed |\n\
+                 | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n"
+            ));
+            for p in &self.paired {
+                s.push_str(&format!(
+                    "| {} | {} | {} | {} ({}) | {:.1} | {:.1} | {:+.1} [{:+.1}, {:+.1}] | {:+.1} % [{:+.1}, {:+.1}] | {} |\n",
+                    p.arm,
+                    p.baseline,
+                    p.subset.name(),
+                    p.samples,
+                    p.scenes,
+                    p.arm_mm,
+                    p.baseline_mm,
+                    p.difference_mm,
+                    p.interval_mm[0],
+                    p.interval_mm[1],
+                    p.relative_pct,
+                    p.interval_pct[0],
+                    p.interval_pct[1],
+                    p.per_seed_pct
+                        .iter()
+                        .map(|v| format!("{v:+.1} %"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ));
+            }
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn arms_parse_with_and_without_label_and_config() {
+        let a = Arm::parse("ours=full:cfg/rel.toml").unwrap();
+        assert_eq!(a.label, "ours");
+        assert_eq!(a.variant, Variant::Full);
+        assert_eq!(a.config.as_deref(), Some(Path::new("cfg/rel.toml")));
+        let b = Arm::parse("tbiformer").unwrap();
+        assert_eq!((b.label.as_str(), b.config), ("tbiformer", None));
+        assert!(
+            Arm::parse("x=nothing")
+                .unwrap_err()
+                .contains("unknown variant")
+        );
+        assert!(Arm::parse("../x=full").is_err());
+    }
+
+    /// Records of `n` samples over 4 scenes whose JPE is `f(sample, seed)` metres at every
+    /// horizon.
+    fn records(n: usize, seed: u64, f: impl Fn(usize, u64) -> f64) -> SampleRecords {
+        use crate::reliance::CounterfactualSample;
+        use vehpose_data::subsets::SampleFlags;
+        SampleRecords {
+            horizons: vec![2, 10],
+            t_out: 10,
+            fps: 10.0,
+            counterfactuals: vec![Counterfactual::Swapped],
+            samples: (0..n)
+                .map(|i| {
+                    let e = f(i, seed);
+                    SampleRecord {
+                        index: i,
+                        scene: format!("scene-{}", i % 4),
+                        flags: SampleFlags {
+                            nearest_vehicle_m: i as f64,
+                            speed_change_mps: 0.0,
+                            near_vehicle: i < 5,
+                            speed_change: false,
+                        },
+                        errors: vec![[e, e, e]; 2],
+                        constant_velocity: vec![[1.0; 3]; 2],
+                        counterfactuals: vec![CounterfactualSample {
+                            errors: vec![[e, e, e]; 2],
+                            change: 0.001 * seed as f64,
+                            change_last: 0.0,
+                        }],
+                    }
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn paired_difference_of_an_arm_ten_percent_better_on_every_sample() {
+        let spec = CompareSpec {
+            samples: PathBuf::from("s"),
+            condition: Condition { np: 1, k: 1 },
+            seeds: vec![1, 2],
+            arms: vec![
+                Arm::parse("base=tbiformer").unwrap(),
+                Arm::parse("ours=full").unwrap(),
+            ],
+            overrides: SpecOverrides::default(),
+            batch_size: 8,
+        };
+        let base = |i: usize, seed: u64| 0.1 + 0.01 * i as f64 + 0.002 * seed as f64;
+        let recs = vec![
+            vec![records(20, 1, base), records(20, 2, base)],
+            vec![
+                records(20, 1, |i, s| 0.9 * base(i, s)),
+                records(20, 2, |i, s| 0.9 * base(i, s)),
+            ],
+        ];
+        let r = summarise(&spec, &recs).unwrap();
+        let all = r.paired.iter().find(|p| p.subset == Subset::All).unwrap();
+        assert_eq!((all.samples, all.scenes), (20, 4));
+        assert!((all.relative_pct + 10.0).abs() < 1e-9, "{all:?}");
+        for v in all.interval_pct.iter().chain(&all.per_seed_pct) {
+            assert!(
+                (v + 10.0).abs() < 1e-9,
+                "every resample is 10 % better: {all:?}"
+            );
+        }
+        assert!(all.interval_mm[0] <= all.difference_mm && all.difference_mm <= all.interval_mm[1]);
+        assert!(all.difference_mm < 0.0);
+        let near = r
+            .paired
+            .iter()
+            .find(|p| p.subset == Subset::NearVehicle)
+            .unwrap();
+        assert_eq!(near.samples, 5);
+        // Mean ± sd over the seeds: base JPE at the last horizon differs by 2 mm per seed.
+        let b = &r.arms[0].subsets[0];
+        assert!((b.jpe[1].sd - 2f64.sqrt()).abs() < 1e-9, "{:?}", b.jpe[1]);
+        assert_eq!(b.reliance[0].0, Counterfactual::Swapped);
+        assert!((b.reliance[0].1.mean - 1.5).abs() < 1e-9);
+        assert!(r.markdown().contains("-10.0 %"));
+        // Runs on other samples cannot be paired.
+        let mut bad = recs.clone();
+        bad[1][1] = records(19, 2, base);
+        assert!(summarise(&spec, &bad).is_err());
+    }
+
+    #[test]
+    fn mean_sd_is_the_sample_standard_deviation() {
+        let m = MeanSd::of(&[1.0, 2.0, 3.0]);
+        assert_eq!((m.mean, m.sd), (2.0, 1.0));
+        assert_eq!(MeanSd::of(&[5.0]).sd, 0.0);
+    }
+}
