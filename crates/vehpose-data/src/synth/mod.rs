@@ -36,9 +36,11 @@
 //! or through doors (35 %): sidewalk walkers (some pause at a shop window or look at the
 //! street, some turn around), idle groups of 2–4 (12 %) standing in a circle for 5–40 s
 //! before leaving together, and crossers ([`SynthConfig::crosser_fraction`]), who walk to a
-//! crosswalk (or, [`SynthConfig::jaywalk_prob`], to a mid-block point), stop at the curb
-//! facing the road, look for 0.4–1.5 s (the trunk turns towards the most urgent vehicle) and
-//! wait for a gap. *Gap acceptance:* of the nearest vehicle of each lane (those behind it are
+//! crosswalk (or, [`SynthConfig::jaywalk_prob`], to a mid-block point). Most of them (60 %)
+//! look 2.5 m before the curb: if no vehicle blocks the crossing then, they walk straight
+//! onto the road without stopping, as people do at a clear crossing; the others, and every
+//! crosser who finds the road blocked, stop at the curb facing the road, look for 0.4–1.5 s
+//! (the trunk turns towards the most urgent vehicle) and wait for a gap. *Gap acceptance:* of the nearest vehicle of each lane (those behind it are
 //! held up by it), one blocks if it would meet the pedestrian anywhere on the planned crossing
 //! or — in the lanes of the near half of the road — reach the crossing line within the
 //! pedestrian's critical gap (3–6 s); unless it is visibly stopping for them (yielding at
@@ -259,6 +261,9 @@ pub struct InteractionStats {
     pub hesitated: usize,
     /// Pedestrians who started a crossing.
     pub crossings: usize,
+    /// Of those, without stopping at the curb (the road looked clear on approach).
+    #[serde(default)]
+    pub rolling_crossings: usize,
     /// Of those, mid-block (not on a crosswalk).
     pub jaywalk_crossings: usize,
     /// Vehicles that slowed below 3 m/s to yield at a crosswalk.
@@ -286,6 +291,7 @@ impl InteractionStats {
         self.stepped_back += o.stepped_back;
         self.hesitated += o.hesitated;
         self.crossings += o.crossings;
+        self.rolling_crossings += o.rolling_crossings;
         self.jaywalk_crossings += o.jaywalk_crossings;
         self.yielding_vehicles += o.yielding_vehicles;
         self.courteous_vehicles += o.courteous_vehicles;
@@ -304,6 +310,7 @@ impl InteractionStats {
         self.stepped_back += n(e.stepped_back);
         self.hesitated += n(e.hesitated);
         self.crossings += n(e.crossed);
+        self.rolling_crossings += n(e.rolled);
         self.jaywalk_crossings += n(e.jaywalked);
     }
 }
@@ -333,10 +340,11 @@ impl fmt::Display for InteractionStats {
         )?;
         writeln!(
             f,
-            "crossings started: {} ({:.1} % of pedestrians), {} of them mid-block",
+            "crossings started: {} ({:.1} % of pedestrians), {} of them mid-block, {} without stopping at the curb (clear road)",
             self.crossings,
             pct(self.crossings),
-            self.jaywalk_crossings
+            self.jaywalk_crossings,
+            self.rolling_crossings
         )?;
         writeln!(
             f,

@@ -43,6 +43,11 @@ pub(crate) const MAX_WARMUP: f64 = 45.0;
 pub(crate) const DOOR_PROB: f64 = 0.35;
 /// Share of the pedestrians standing in idle groups.
 pub(crate) const GROUP_FRACTION: f64 = 0.12;
+/// Share of crossers who walk straight onto the road when it looks clear as they approach
+/// the curb, instead of stopping there to look (most people at a clear crossing do).
+pub(crate) const ROLLING_PROB: f64 = 0.6;
+/// How far before the curb point (m) a rolling crosser decides whether to stop.
+pub(crate) const ROLL_LOOK_M: f64 = 2.5;
 /// Most lanes a street has.
 pub(crate) const MAX_LANES: usize = 4;
 
@@ -132,6 +137,8 @@ pub(crate) struct Events {
     pub hesitated: bool,
     pub crossed: bool,
     pub jaywalked: bool,
+    /// Stepped onto the road without stopping at the curb: it looked clear on approach.
+    pub rolled: bool,
 }
 
 impl Events {
@@ -166,6 +173,9 @@ pub(crate) struct Ped {
     /// Inattentive at the first curb decision (accepts much shorter gaps and does not check
     /// the whole crossing).
     pub distracted: bool,
+    /// Crosses without stopping at the curb when the road looks clear [`ROLL_LOOK_M`] before
+    /// it (a crosser's trait, [`ROLLING_PROB`]); blocked, they stop and wait like the others.
+    pub rolling: bool,
     pub cross_factor: f64,
     pub look_phase: f64,
     pub step_backs: u8,
@@ -237,8 +247,9 @@ impl Ped {
         tasks: Vec<Task>,
         spawn_time: f64,
     ) -> Self {
-        let distracted =
-            matches!(kind, PedKind::Crosser | PedKind::Jaywalker) && rng.random_bool(0.2);
+        let crosser = matches!(kind, PedKind::Crosser | PedKind::Jaywalker);
+        let distracted = crosser && rng.random_bool(0.2);
+        let rolling = crosser && rng.random_bool(ROLLING_PROB);
         Ped {
             kind,
             body,
@@ -257,6 +268,7 @@ impl Ped {
             crit_gap: rng.random_range(3.0..6.0),
             reaction: rng.random_range(0.3..0.8),
             distracted,
+            rolling,
             cross_factor: rng.random_range(1.1..1.25),
             look_phase: rng.random_range(0.0..TAU),
             step_backs: 0,
@@ -454,6 +466,39 @@ impl Ped {
                         }
                         self.ti += 1;
                         continue;
+                    }
+                    // A rolling crosser's decision before the curb: clear → straight on.
+                    if arrive
+                        && self.rolling
+                        && dist < ROLL_LOOK_M
+                        && let Some(&Task::Curb { spot, arrived, .. }) = self.tasks.get(self.ti + 1)
+                        && arrived.is_nan()
+                    {
+                        self.rolling = false;
+                        let (blocked, _, _) = self.curb_check(c, &spot);
+                        if !blocked {
+                            if c.in_window {
+                                self.events.crossed = true;
+                                self.events.jaywalked = spot.cw.is_none();
+                                self.events.rolled = true;
+                            }
+                            self.cross_start.get_or_insert(t + dist / speed.max(0.3));
+                            self.distracted = false;
+                            self.tasks[self.ti] = Task::Walk {
+                                to,
+                                speed,
+                                arrive: false,
+                                exit,
+                            };
+                            self.tasks[self.ti + 1] = Task::Cross {
+                                spot,
+                                since: t + dist / speed.max(0.3),
+                                hurry: false,
+                                hesitating: false,
+                                clear_since: f64::NAN,
+                            };
+                            continue;
+                        }
                     }
                     let sp = if arrive {
                         speed * (dist / 0.8).clamp(0.15, 1.0)
