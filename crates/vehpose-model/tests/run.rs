@@ -19,8 +19,11 @@ use vehpose_model::{Error, Variant, evaluate, inference_device, training_device}
 
 const COND: Condition = Condition { np: 1, k: 1 };
 
-/// The backend's random generator (weights, dropout) is one per process; tests that train
-/// take turns so that a run's draws are its own.
+/// One test's tensor work at a time in this process. The backend's random generator
+/// (weights, dropout) is one per process, and its arithmetic is exact to the last bit only
+/// when nothing else computes beside it: an evaluation in a parallel test made two runs of
+/// the same seed differ from epoch 2 (CI, December 2026). Every test holds this for its
+/// whole body; they take a few seconds in all.
 fn backend_lock() -> std::sync::MutexGuard<'static, ()> {
     static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
     LOCK.lock().unwrap_or_else(|e| e.into_inner())
@@ -71,8 +74,9 @@ fn spec(variant: Variant, epochs: usize, seed: u64) -> RunSpec {
     spec
 }
 
+/// Creates and trains a run to its end, stopping after each of `stops` epochs first (the
+/// caller holds [`backend_lock`]).
 fn run_to_end(dir: &Path, spec: &RunSpec, stops: &[usize]) -> Vec<EpochRecord> {
-    let _turn = backend_lock();
     create_run(dir, spec, false).unwrap();
     for &s in stops {
         let out = train_run(
@@ -130,6 +134,7 @@ fn same_weights(a: &Path, b: &Path) -> bool {
 
 #[test]
 fn same_seed_same_metrics_and_resume_equals_uninterrupted() {
+    let _turn = backend_lock();
     let tmp = tempfile::tempdir().unwrap();
     let s = spec(Variant::Full, 3, 11);
     let a = run_to_end(&tmp.path().join("a"), &s, &[]);
@@ -163,6 +168,7 @@ fn same_seed_same_metrics_and_resume_equals_uninterrupted() {
 
 #[test]
 fn a_run_folder_holds_config_checkpoint_best_and_log() {
+    let _turn = backend_lock();
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
     let h = run_to_end(&dir, &spec(Variant::Tbiformer, 2, 1), &[]);
@@ -190,7 +196,6 @@ fn a_run_folder_holds_config_checkpoint_best_and_log() {
     // A second run into the same folder is refused.
     assert!(create_run(&dir, &spec(Variant::Tbiformer, 2, 1), false).is_err());
     // Training a finished run again does nothing.
-    let _turn = backend_lock();
     let again = train_run(
         &dir,
         &training_device(),
@@ -204,10 +209,10 @@ fn a_run_folder_holds_config_checkpoint_best_and_log() {
 
 #[test]
 fn a_nan_loss_stops_the_run_and_keeps_the_last_checkpoint() {
+    let _turn = backend_lock();
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
     let mut s = spec(Variant::Full, 3, 2);
-    let _turn = backend_lock();
     create_run(&dir, &s, false).unwrap();
     train_run(
         &dir,
@@ -246,13 +251,11 @@ fn a_nan_loss_stops_the_run_and_keeps_the_last_checkpoint() {
 
 #[test]
 fn evaluation_reports_model_and_baselines_on_the_same_samples() {
+    let _turn = backend_lock();
     let set = SampleSet::open(samples(), COND, Split::Test).unwrap();
     assert!(set.len() > 4);
     let cfg = spec(Variant::Full, 1, 0).model;
-    let model = {
-        let _turn = backend_lock();
-        cfg.init(&inference_device())
-    };
+    let model = cfg.init(&inference_device());
     let idx: Vec<usize> = (0..set.len()).collect();
     let ev = evaluate(&model, &set, &idx, &[2, 6, 10], 7, &inference_device()).unwrap();
     assert_eq!(ev.samples, set.len());
@@ -272,6 +275,7 @@ fn evaluation_reports_model_and_baselines_on_the_same_samples() {
 
 #[test]
 fn a_config_file_sets_model_and_training_fields_and_bad_ones_are_named() {
+    let _turn = backend_lock();
     let tmp = tempfile::tempdir().unwrap();
     let path = tmp.path().join("c.toml");
     std::fs::write(
@@ -343,6 +347,7 @@ fn spec_from(text: &str, variant: Variant, dir: &Path) -> RunSpec {
 
 #[test]
 fn input_standardisation_is_fitted_saved_with_the_run_and_restored() {
+    let _turn = backend_lock();
     let tmp = tempfile::tempdir().unwrap();
     let text = "[model]\nstandardize = true\nvehicle_input = \"relative\"\nframe = \"facing\"\n";
     let s = spec_from(text, Variant::Full, tmp.path());
@@ -359,17 +364,14 @@ fn input_standardisation_is_fitted_saved_with_the_run_and_restored() {
     // Fitting is deterministic.
     assert_eq!(spec_from(text, Variant::Full, tmp.path()).model, s.model);
     let dir = tmp.path().join("run");
-    {
-        let _turn = backend_lock();
-        create_run(&dir, &s, false).unwrap();
-        train_run(
-            &dir,
-            &training_device(),
-            &SessionOptions::default(),
-            &mut Silent,
-        )
-        .unwrap();
-    }
+    create_run(&dir, &s, false).unwrap();
+    train_run(
+        &dir,
+        &training_device(),
+        &SessionOptions::default(),
+        &mut Silent,
+    )
+    .unwrap();
     assert_eq!(
         RunSpec::load(&dir).unwrap().model.input_scale,
         Some(scale.clone())
@@ -403,24 +405,19 @@ fn input_standardisation_is_fitted_saved_with_the_run_and_restored() {
 
 #[test]
 fn reliance_is_zero_for_tbiformer_and_not_for_a_network_that_reads_its_vehicles() {
+    let _turn = backend_lock();
     use vehpose_model::reliance::{Counterfactual, evaluate_reliance};
     let set = SampleSet::open(samples(), COND, Split::Test).unwrap();
     let idx: Vec<usize> = (0..set.len()).collect();
     let device = inference_device();
     let tmp = tempfile::tempdir().unwrap();
     let relative = "[model]\nvehicle_input = \"relative\"\n";
-    let (tbi, full) = {
-        // Initial weights draw from the backend's one generator: not while another test trains.
-        let _turn = backend_lock();
-        (
-            spec_from(relative, Variant::Tbiformer, tmp.path())
-                .model
-                .init(&device),
-            spec_from(relative, Variant::Full, tmp.path())
-                .model
-                .init(&device),
-        )
-    };
+    let tbi = spec_from(relative, Variant::Tbiformer, tmp.path())
+        .model
+        .init(&device);
+    let full = spec_from(relative, Variant::Full, tmp.path())
+        .model
+        .init(&device);
     let rt = evaluate_reliance(&tbi, &set, &idx, &[2, 6, 10], 16, &device).unwrap();
     let rf = evaluate_reliance(&full, &set, &idx, &[2, 6, 10], 16, &device).unwrap();
     assert_eq!(rt.counterfactuals, Counterfactual::ALL.to_vec());
@@ -449,6 +446,7 @@ fn reliance_is_zero_for_tbiformer_and_not_for_a_network_that_reads_its_vehicles(
 
 #[test]
 fn swapped_vehicles_keep_where_they_were_relative_to_their_pedestrians() {
+    let _turn = backend_lock();
     use vehpose_model::reliance::{Counterfactual, counterfactual};
     use vehpose_model::train::SplitWindows;
     let set = SampleSet::open(samples(), COND, Split::Test).unwrap();
