@@ -174,11 +174,11 @@ impl SampleInputs {
     ) -> Self {
         let (p_n, t_in, kernel) = (raw.persons, cfg.t_in, cfg.kernel);
         let turned = |src: &[f32]| -> Vec<f64> {
-            let mut v = src.to_vec();
+            let mut v: Vec<f64> = src.iter().map(|&x| f64::from(x)).collect();
             if yaw != 0.0 {
                 rotate_z(&mut v, -yaw);
             }
-            v.into_iter().map(f64::from).collect()
+            v
         };
         let mut out = SampleInputs {
             coef: Vec::with_capacity(p_n),
@@ -220,6 +220,7 @@ impl SampleInputs {
                 VehicleInput::Relative => (0..t_in * 3)
                     .map(|i| traj[i] - mean_root[i / 3][i % 3])
                     .collect(),
+                VehicleInput::Approach => approach_rows(traj, &mean_root, 3 * cfg.t_out),
             }
         };
         for k in 0..k_n {
@@ -253,6 +254,41 @@ impl SampleInputs {
         }
         out
     }
+}
+
+/// The approach features ([`VehicleInput::Approach`]) of a `[T_in, 3]` trajectory against
+/// the group's mean root `reference`: per frame the relative position (3), the relative
+/// velocity per frame (3; the first frame takes the second's), and horizontally, at
+/// constant velocities, the time of closest approach in frames (clamped to
+/// `0..=horizon`), the distance then, and the closing speed (m per frame).
+fn approach_rows(traj: &[f64], reference: &[[f64; 3]], horizon: usize) -> Vec<f64> {
+    let t_in = reference.len();
+    let rel = |t: usize| -> [f64; 3] { std::array::from_fn(|a| traj[t * 3 + a] - reference[t][a]) };
+    let mut out = Vec::with_capacity(t_in * 9);
+    for t in 0..t_in {
+        let d = rel(t);
+        let (a, b) = if t == 0 {
+            (0, 1.min(t_in - 1))
+        } else {
+            (t - 1, t)
+        };
+        let (da, db) = (rel(a), rel(b));
+        let w: [f64; 3] = std::array::from_fn(|k| db[k] - da[k]);
+        let dw = d[0] * w[0] + d[1] * w[1];
+        let ww = w[0] * w[0] + w[1] * w[1];
+        let tca = if ww > 1e-12 {
+            (-dw / ww).clamp(0.0, horizon as f64)
+        } else {
+            0.0
+        };
+        let dca = (d[0] + w[0] * tca).hypot(d[1] + w[1] * tca);
+        let dist = d[0].hypot(d[1]);
+        let closing = if dist > 1e-9 { -dw / dist } else { 0.0 };
+        out.extend(d);
+        out.extend(w);
+        out.extend([tca, dca, closing]);
+    }
+    out
 }
 
 /// Whether `cfg`'s network sees the vehicles (and how): `(K seen, vehicle branch, centers)`.
@@ -342,10 +378,14 @@ impl Batch {
         let starts = window_starts(t_in, kernel, l_n);
         // Vehicle feature windows: `kernel` coefficients from coefficient `l` (paper), or
         // the `kernel + 1` frames of TRPE window `l` (relative).
-        let (veh_starts, veh_width): (Vec<usize>, usize) = match cfg.vehicle_input {
-            VehicleInput::Paper => ((0..l_n).collect(), kernel),
-            VehicleInput::Relative => (starts.clone(), kernel + 1),
+        let veh_starts: Vec<usize> = match cfg.vehicle_input {
+            VehicleInput::Paper => (0..l_n).collect(),
+            VehicleInput::Relative | VehicleInput::Approach => starts.clone(),
         };
+        let (veh_width, veh_ch) = (
+            cfg.vehicle_input.window_rows(kernel),
+            cfg.vehicle_input.channels(),
+        );
         let coef_starts: Vec<usize> = (0..l_n).collect();
         let tpe: Vec<Vec<f32>> = (0..l_n).map(|l| temporal(l, d)).collect();
         let zero = vec![0.0f32; d];
@@ -384,14 +424,13 @@ impl Batch {
         } else {
             0
         });
-        // Vehicle feature rows, scaled in place: row `r` of the paper form is coefficient
-        // `r`; the relative form has one scale for every frame.
+        // Vehicle feature rows, scaled in place by their channels' scales.
         let scale_vehicle_rows = |rows: &mut [f64]| {
             if let Some(sc) = scale {
-                let paper = cfg.vehicle_input == VehicleInput::Paper;
-                for (r, xyz) in rows.chunks_exact_mut(3).enumerate() {
-                    for (a, v) in xyz.iter_mut().enumerate() {
-                        *v *= sc.vehicle_factor(if paper { r } else { 0 }, a);
+                for (r, row) in rows.chunks_exact_mut(veh_ch).enumerate() {
+                    for (c, v) in row.iter_mut().enumerate() {
+                        let (k, a) = cfg.vehicle_input.scale_slot(r, c);
+                        *v *= sc.vehicle_factor(k, a);
                     }
                 }
             }
@@ -459,7 +498,7 @@ impl Batch {
                 if branch {
                     for rows in inputs.groups[k].iter_mut() {
                         scale_vehicle_rows(rows);
-                        push_windows(rows, 3, veh_width, &veh_starts, &mut veh_windows);
+                        push_windows(rows, veh_ch, veh_width, &veh_starts, &mut veh_windows);
                     }
                     let code = ie(veh_id);
                     for g in 0..g_n {
@@ -472,7 +511,7 @@ impl Batch {
                 if centers {
                     let rows = &mut inputs.center_rows[k];
                     scale_vehicle_rows(rows);
-                    push_windows(rows, 3, veh_width, &veh_starts, &mut center_windows);
+                    push_windows(rows, veh_ch, veh_width, &veh_starts, &mut center_windows);
                     let code = ie(veh_id);
                     for (l, tp) in tpe.iter().enumerate() {
                         let tok = (s * k_n + k) * l_n + l;
@@ -666,5 +705,37 @@ mod tests {
         }
         assert!(b.cross_rel.is_some());
         assert_eq!(b.cross_rel.unwrap().segments, vec![(1, g_n * l_n)]);
+    }
+
+    #[test]
+    fn approach_features_of_an_oncoming_and_a_standing_vehicle() {
+        let reference = vec![[0.0; 3]; 4];
+        // Straight at the pedestrian along x, from 10 m at 1 m per frame: closest approach
+        // (0 m) in 10 − t frames, closing at 1 m per frame.
+        let oncoming: Vec<f64> = (0..4).flat_map(|t| [10.0 - t as f64, 0.0, 0.5]).collect();
+        let f = approach_rows(&oncoming, &reference, 30);
+        assert_eq!(f.len(), 4 * 9);
+        for t in 0..4 {
+            let row = &f[t * 9..][..9];
+            assert_eq!(&row[..3], &[10.0 - t as f64, 0.0, 0.5]);
+            assert_eq!(&row[3..6], &[-1.0, 0.0, 0.0], "frame {t}");
+            assert!(
+                (row[6] - (10.0 - t as f64)).abs() < 1e-12,
+                "tca at {t}: {}",
+                row[6]
+            );
+            assert!(row[7].abs() < 1e-12 && (row[8] - 1.0).abs() < 1e-12);
+        }
+        // Beyond the horizon the time is clamped and the distance taken there.
+        let g = approach_rows(&oncoming, &reference, 5);
+        assert_eq!((g[6], g[7]), (5.0, 5.0));
+        // A standing vehicle 3 m aside: no approach, the distance now, no closing.
+        let standing: Vec<f64> = (0..4).flat_map(|_| [0.0, 3.0, 0.0]).collect();
+        let h = approach_rows(&standing, &reference, 30);
+        assert_eq!(&h[27..36], &[0.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 3.0, 0.0]);
+        // Moving away: closest approach now, closing speed negative.
+        let away: Vec<f64> = (0..4).flat_map(|t| [2.0 + t as f64, 0.0, 0.0]).collect();
+        let a = approach_rows(&away, &reference, 30);
+        assert_eq!((a[9 + 6], a[9 + 7], a[9 + 8]), (0.0, 3.0, -1.0));
     }
 }

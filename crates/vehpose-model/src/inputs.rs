@@ -47,14 +47,57 @@ pub enum VehicleInput {
     /// measures, `3·(kernel + 1)` features): where the vehicle is relative to the
     /// pedestrians, and from the differences how it moves relative to them.
     Relative,
+    /// [`VehicleInput::Relative`]'s positions and, at every frame, the relative velocity
+    /// (per frame) and, at constant velocities, the time (frames, within `3·T_out`) and
+    /// distance of the horizontal closest approach and the closing speed
+    /// (`9·(kernel + 1)` features). A crossing pedestrian's decision is a gap: the time until
+    /// a vehicle arrives, a ratio of distance and speed that a small network learns slowly
+    /// from positions alone. Measured on the demo's busy-street scenes (one seed, 2
+    /// front/back groups): JPE at 1.0 s 224 mm against 193 mm with `relative` and 4 groups,
+    /// so it is not the demo's choice.
+    Approach,
 }
 
 impl VehicleInput {
+    /// Values per row of the feature sequence: xyz per DCT coefficient (paper) or per frame
+    /// (relative); 9 per frame (approach).
+    pub fn channels(self) -> usize {
+        match self {
+            VehicleInput::Paper | VehicleInput::Relative => 3,
+            VehicleInput::Approach => 9,
+        }
+    }
+
+    /// Rows of the feature sequence one token spans: `kernel` coefficients, or the
+    /// `kernel + 1` frames of a TRPE window.
+    pub fn window_rows(self, kernel: usize) -> usize {
+        match self {
+            VehicleInput::Paper => kernel,
+            VehicleInput::Relative | VehicleInput::Approach => kernel + 1,
+        }
+    }
+
     /// Features per vehicle token for sub-sequences of `kernel`.
     pub fn features(self, kernel: usize) -> usize {
+        self.channels() * self.window_rows(kernel)
+    }
+
+    /// Rows of [`InputScale::vehicle`]: one per DCT coefficient (paper), one for the
+    /// positions (relative), one per group of 3 channels (approach).
+    pub fn scale_rows(self, n_in: usize) -> usize {
         match self {
-            VehicleInput::Paper => 3 * kernel,
-            VehicleInput::Relative => 3 * (kernel + 1),
+            VehicleInput::Paper => n_in,
+            VehicleInput::Relative => 1,
+            VehicleInput::Approach => 3,
+        }
+    }
+
+    /// The scale row and axis of channel `c` of sequence row `r`.
+    pub fn scale_slot(self, r: usize, c: usize) -> (usize, usize) {
+        match self {
+            VehicleInput::Paper => (r, c),
+            VehicleInput::Relative => (0, c),
+            VehicleInput::Approach => (c / 3, c % 3),
         }
     }
 }
@@ -69,8 +112,9 @@ pub struct InputScale {
     pub pedestrian: Vec<[f64; 3]>,
     /// RMS of the last observed displacements (the decoder's query input) per axis.
     pub query: [f64; 3],
-    /// RMS of the vehicle features per row and axis: `[n_in][3]` (paper form, per DCT
-    /// coefficient) or `[1][3]` (relative positions).
+    /// RMS of the vehicle features per scale row and axis ([`VehicleInput::scale_rows`]):
+    /// `[n_in][3]` (paper form, per DCT coefficient), `[1][3]` (relative positions),
+    /// `[3][3]` (approach: positions, velocities, closest approach).
     pub vehicle: Vec<[f64; 3]>,
 }
 
@@ -93,18 +137,14 @@ impl InputScale {
         inv(self.query[a])
     }
 
-    /// Multiplier of vehicle feature row `k` (paper: the coefficient; relative: 0), axis `a`.
+    /// Multiplier of vehicle scale row `k`, axis `a` ([`VehicleInput::scale_slot`]).
     pub fn vehicle_factor(&self, k: usize, a: usize) -> f64 {
-        let row = self.vehicle.get(k).or(self.vehicle.last());
-        row.map_or(1.0, |r| inv(r[a]))
+        self.vehicle.get(k).map_or(1.0, |r| inv(r[a]))
     }
 
     /// Checks the shape against a network with `n_in` kept coefficients and `input`.
     pub fn validate(&self, n_in: usize, input: VehicleInput) -> Result<(), String> {
-        let rows = match input {
-            VehicleInput::Paper => n_in,
-            VehicleInput::Relative => 1,
-        };
+        let rows = input.scale_rows(n_in);
         if self.pedestrian.len() != n_in || self.vehicle.len() != rows {
             return Err(format!(
                 "input_scale has {} pedestrian and {} vehicle rows, the network needs {n_in} and {rows}",
@@ -131,6 +171,7 @@ impl InputScale {
 /// [`InputScale`].
 #[derive(Debug, Clone)]
 pub struct InputScaleFit {
+    input: VehicleInput,
     ped: Vec<[f64; 3]>,
     ped_n: f64,
     query: [f64; 3],
@@ -142,11 +183,9 @@ pub struct InputScaleFit {
 impl InputScaleFit {
     /// An empty fit for `n_in` coefficients and the vehicle input form.
     pub fn new(n_in: usize, input: VehicleInput) -> Self {
-        let rows = match input {
-            VehicleInput::Paper => n_in,
-            VehicleInput::Relative => 1,
-        };
+        let rows = input.scale_rows(n_in);
         Self {
+            input,
             ped: vec![[0.0; 3]; n_in],
             ped_n: 0.0,
             query: [0.0; 3],
@@ -178,16 +217,18 @@ impl InputScaleFit {
         }
     }
 
-    /// Adds a vehicle feature sequence `[rows, 3]` (paper: coefficients; relative: frames,
-    /// all pooled into one row).
+    /// Adds a vehicle feature sequence `[rows, channels]` (paper: coefficients; relative
+    /// and approach: frames, pooled).
     pub fn add_vehicle(&mut self, seq: &[f64]) {
-        let pooled = self.veh.len() == 1;
-        for (r, xyz) in seq.chunks_exact(3).enumerate() {
-            let row = if pooled { 0 } else { r };
-            for (s, v) in self.veh[row].iter_mut().zip(xyz) {
-                *s += v * v;
+        let ch = self.input.channels();
+        for (r, row) in seq.chunks_exact(ch).enumerate() {
+            for (c, v) in row.iter().enumerate() {
+                let (k, a) = self.input.scale_slot(r, c);
+                self.veh[k][a] += v * v;
+                if a == 0 {
+                    self.veh_n[k] += 1.0;
+                }
             }
-            self.veh_n[row] += 1.0;
         }
     }
 
@@ -245,12 +286,12 @@ pub fn facing_yaw(poses: &[f32], persons: usize, t_in: usize) -> f64 {
 }
 
 /// Rotates every `[x, y, z]` of `values` about z by `angle` (radians), in place.
-pub fn rotate_z(values: &mut [f32], angle: f64) {
+pub fn rotate_z(values: &mut [f64], angle: f64) {
     let (s, c) = angle.sin_cos();
     for xyz in values.chunks_exact_mut(3) {
-        let (x, y) = (xyz[0] as f64, xyz[1] as f64);
-        xyz[0] = (c * x - s * y) as f32;
-        xyz[1] = (s * x + c * y) as f32;
+        let (x, y) = (xyz[0], xyz[1]);
+        xyz[0] = c * x - s * y;
+        xyz[1] = s * x + c * y;
     }
 }
 
@@ -304,8 +345,9 @@ mod tests {
 
     #[test]
     fn rotating_by_minus_the_facing_makes_it_face_x() {
-        let mut p = body(1.2);
+        let mut p: Vec<f64> = body(1.2).into_iter().map(f64::from).collect();
         rotate_z(&mut p, -1.2);
+        let p: Vec<f32> = p.into_iter().map(|v| v as f32).collect();
         assert!(facing_yaw(&p, 1, 1).abs() < 1e-5);
     }
 

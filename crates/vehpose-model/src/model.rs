@@ -508,8 +508,9 @@ impl VehPoseModel {
     }
 }
 
-/// MPJPE on displacements: mean over samples, persons, frames and joints of
-/// `‖ŷ − y‖₂` (`[B, P, T, 45]` inputs), the paper's training objective.
+/// MPJPE: mean over samples, persons, frames and joints of `‖ŷ − y‖₂` (`[B, P, T, 45]`
+/// inputs). On the displacements it is the paper's training objective; `train.loss =
+/// "positions"` applies it to the positions.
 pub fn mpjpe_displacement_loss(pred: Tensor<4>, target: Tensor<4>) -> Tensor<1> {
     let [b, p, t, _] = pred.dims();
     let diff: Tensor<5> = (pred - target).reshape([b, p, t, NUM_JOINTS, 3]);

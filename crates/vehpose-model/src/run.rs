@@ -238,7 +238,8 @@ pub fn fit_input_scale(model: &ModelConfig, set: &SampleSet) -> Result<InputScal
 pub struct EpochRecord {
     /// 1-based epoch.
     pub epoch: usize,
-    /// Mean training loss (MPJPE of the displacements, metres) over the epoch's samples.
+    /// Mean training loss (MPJPE of the displacements, or of the positions with
+    /// `train.loss = "positions"`; metres) over the epoch's samples.
     pub train_loss: f64,
     /// The same on the validation samples.
     pub validation_loss: f64,
@@ -552,7 +553,12 @@ pub fn train_run(
                 &mut IdentityRule::Random(&mut rng),
                 device,
             );
-            let (m, loss) = trainer.step(model, &batch);
+            trainer.lr = tc.lr_schedule.rate(
+                tc.learning_rate,
+                ((epoch - 1) * batches.len() + b) as f64
+                    / (tc.epochs * batches.len()).saturating_sub(1).max(1) as f64,
+            );
+            let (m, loss) = trainer.step_on(model, &batch, tc.loss);
             model = m;
             if !loss.is_finite() {
                 let last_good = if state.epoch == 0 {

@@ -36,6 +36,51 @@ pub struct TrainConfig {
     pub max_validation: Option<usize>,
     /// Batch size of validation and evaluation (no gradients, so it can be larger).
     pub eval_batch_size: usize,
+    /// How the learning rate changes over the run (paper: constant).
+    pub lr_schedule: LrSchedule,
+    /// What the loss compares (paper: the displacements).
+    pub loss: LossTarget,
+}
+
+/// The learning rate over a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LrSchedule {
+    /// `learning_rate` throughout (the paper).
+    #[default]
+    Constant,
+    /// Half a cosine from `learning_rate` at the first batch down to 5 % of it at the last
+    /// batch of the last epoch: a short schedule ends settled instead of oscillating.
+    Cosine,
+}
+
+/// Final fraction of the learning rate of [`LrSchedule::Cosine`].
+const COSINE_FLOOR: f64 = 0.05;
+
+impl LrSchedule {
+    /// The learning rate at `progress` ∈ [0, 1] of the run.
+    pub fn rate(self, base: f64, progress: f64) -> f64 {
+        match self {
+            LrSchedule::Constant => base,
+            LrSchedule::Cosine => {
+                let c = 0.5 * (1.0 + (std::f64::consts::PI * progress.clamp(0.0, 1.0)).cos());
+                base * (COSINE_FLOOR + (1.0 - COSINE_FLOOR) * c)
+            }
+        }
+    }
+}
+
+/// What the training loss compares (both MPJPE: mean over joints and frames of the L2
+/// norm).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LossTarget {
+    /// The predicted against the true future displacements (the paper, §3.5).
+    #[default]
+    Displacements,
+    /// The predicted against the true future positions, which the metrics score: an error
+    /// early in the forecast counts at every later frame, as it does in JPE and FDE.
+    Positions,
 }
 
 impl Default for TrainConfig {
@@ -50,6 +95,8 @@ impl Default for TrainConfig {
             max_batches: None,
             max_validation: None,
             eval_batch_size: 64,
+            lr_schedule: LrSchedule::Constant,
+            loss: LossTarget::Displacements,
         }
     }
 }
@@ -92,15 +139,37 @@ impl Trainer {
         }
     }
 
-    /// Forward, backward and update on a batch with targets; returns the loss before the step.
-    /// A non-finite loss is returned without updating the model (the caller stops the run).
+    /// Forward, backward and update on a batch with targets, the loss on the displacements
+    /// (the paper's); returns the loss before the step. A non-finite loss is returned
+    /// without updating the model (the caller stops the run).
     pub fn step(&mut self, model: VehPoseModel, batch: &Batch) -> (VehPoseModel, f32) {
-        let target = batch
-            .target_displacements
-            .clone()
-            .expect("training batch needs the future");
+        self.step_on(model, batch, LossTarget::Displacements)
+    }
+
+    /// [`Trainer::step`] with the loss on `target`.
+    pub fn step_on(
+        &mut self,
+        model: VehPoseModel,
+        batch: &Batch,
+        target: LossTarget,
+    ) -> (VehPoseModel, f32) {
         let pred = model.forward(batch);
-        let loss = mpjpe_displacement_loss(pred.displacements, target);
+        let loss = match target {
+            LossTarget::Displacements => mpjpe_displacement_loss(
+                pred.displacements,
+                batch
+                    .target_displacements
+                    .clone()
+                    .expect("training batch needs the future"),
+            ),
+            LossTarget::Positions => mpjpe_displacement_loss(
+                pred.positions,
+                batch
+                    .target_positions
+                    .clone()
+                    .expect("training batch needs the future"),
+            ),
+        };
         let value = loss.clone().into_scalar::<f32>();
         if !value.is_finite() {
             return (model, value);
@@ -268,5 +337,21 @@ mod tests {
         assert!(bad.validate().is_err());
         let bad = TrainConfig { batch_size: 0, ..c };
         assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn cosine_schedule_starts_at_the_rate_ends_at_its_floor_and_only_falls() {
+        let base = 1e-3;
+        assert_eq!(LrSchedule::Constant.rate(base, 0.7), base);
+        let r = |p: f64| LrSchedule::Cosine.rate(base, p);
+        assert!((r(0.0) - base).abs() < 1e-15);
+        assert!((r(1.0) - COSINE_FLOOR * base).abs() < 1e-15);
+        assert!((r(0.5) - 0.5 * (1.0 + COSINE_FLOOR) * base).abs() < 1e-15);
+        let steps: Vec<f64> = (0..=20).map(|i| r(i as f64 / 20.0)).collect();
+        assert!(steps.windows(2).all(|w| w[1] < w[0]));
+        // Out-of-range progress is clamped.
+        assert_eq!((r(-1.0), r(2.0)), (r(0.0), r(1.0)));
+        assert_eq!(TrainConfig::default().lr_schedule, LrSchedule::Constant);
+        assert_eq!(TrainConfig::default().loss, LossTarget::Displacements);
     }
 }

@@ -394,11 +394,11 @@ fn in_the_facing_frame_forecasts_turn_with_the_sample() {
         };
         let a: Vec<f32> = outputs(&cfg, &model, &d, &device)
             .to_data()
-            .to_vec()
+            .try_to_vec()
             .unwrap();
         let b: Vec<f32> = outputs(&cfg, &model, &t, &device)
             .to_data()
-            .to_vec()
+            .try_to_vec()
             .unwrap();
         let err = turned(&a, angle)
             .iter()
@@ -496,8 +496,8 @@ fn standardisation_divides_each_channel_by_its_scale() {
         eval_batch(&base, &d, &device),
         eval_batch(&scaled, &d, &device),
     );
-    let v = |t: &Tensor<4>| t.to_data().to_vec::<f32>().unwrap();
-    let v3 = |t: &Tensor<3>| t.to_data().to_vec::<f32>().unwrap();
+    let v = |t: &Tensor<4>| t.to_data().try_to_vec::<f32>().unwrap();
+    let v3 = |t: &Tensor<3>| t.to_data().try_to_vec::<f32>().unwrap();
     for (x, y) in v(&a.part_windows).iter().zip(v(&b.part_windows)) {
         assert!((x / 2.0 - y).abs() < 1e-6);
     }
@@ -615,4 +615,39 @@ fn summaries_and_parameter_counts() {
     let count = |v| ModelConfig::paper(v).init(&Device::flex()).num_params();
     assert!(count(Variant::Full) > count(Variant::Tbiformer));
     assert_eq!(count(Variant::Full), count(Variant::NoTrpe) + 8 * 10 * 16);
+}
+
+#[test]
+fn the_position_loss_scores_the_forecast_positions_and_training_lowers_it() {
+    use vehpose_model::mpjpe_displacement_loss;
+    use vehpose_model::train::LossTarget;
+    let _turn = backend_lock();
+    let device = Device::flex().autodiff();
+    // No dropout: the step's forward is the one computed here.
+    let cfg = ModelConfig {
+        dropout: 0.0,
+        ..tiny(Variant::Full)
+    };
+    let d = synth(&cfg, 4, 2, 2, 21);
+    let batch = Batch::prepare::<ChaCha8Rng>(&cfg, &d.raw(), &mut IdentityRule::Ordered, &device);
+    let model = cfg.init(&device);
+    let loss_of = |m: &vehpose_model::VehPoseModel| {
+        let pred = m.forward(&batch);
+        let pos = mpjpe_displacement_loss(pred.positions, batch.target_positions.clone().unwrap());
+        let disp = mpjpe_displacement_loss(
+            pred.displacements,
+            batch.target_displacements.clone().unwrap(),
+        );
+        (pos.into_scalar::<f32>(), disp.into_scalar::<f32>())
+    };
+    let (pos0, disp0) = loss_of(&model);
+    assert!((pos0 - disp0).abs() > 1e-4 * disp0, "{pos0} vs {disp0}");
+    let mut trainer = Trainer::new(1e-3);
+    let (mut model, got) = trainer.step_on(model, &batch, LossTarget::Positions);
+    assert!((got - pos0).abs() <= 1e-5 * pos0, "{got} vs {pos0}");
+    for _ in 0..20 {
+        model = trainer.step_on(model, &batch, LossTarget::Positions).0;
+    }
+    let (pos1, _) = loss_of(&model);
+    assert!(pos1 < 0.8 * pos0, "{pos1} vs {pos0}");
 }

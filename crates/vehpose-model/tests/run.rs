@@ -11,10 +11,12 @@ use vehpose_data::samples::{Condition, SampleSet};
 use vehpose_data::scene::Split;
 use vehpose_data::segment::{Protocol, SegmentConfig, SegmentSetOptions, segment_set};
 use vehpose_data::synth::{SynthConfig, generate_set};
+use vehpose_model::inputs::VehicleInput;
 use vehpose_model::run::{
     EpochRecord, Preset, RunSpec, SessionOptions, Silent, SpecOverrides, create_run,
     load_run_model, train_run,
 };
+use vehpose_model::train::{LossTarget, LrSchedule};
 use vehpose_model::{Error, Variant, evaluate, inference_device, training_device};
 
 const COND: Condition = Condition { np: 1, k: 1 };
@@ -136,7 +138,9 @@ fn same_weights(a: &Path, b: &Path) -> bool {
 fn same_seed_same_metrics_and_resume_equals_uninterrupted() {
     let _turn = backend_lock();
     let tmp = tempfile::tempdir().unwrap();
-    let s = spec(Variant::Full, 3, 11);
+    // The learning rate follows a schedule over the whole run: resuming must find its place.
+    let mut s = spec(Variant::Full, 3, 11);
+    s.train.lr_schedule = LrSchedule::Cosine;
     let a = run_to_end(&tmp.path().join("a"), &s, &[]);
     let b = run_to_end(&tmp.path().join("b"), &s, &[]);
     assert_eq!(a.len(), 3);
@@ -280,7 +284,7 @@ fn a_config_file_sets_model_and_training_fields_and_bad_ones_are_named() {
     let path = tmp.path().join("c.toml");
     std::fs::write(
         &path,
-        "preset = \"small\"\n[model]\nd_model = 32\nheads = 4\n[train]\nepochs = 3\nlearning_rate = 1e-4\n",
+        "preset = \"small\"\n[model]\nd_model = 32\nheads = 4\nvehicle_input = \"approach\"\n[train]\nepochs = 3\nlearning_rate = 1e-4\nlr_schedule = \"cosine\"\nloss = \"positions\"\n",
     )
     .unwrap();
     let s = RunSpec::resolve(
@@ -294,6 +298,14 @@ fn a_config_file_sets_model_and_training_fields_and_bad_ones_are_named() {
     assert_eq!((s.model.d_model, s.model.heads, s.model.d_ff), (32, 4, 256));
     assert_eq!((s.train.epochs, s.train.learning_rate), (3, 1e-4));
     assert_eq!(
+        (s.train.lr_schedule, s.train.loss, s.model.vehicle_input),
+        (
+            LrSchedule::Cosine,
+            LossTarget::Positions,
+            VehicleInput::Approach
+        )
+    );
+    assert_eq!(
         (s.model.t_in, s.model.t_out),
         (20, 10),
         "lengths from the protocol"
@@ -304,6 +316,8 @@ fn a_config_file_sets_model_and_training_fields_and_bad_ones_are_named() {
         ("[model]\nt_in = 50\n", "t_in"),
         ("[train]\nlearning_rate = -1.0\n", "learning_rate"),
         ("preset = \"huge\"\n", "huge"),
+        ("[train]\nlr_schedule = \"linear\"\n", "linear"),
+        ("[train]\nloss = \"angles\"\n", "angles"),
     ] {
         std::fs::write(&path, text).unwrap();
         let err = RunSpec::resolve(
