@@ -19,6 +19,11 @@ use crate::{DemoArgs, OutputArgs, SegmentArgs, StatsArgs, SynthArgs};
 struct Plan {
     scenes: usize,
     duration: f64,
+    /// Share of pedestrians who cross, and vehicle arrivals per lane and second: a busy
+    /// shopping street with crosswalks, where a pedestrian's next second often depends on
+    /// the traffic (the generator's defaults are 0.45 and 0.2).
+    crossers: f64,
+    traffic: f64,
     condition: Condition,
     config: &'static str,
 }
@@ -28,9 +33,43 @@ struct Plan {
 const VIEWER_SAMPLES: usize = 24;
 
 /// The training configuration of the full demo: the small network, a learning rate for a
-/// short schedule, and enough epochs for a few minutes per model on 2 cores.
-const DEMO_CONFIG: &str = r#"# vehpose demo: a small network trained for a few minutes on a CPU.
+/// short schedule, and enough epochs for a few minutes per model on 2 cores. The `[model]`
+/// switches are what makes the vehicle-conditioned network use its vehicles (issue 13;
+/// `vehpose_model::inputs`): both networks see each sample turned to face its pedestrian's
+/// direction, with standardised inputs; the vehicle encoder sees where each vehicle is
+/// relative to the pedestrian (4 corner groups, the vertical edges), and the decoder reads
+/// the vehicle tokens. `tbiformer` has no vehicle branch, so the vehicle switches do not
+/// change it.
+pub const DEMO_CONFIG: &str = r#"# vehpose demo: a small network trained for a few minutes on a CPU.
 preset = "small"
+
+[model]
+frame = "facing"
+standardize = true
+vehicle_input = "relative"
+decoder_reads_vehicles = true
+grouping = "VerticalEdges"
+
+[train]
+learning_rate = 1e-3
+batch_size = 32
+epochs = 8
+rotate = true
+max_validation = 512
+"#;
+
+/// The paper's form of the vehicle branch in the demo's setting (same frame,
+/// standardisation and schedule): the corner-displacement DCT over 12 edge groups, the
+/// decoder reading the fused tokens only. For comparisons (`vehpose compare`).
+pub const DEMO_PAPER_FORM_CONFIG: &str = r#"# vehpose demo, the paper's vehicle branch: DCT of corner displacements, 12 edge groups.
+preset = "small"
+
+[model]
+frame = "facing"
+standardize = true
+vehicle_input = "paper"
+decoder_reads_vehicles = false
+grouping = "Edges"
 
 [train]
 learning_rate = 1e-3
@@ -43,6 +82,13 @@ max_validation = 512
 /// The quick demo's configuration (the tests): a tiny network and a few batches.
 const QUICK_CONFIG: &str = r#"# vehpose demo --quick: a tiny network, a few batches, to check the chain end to end.
 preset = "tiny"
+
+[model]
+frame = "facing"
+standardize = true
+vehicle_input = "relative"
+decoder_reads_vehicles = true
+grouping = "VerticalEdges"
 
 [train]
 learning_rate = 1e-3
@@ -61,13 +107,17 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         Plan {
             scenes: 6,
             duration: 9.0,
+            crossers: 0.7,
+            traffic: 0.3,
             condition: Condition { np: 1, k: 1 },
             config: QUICK_CONFIG,
         }
     } else {
         Plan {
-            scenes: 96,
+            scenes: 64,
             duration: 17.0,
+            crossers: 0.7,
+            traffic: 0.3,
             condition: Condition { np: 1, k: 2 },
             config: DEMO_CONFIG,
         }
@@ -86,6 +136,9 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         pedestrians: 27.0,
         noise: None,
         dropout: None,
+        crossers: Some(plan.crossers),
+        traffic: Some(plan.traffic),
+        courteous: None,
         output: OutputArgs {
             out: scenes_dir.clone(),
             overwrite: true,
@@ -122,6 +175,12 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
 
     let config_path = a.out.join("demo.toml");
     write_file_atomic(&config_path, plan.config.as_bytes())?;
+    if !a.quick {
+        write_file_atomic(
+            &a.out.join("demo-paper-form.toml"),
+            DEMO_PAPER_FORM_CONFIG.as_bytes(),
+        )?;
+    }
     let mut evals: Vec<EvalFile> = Vec::new();
     let mut curves = Vec::new();
     let mut train_seconds = Vec::new();
@@ -153,7 +212,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         )?;
         train_seconds.push((variant.name(), t0.elapsed().as_secs_f64()));
         println!("\n== eval {} on the test split", variant.name());
-        let file = eval_run(&run, Split::Test, false, None, 64)?;
+        let file = eval_run(&run, Split::Test, false, None, 64, true)?;
         println!("{}", file.markdown());
         curves.push(loss_curve(variant.name(), &history(&run)?));
         evals.push(file);
@@ -220,11 +279,19 @@ fn report(
     let mut s = String::new();
     writeln!(
         s,
-        "# vehpose demo report\n\n{} synthetic scenes of {} s at 10 Hz (seed {}), segmented with the \
+        "# vehpose demo report\n\n{} synthetic scenes of {} s at 10 Hz (seed {}; a busy street: {:.0} % of \
+         the pedestrians cross, {} vehicles per lane and second), segmented with the \
          native 10 Hz protocol (2 s observed, 1 s forecast, stride 0.5 s), split by scene 70 / 15 / 15 %. \
          Both networks were trained on {} with `demo.toml` and evaluated on the test split \
          ({} samples); the best epoch on validation was kept. Total time {:.0} s.\n",
-        plan.scenes, plan.duration, a.seed, plan.condition, full.evaluation.samples, total
+        plan.scenes,
+        plan.duration,
+        a.seed,
+        100.0 * plan.crossers,
+        plan.traffic,
+        plan.condition,
+        full.evaluation.samples,
+        total
     )?;
     for (name, secs) in train_seconds {
         writeln!(s, "- training {name}: {secs:.0} s")?;
@@ -252,6 +319,42 @@ fn report(
         "JPE at 1.0 s: full {f:.1} mm, tbiformer {t:.1} mm ({:+.1} %), constant velocity {cv:.1} mm.\n",
         100.0 * (f - t) / t
     )?;
+    if let (Some(rt), Some(rf)) = (&tbi.reliance, &full.reliance) {
+        writeln!(
+            s,
+            "## Where vehicles matter\n\nJPE at 1.0 s (mm) per subset of the test samples, and how far \
+             full's forecasts move when every sample gets another sample's vehicles (kept where \
+             they were relative to its pedestrians), when its vehicles are removed, or moved \
+             42 m away (`vehpose eval` reports this for every run). One training seed: \
+             `vehpose compare` repeats it over seeds with paired intervals.\n"
+        )?;
+        writeln!(
+            s,
+            "| subset | samples | tbiformer | full | full vs tbiformer | full, vehicles swapped | moved (mm) |\n| --- | --- | --- | --- | --- | --- | --- |"
+        )?;
+        for (st, sf) in rt.subsets.iter().zip(&rf.subsets) {
+            let (jt, jf) = (last(&st.model), last(&sf.model));
+            let swap = sf
+                .counterfactuals
+                .iter()
+                .find(|c| c.counterfactual == vehpose_model::reliance::Counterfactual::Swapped);
+            writeln!(
+                s,
+                "| {} | {} | {jt:.1} | {jf:.1} | {:+.1} % | {} | {} |",
+                sf.subset.name(),
+                sf.samples,
+                100.0 * (jf - jt) / jt,
+                swap.map_or("–".into(), |c| format!("{:.1}", last(&c.metrics))),
+                swap.map_or("–".into(), |c| format!("{:.1}", c.change_mm)),
+            )?;
+        }
+        writeln!(
+            s,
+            "\n{}\n{}",
+            rf.markdown("Vehicle reliance of full"),
+            rt.markdown("Vehicle reliance of tbiformer (no vehicle branch: exactly 0)")
+        )?;
+    }
     writeln!(
         s,
         "## Forecasts (Figure 5)\n\nThe test sample where full and tbiformer differ most at 1.0 s \

@@ -66,6 +66,10 @@ enum Command {
     Grid(training::GridArgs),
     /// The paper's Table 3: the ablation of the vehicle branch, TRPE and corner groups.
     Ablate(training::AblateArgs),
+    /// Train configurations over several seeds and compare them with a baseline on the same
+    /// test samples: mean ± sd per metric and subset, paired scene-bootstrap intervals,
+    /// vehicle reliance.
+    Compare(training::CompareArgs),
     /// Forecast observed windows (JSON, or the groups of a native scene set) with a trained run.
     Predict(training::PredictArgs),
     /// The paper's Figure 5: ground truth, the baseline and ours on test samples (PNG).
@@ -107,6 +111,16 @@ struct SynthArgs {
     /// Short detection dropouts per pedestrian per second of track (default 0.02).
     #[arg(long)]
     dropout: Option<f64>,
+    /// Fraction of pedestrians who cross the road (default 0.45; at most 0.88).
+    #[arg(long)]
+    crossers: Option<f64>,
+    /// Mean vehicle arrivals per lane and second (default 0.2; each scene scales it by
+    /// 0.5–1.5).
+    #[arg(long)]
+    traffic: Option<f64>,
+    /// Probability that a driver yields to pedestrians waiting at the curb (default 0.5).
+    #[arg(long)]
+    courteous: Option<f64>,
     #[command(flatten)]
     output: OutputArgs,
 }
@@ -225,6 +239,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval(a) => training::eval(&a),
         Command::Grid(a) => training::grid(&a),
         Command::Ablate(a) => training::ablate(&a),
+        Command::Compare(a) => training::compare(&a),
         Command::Predict(a) => training::predict(&a),
         Command::Viz(a) => training::viz(&a),
         Command::View(a) => view::view(&a),
@@ -246,6 +261,15 @@ fn synth(a: &SynthArgs) -> Result<()> {
     }
     if let Some(d) = a.dropout {
         cfg.dropout_prob = d;
+    }
+    if let Some(c) = a.crossers {
+        cfg.crosser_fraction = c;
+    }
+    if let Some(t) = a.traffic {
+        cfg.vehicles_per_lane_per_s = t;
+    }
+    if let Some(c) = a.courteous {
+        cfg.courteous_prob = c;
     }
     let t0 = Instant::now();
     let stats = generate_set(&cfg, &a.output.out, a.output.write_options()).with_context(|| {

@@ -11,6 +11,7 @@ use vehpose_data::metrics::MetricReport;
 use vehpose_data::samples::{Condition, SampleSet};
 use vehpose_data::scene::Split;
 use vehpose_data::staging::write_file_atomic;
+use vehpose_model::reliance::{RelianceReport, evaluate_reliance};
 use vehpose_model::run::{
     BatchProgress, EpochRecord, Preset, RunSpec, RunState, SessionOptions, SpecOverrides,
     TrainObserver, create_run, load_run_model, read_metrics, train_run,
@@ -310,6 +311,9 @@ pub struct EvalArgs {
     /// Batch size.
     #[arg(long, default_value_t = 64)]
     pub batch_size: usize,
+    /// Skip the vehicle-reliance counterfactuals (three more forward passes).
+    #[arg(long)]
+    pub no_reliance: bool,
 }
 
 /// The report of `vehpose eval`, written as `RUN/eval-{split}.json`.
@@ -322,6 +326,9 @@ pub struct EvalFile {
     pub protocol: String,
     pub checkpoint: String,
     pub evaluation: Evaluation,
+    /// Vehicle reliance: metrics per subset and under counterfactual vehicles.
+    #[serde(default)]
+    pub reliance: Option<RelianceReport>,
 }
 
 impl EvalFile {
@@ -335,6 +342,19 @@ impl EvalFile {
     }
 
     pub fn markdown(&self) -> String {
+        let mut out = self.metrics_markdown();
+        if let Some(r) = &self.reliance {
+            out.push('\n');
+            out.push_str(&r.markdown(&format!(
+                "Vehicle reliance of {} ({} split): JPE in mm per subset, and under changed vehicles",
+                self.variant, self.split
+            )));
+        }
+        out
+    }
+
+    /// The metrics table alone.
+    pub fn metrics_markdown(&self) -> String {
         vehpose_model::eval::evaluation_markdown(
             &format!(
                 "{} on {} {} ({} samples, {} protocol, {} checkpoint), errors in mm",
@@ -350,13 +370,15 @@ impl EvalFile {
     }
 }
 
-/// Evaluates a run and writes `eval-{split}.json` and `.md` into it.
+/// Evaluates a run (with the vehicle-reliance counterfactuals when `reliance`) and writes
+/// `eval-{split}.json` and `.md` into it.
 pub fn eval_run(
     run: &Path,
     split: Split,
     last: bool,
     horizons: Option<&[usize]>,
     batch_size: usize,
+    reliance: bool,
 ) -> Result<EvalFile> {
     let spec = RunSpec::load(run)?;
     let device = eval_device();
@@ -372,6 +394,11 @@ pub fn eval_run(
     let idx: Vec<usize> = (0..set.len()).collect();
     let horizons = horizons.unwrap_or(&spec.protocol.horizons);
     let evaluation = evaluate(&model, &set, &idx, horizons, batch_size, &device)?;
+    let reliance = if reliance {
+        Some(evaluate_reliance(&model, &set, &idx, horizons, batch_size, &device)?.report())
+    } else {
+        None
+    };
     let file = EvalFile {
         run: run.to_path_buf(),
         variant: spec.model.variant.name().to_string(),
@@ -380,6 +407,7 @@ pub fn eval_run(
         protocol: spec.protocol.name.clone(),
         checkpoint: if last { "last" } else { "best" }.into(),
         evaluation,
+        reliance,
     };
     let stem = format!("eval-{split}");
     write_file_atomic(
@@ -395,7 +423,14 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
     let split = Split::parse(&a.split)
         .with_context(|| format!("unknown split {:?}: use test, validation or train", a.split))?;
     let t0 = Instant::now();
-    let file = eval_run(&a.run, split, a.last, a.horizons.as_deref(), a.batch_size)?;
+    let file = eval_run(
+        &a.run,
+        split,
+        a.last,
+        a.horizons.as_deref(),
+        a.batch_size,
+        !a.no_reliance,
+    )?;
     println!("{}", file.markdown());
     println!(
         "evaluated {} samples in {:.1} s; wrote {}",
@@ -481,7 +516,7 @@ fn eval_run_tagged(
     batch_size: usize,
     tag: &str,
 ) -> Result<EvalFile> {
-    let file = eval_run(run, split, last, horizons, batch_size)?;
+    let file = eval_run(run, split, last, horizons, batch_size, true)?;
     if !tag.is_empty() {
         for ext in ["json", "md"] {
             let from = run.join(format!("eval-{split}.{ext}"));
@@ -491,6 +526,69 @@ fn eval_run_tagged(
         }
     }
     Ok(file)
+}
+
+#[derive(Args, Debug)]
+pub struct CompareArgs {
+    /// Sample folder written by `vehpose segment`.
+    #[arg(long)]
+    pub samples: PathBuf,
+    /// The condition N_p,K.
+    #[arg(long, default_value = "1,2")]
+    pub condition: String,
+    /// A configuration to train, `LABEL=VARIANT[:CONFIG.toml]` (repeat; the first is the
+    /// baseline of the paired comparisons), e.g. `--arm tbiformer=tbiformer:demo.toml
+    /// --arm full=full:demo.toml`.
+    #[arg(long = "arm", required = true)]
+    pub arms: Vec<String>,
+    /// Training seeds: every arm is trained once per seed.
+    #[arg(long, value_delimiter = ',', default_values_t = [1, 2, 3])]
+    pub seeds: Vec<u64>,
+    /// Output folder: `runs/LABEL/seed-S/`, `compare.md`, `compare.json`.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Network preset for every arm (overrides the files').
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Epochs for every arm (overrides the files').
+    #[arg(long)]
+    pub epochs: Option<usize>,
+    /// Evaluation batch size.
+    #[arg(long, default_value_t = 64)]
+    pub batch_size: usize,
+}
+
+/// `vehpose compare`.
+pub fn compare(a: &CompareArgs) -> Result<()> {
+    let arms = a
+        .arms
+        .iter()
+        .map(|s| vehpose_model::compare::Arm::parse(s).map_err(anyhow::Error::msg))
+        .collect::<Result<Vec<_>>>()?;
+    let spec = vehpose_model::compare::CompareSpec {
+        samples: a.samples.clone(),
+        condition: parse_condition(&a.condition)?,
+        seeds: a.seeds.clone(),
+        arms,
+        overrides: SpecOverrides {
+            preset: a.preset.as_deref().map(parse_preset).transpose()?,
+            epochs: a.epochs,
+            ..SpecOverrides::default()
+        },
+        batch_size: a.batch_size,
+    };
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let report = vehpose_model::compare::compare(
+        &spec,
+        &a.out,
+        &train_device(),
+        &mut |label, seed, run| {
+            Box::new(Progress::new(run, &format!("{label} seed {seed}"), false))
+        },
+    )?;
+    println!("{}", report.markdown());
+    println!("wrote {}", a.out.join("compare.md").display());
+    Ok(())
 }
 
 #[derive(Args, Debug)]

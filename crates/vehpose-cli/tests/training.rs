@@ -36,6 +36,9 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
         "constant velocity",
         "JPE at 1.0 s",
         "loss_curves.png",
+        "Where vehicles matter",
+        "| all |",
+        "Vehicle reliance of full",
     ] {
         assert!(
             report.contains(needle),
@@ -106,6 +109,17 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
         t.contains("constant velocity") && t.contains("JPE 1.0s"),
         "{t}"
     );
+    // The vehicle reliance beside the metrics: every subset, every counterfactual.
+    for needle in [
+        "Vehicle reliance",
+        "| all |",
+        "vehicles swapped",
+        "vehicles removed",
+        "vehicles 42 m away",
+        "forecasts move",
+    ] {
+        assert!(t.contains(needle), "{needle} not in\n{t}");
+    }
     let ev: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("eval-test.json")).unwrap())
             .unwrap();
@@ -115,6 +129,66 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
             .unwrap()
             .len(),
         3
+    );
+    let subsets = ev["reliance"]["subsets"].as_array().unwrap();
+    assert_eq!(subsets[0]["subset"], "all");
+    assert_eq!(subsets[0]["counterfactuals"].as_array().unwrap().len(), 3);
+
+    // compare: tbiformer against full over two seeds on the same test samples; run again,
+    // the finished runs are kept.
+    let cmp = tmp.path().join("compare");
+    let tiny_arm = format!("{}", cfg.display());
+    let args = [
+        "compare",
+        "--samples",
+        s(&samples),
+        "--condition",
+        "1,1",
+        "--arm",
+        &format!("base=tbiformer:{tiny_arm}"),
+        "--arm",
+        &format!("ours=full:{tiny_arm}"),
+        "--seeds",
+        "1,2",
+        "--out",
+        s(&cmp),
+    ];
+    let o = vehpose(&args);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    for f in [
+        "compare.md",
+        "compare.json",
+        "runs/base/seed-1/records-test.json",
+        "runs/ours/seed-2/best/model.safetensors",
+    ] {
+        assert!(cmp.join(f).is_file(), "{f} missing\n{t}");
+    }
+    let md = std::fs::read_to_string(cmp.join("compare.md")).unwrap();
+    for needle in [
+        "± ",
+        "Paired differences",
+        "95 % CI",
+        "| ours | base | all |",
+    ] {
+        assert!(md.contains(needle), "{needle} not in\n{md}");
+    }
+    let o = vehpose(&args);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(std::fs::read_to_string(cmp.join("compare.md")).unwrap(), md);
+    let o = vehpose(&[
+        "compare",
+        "--samples",
+        s(&samples),
+        "--arm",
+        "x=nothing",
+        "--out",
+        s(&cmp),
+    ]);
+    assert!(
+        !o.status.success() && text(&o).contains("unknown variant"),
+        "{}",
+        text(&o)
     );
 
     // predict: one window of 20 observed frames, one pedestrian walking, one parked car.
