@@ -176,6 +176,17 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
     let o = vehpose(&args);
     assert!(o.status.success(), "{}", text(&o));
     assert_eq!(std::fs::read_to_string(cmp.join("compare.md")).unwrap(), md);
+    // Kept runs must be what the arms ask for: another schedule is refused, naming the run.
+    let mut longer = args.to_vec();
+    longer.extend(["--epochs", "5"]);
+    let o = vehpose(&longer);
+    assert!(
+        !o.status.success()
+            && text(&o).contains("another configuration")
+            && text(&o).contains("seed-1"),
+        "{}",
+        text(&o)
+    );
     let o = vehpose(&[
         "compare",
         "--samples",

@@ -208,24 +208,41 @@ fn ensure_run(
 ) -> Result<SampleRecords> {
     let run = run_dir(out, &arm.label, seed);
     let records = run.join(RECORDS_FILE);
-    if records.is_file() {
-        let text = std::fs::read_to_string(&records).map_err(|e| Error::io(&records, e))?;
-        return serde_json::from_str(&text).map_err(|e| Error::config(&records, e.to_string()));
-    }
-    if !run.join(RUN_FILE).is_file() {
-        let rs = RunSpec::resolve(
-            &spec.samples,
-            spec.condition,
-            arm.variant,
-            arm.config.as_deref(),
-            &SpecOverrides {
-                seed: Some(seed),
-                ..spec.overrides.clone()
-            },
-        )?;
+    let wanted = RunSpec::resolve(
+        &spec.samples,
+        spec.condition,
+        arm.variant,
+        arm.config.as_deref(),
+        &SpecOverrides {
+            seed: Some(seed),
+            ..spec.overrides.clone()
+        },
+    )?;
+    if run.join(RUN_FILE).is_file() {
+        // A kept run must be the one this arm asks for: a changed configuration file would
+        // otherwise be compared under its old results.
+        let kept = RunSpec::load(&run)?;
+        if kept.model != wanted.model
+            || kept.train != wanted.train
+            || kept.condition != wanted.condition
+        {
+            return Err(Error::config(
+                &run.join(RUN_FILE),
+                format!(
+                    "was made with another configuration than arm {:?} asks for now; remove the \
+                     folder (or write the comparison to another --out) to train it anew",
+                    arm.label
+                ),
+            ));
+        }
+        if records.is_file() {
+            let text = std::fs::read_to_string(&records).map_err(|e| Error::io(&records, e))?;
+            return serde_json::from_str(&text).map_err(|e| Error::config(&records, e.to_string()));
+        }
+    } else {
         std::fs::create_dir_all(run.parent().expect("runs/label"))
             .map_err(|e| Error::io(&run, e))?;
-        create_run(&run, &rs, false)?;
+        create_run(&run, &wanted, false)?;
     }
     train_run(&run, device, &SessionOptions::default(), observer)?;
     let rs = RunSpec::load(&run)?;
