@@ -320,20 +320,26 @@ fn a_config_file_sets_model_and_training_fields_and_bad_ones_are_named() {
         ("[train]\nloss = \"angles\"\n", "angles"),
     ] {
         std::fs::write(&path, text).unwrap();
-        let err = RunSpec::resolve(
-            samples(),
-            COND,
-            Variant::Full,
-            Some(&path),
-            &SpecOverrides::default(),
-        )
-        .unwrap_err()
-        .to_string();
+        let err = resolve_error(&path);
         assert!(
             err.contains("c.toml") && err.contains(needle),
             "{text:?}: {err}"
         );
     }
+}
+
+/// The message of resolving `full` on the shared samples with the configuration file `path`,
+/// which must be refused.
+fn resolve_error(path: &Path) -> String {
+    RunSpec::resolve(
+        samples(),
+        COND,
+        Variant::Full,
+        Some(path),
+        &SpecOverrides::default(),
+    )
+    .unwrap_err()
+    .to_string()
 }
 
 /// A run spec from a configuration file's text (tiny preset, a short schedule).
@@ -402,15 +408,7 @@ fn input_standardisation_is_fitted_saved_with_the_run_and_restored() {
     // A scale written by hand is refused: it is fitted.
     let path = tmp.path().join("bad.toml");
     std::fs::write(&path, "[model]\ninput_scale = 3\n").unwrap();
-    let err = RunSpec::resolve(
-        samples(),
-        COND,
-        Variant::Full,
-        Some(&path),
-        &SpecOverrides::default(),
-    )
-    .unwrap_err()
-    .to_string();
+    let err = resolve_error(&path);
     assert!(
         err.contains("input_scale") && err.contains("fitted"),
         "{err}"
