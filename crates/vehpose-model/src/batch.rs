@@ -38,7 +38,10 @@ use vehpose_data::skeleton::{BodyPart, NUM_JOINTS};
 use crate::config::{ModelConfig, Variant};
 use crate::dct::dct_matrix;
 use crate::encoding::{IdentityRule, assign, identity, temporal};
-use crate::inputs::{InputFrame, InputScaleFit, VehicleInput, facing_yaw, root_track, rotate_z};
+use crate::inputs::{
+    InputFrame, InputScaleFit, VEHICLE_CONTEXT_FEATURES, VehicleInput, facing_yaw, root_track,
+    rotate_z, vehicle_context,
+};
 use crate::trpe::{cross_buckets, pair_buckets, query_agent_buckets, window_starts};
 
 const J3: usize = NUM_JOINTS * 3;
@@ -92,6 +95,9 @@ pub struct Batch {
     pub vehicle_windows: Option<Tensor<3>>,
     /// `[B, K·B_V·L, D]` their encodings.
     pub vehicle_encoding: Option<Tensor<3>>,
+    /// `[B, P, K, 15]` vehicle context per (pedestrian, vehicle) pair
+    /// (`vehicle_context`, K > 0).
+    pub vehicle_context: Option<Tensor<4>>,
     /// Self-attention TRPE (all variants).
     pub self_rel: RelIndex,
     /// PVI-CA TRPE (variant `full`, K > 0).
@@ -157,6 +163,8 @@ struct SampleInputs {
     groups: Vec<Vec<Vec<f64>>>,
     /// Per vehicle: the same rows for its center (variant `vehicle-center`).
     center_rows: Vec<Vec<f64>>,
+    /// Per pedestrian and vehicle: the vehicle context (`vehicle_context`).
+    context: Vec<Vec<[f64; VEHICLE_CONTEXT_FEATURES]>>,
 }
 
 impl SampleInputs {
@@ -187,6 +195,7 @@ impl SampleInputs {
             centers: Vec::with_capacity(k_n),
             groups: Vec::with_capacity(k_n),
             center_rows: Vec::with_capacity(k_n),
+            context: vec![Vec::new(); if cfg.vehicle_context { p_n } else { 0 }],
         };
         for p in 0..p_n {
             let base = (s * p_n + p) * t_in * J3;
@@ -248,6 +257,16 @@ impl SampleInputs {
             }
             if centers {
                 out.center_rows.push(rows(&center));
+            }
+            if cfg.vehicle_context {
+                let frames: Vec<[[f64; 3]; NUM_CORNERS]> = (0..t_in)
+                    .map(|t| {
+                        std::array::from_fn(|c| std::array::from_fn(|a| v[t * C3 + c * 3 + a]))
+                    })
+                    .collect();
+                for (p, ctx) in out.context.iter_mut().enumerate() {
+                    ctx.push(vehicle_context(&out.roots[p], &frames, cfg.t_out));
+                }
             }
             out.centers
                 .push(center.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect());
@@ -417,6 +436,12 @@ impl Batch {
             b_n * h * (n_tok + if centers { k_n * l_n } else { 0 }) * self_agents,
         );
         let mut cross_idx: Vec<i64> = Vec::new();
+        let with_context = cfg.vehicle_context && k_n > 0;
+        let mut context = Vec::with_capacity(if with_context {
+            b_n * p_n * k_n * VEHICLE_CONTEXT_FEATURES
+        } else {
+            0
+        });
         let mut tgt_disp = Vec::new();
         let mut tgt_pos = Vec::new();
         let mut rotation = Vec::with_capacity(if cfg.frame == InputFrame::Facing {
@@ -519,6 +544,11 @@ impl Batch {
                     }
                 }
             }
+            if with_context {
+                for ctx in &inputs.context {
+                    context.extend(ctx.iter().flatten().map(|&v| v as f32));
+                }
+            }
             // TRPE, self-attention: agents = pedestrians (+ vehicle centers).
             let mut agents = inputs.roots.clone();
             let mut qparts = vec![5usize; p_n];
@@ -589,6 +619,15 @@ impl Batch {
             }),
             vehicle_encoding: branch
                 .then(|| f(std::mem::take(&mut veh_enc), vec![b_n, k_n * g_n * l_n, d])),
+            vehicle_context: with_context.then(|| {
+                Tensor::<4>::from_data(
+                    TensorData::new(
+                        std::mem::take(&mut context),
+                        [b_n, p_n, k_n, VEHICLE_CONTEXT_FEATURES],
+                    ),
+                    device,
+                )
+            }),
             self_rel,
             cross_rel,
             query_input: f(query_input, vec![b_n, p_n, J3 * kernel]),

@@ -102,6 +102,11 @@ pub struct ModelConfig {
     /// vehicle reaches a forecast only through PVI-CA's re-weighting of the pedestrian
     /// tokens; this gives the pedestrian's query a direct look at each vehicle.
     pub decoder_reads_vehicles: bool,
+    /// Each decoder query also gets the vehicle context: per vehicle the hand-made summary
+    /// of [`crate::inputs::vehicle_context`] (where it is, how it moves, when and how close
+    /// it comes), through a small MLP, max-pooled over the vehicles. Any variant that sees
+    /// vehicles; not in the paper.
+    pub vehicle_context: bool,
 }
 
 impl Default for ModelConfig {
@@ -134,6 +139,7 @@ impl ModelConfig {
             standardize: false,
             input_scale: None,
             decoder_reads_vehicles: false,
+            vehicle_context: false,
         }
     }
 
@@ -255,3 +261,4 @@ impl ModelConfig {
         serde_json::from_str(&s).map_err(std::io::Error::other)
     }
 }
+

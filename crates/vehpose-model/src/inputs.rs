@@ -306,6 +306,103 @@ pub fn root_track(poses: &[f64], t_in: usize) -> Vec<[f64; 3]> {
         .collect()
 }
 
+/// Features per (pedestrian, vehicle) pair of the vehicle context ([`vehicle_context`]).
+pub const VEHICLE_CONTEXT_FEATURES: usize = 15;
+
+/// Distances in the vehicle context are divided by this (m), so that a vehicle within the
+/// 18 m group radius gives values of order 1.
+const CONTEXT_METRES: f64 = 10.0;
+
+/// The vehicle context of one pedestrian and one vehicle at the last observed frame, in
+/// the network's frame (`model.vehicle_context`): the summary a driver would read off the
+/// scene, where the paper's encoder has to discover it from a corner sequence through two
+/// attention layers.
+///
+/// `root` is the pedestrian's root trajectory and `corners` the vehicle's `[T_in][8]`
+/// corners (Waymo order, front = local `+l/2`, corners 0, 3, 4, 7). With `h` = `t_out`
+/// frames (the forecast horizon) as the unit of time, the features are: the vehicle's
+/// center relative to the root (x, y) and its distance; the vehicle's velocity (x, y) and
+/// speed, and the speed's change over the last `h` frames (metres per horizon); its heading
+/// (unit x, y); the root's position along and across the vehicle's heading; at constant
+/// velocities the time of closest approach (in horizons, clamped to 0–3) and the distance
+/// then; the distance from the root to the box's footprint; the closing speed (metres per
+/// horizon). Lengths are divided by 10 m. Measured why (bench/vehicles): gradient-boosted
+/// trees on these features cut the pelvis error of the speed-change samples by 12 %.
+pub fn vehicle_context(root: &[[f64; 3]], corners: &[[[f64; 3]; 8]], t_out: usize) -> [f64; 15] {
+    let t = root.len() - 1;
+    let h = t_out.clamp(1, t.max(1));
+    let center = |c: &[[f64; 3]; 8]| -> [f64; 2] {
+        let mut m = [0.0; 2];
+        for p in c {
+            m[0] += p[0] / 8.0;
+            m[1] += p[1] / 8.0;
+        }
+        m
+    };
+    let per_horizon = t_out as f64;
+    // Velocity per frame between frames `a` and `a + 1` (the first pair when `a` is 0).
+    let velocity = |a: usize| -> [f64; 2] {
+        let (a, b) = if a == 0 { (0, 1.min(t)) } else { (a - 1, a) };
+        let (ca, cb) = (center(&corners[a]), center(&corners[b]));
+        [cb[0] - ca[0], cb[1] - ca[1]]
+    };
+    let c = center(&corners[t]);
+    let v = velocity(t);
+    let v_then = velocity(t - h.min(t));
+    let speed = v[0].hypot(v[1]);
+    let front = {
+        let f = &corners[t];
+        let fx = (f[0][0] + f[3][0] + f[4][0] + f[7][0]) / 4.0 - c[0];
+        let fy = (f[0][1] + f[3][1] + f[4][1] + f[7][1]) / 4.0 - c[1];
+        let n = fx.hypot(fy);
+        if n > 1e-9 {
+            [fx / n, fy / n]
+        } else {
+            [1.0, 0.0]
+        }
+    };
+    let r = root[t];
+    let pv = if t > 0 {
+        [r[0] - root[t - 1][0], r[1] - root[t - 1][1]]
+    } else {
+        [0.0, 0.0]
+    };
+    let dp = [c[0] - r[0], c[1] - r[1]];
+    let dv = [v[0] - pv[0], v[1] - pv[1]];
+    let dist = dp[0].hypot(dp[1]);
+    let vv = dv[0] * dv[0] + dv[1] * dv[1];
+    let dpv = dp[0] * dv[0] + dp[1] * dv[1];
+    let tca = if vv > 1e-12 {
+        (-dpv / vv).clamp(0.0, 3.0 * per_horizon)
+    } else {
+        0.0
+    };
+    let dca = (dp[0] + dv[0] * tca).hypot(dp[1] + dv[1] * tca);
+    let closing = if dist > 1e-9 { -dpv / dist } else { 0.0 };
+    let along = -(dp[0] * front[0] + dp[1] * front[1]);
+    let across = -(-dp[0] * front[1] + dp[1] * front[0]);
+    let bottom: Vec<[f64; 3]> = corners[t][..4].to_vec();
+    let gap = vehpose_data::geometry::footprint_distance(&bottom, r[0], r[1]);
+    let m = CONTEXT_METRES;
+    [
+        dp[0] / m,
+        dp[1] / m,
+        dist / m,
+        v[0] * per_horizon / m,
+        v[1] * per_horizon / m,
+        speed * per_horizon / m,
+        (speed - v_then[0].hypot(v_then[1])) * per_horizon / m,
+        front[0],
+        front[1],
+        along / m,
+        across / m,
+        tca / per_horizon,
+        dca / m,
+        gap / m,
+        closing * per_horizon / m,
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -375,5 +472,55 @@ mod tests {
         assert!(s.validate(2, VehicleInput::Relative).is_ok());
         assert!(s.validate(2, VehicleInput::Paper).is_err());
         assert!(s.validate(3, VehicleInput::Relative).is_err());
+    }
+
+    /// A box 2 m wide and 4 m long, heading +x, its center at `(x, y)`.
+    fn box_at(x: f64, y: f64) -> [[f64; 3]; 8] {
+        let local = [(2.0, 1.0), (-2.0, 1.0), (-2.0, -1.0), (2.0, -1.0)];
+        std::array::from_fn(|c| {
+            let (lx, ly) = local[c % 4];
+            [x + lx, y + ly, if c < 4 { 0.0 } else { 1.5 }]
+        })
+    }
+
+    /// A vehicle 20 m behind a standing pedestrian's crossing point, driving at 1 m per
+    /// frame along +x with 5 m lateral offset: every feature by hand.
+    #[test]
+    fn vehicle_context_by_hand() {
+        let t_in = 5;
+        let t_out = 4;
+        let root = vec![[0.0, 0.0, 0.9]; t_in];
+        // Center x at frame t: −24 + t (so −20 at the last frame), y = −5; constant speed.
+        let corners: Vec<_> = (0..t_in).map(|t| box_at(-24.0 + t as f64, -5.0)).collect();
+        let f = vehicle_context(&root, &corners, t_out);
+        let want = [
+            -2.0,                                  // x −20 m / 10
+            -0.5,                                  // y −5 m / 10
+            (425.0f64).sqrt() / 10.0,              // distance
+            0.4,                                   // vx 1 m/frame × 4 frames / 10
+            0.0,                                   // vy
+            0.4,                                   // speed
+            0.0,                                   // no speed change
+            1.0,                                   // heading x
+            0.0,                                   // heading y
+            2.0,                                   // the pedestrian is 20 m ahead of the vehicle …
+            0.5,                                   // … and 5 m to its left
+            3.0,                         // closest approach in 20 frames: clamped to 3 horizons
+            (5.0f64).hypot(8.0) / 10.0,  // distance then: x −20 + 12, y −5
+            (18.0f64).hypot(4.0) / 10.0, // to the footprint's corner (−18, −4)
+            20.0 / (425.0f64).sqrt() * 4.0 / 10.0, // closing speed per horizon
+        ];
+        for (i, (a, b)) in f.iter().zip(want).enumerate() {
+            assert!((a - b).abs() < 1e-9, "feature {i}: {a} vs {b}");
+        }
+        // Moving the vehicle changes where it is, not how it moves.
+        let moved: Vec<_> = (0..t_in).map(|t| box_at(-14.0 + t as f64, -5.0)).collect();
+        let g = vehicle_context(&root, &moved, t_out);
+        assert!((g[0] + 1.0).abs() < 1e-9 && (g[3] - f[3]).abs() < 1e-12);
+        assert!(
+            (g[11] - 2.5).abs() < 1e-9,
+            "closest approach in 10 frames: {}",
+            g[11]
+        );
     }
 }

@@ -36,7 +36,7 @@ pub use config::{ModelConfig, Variant};
 pub use encoding::IdentityRule;
 pub use error::Error;
 pub use eval::{Evaluation, ObservedWindow, evaluate, forecast};
-pub use model::{Prediction, VehPoseModel, mpjpe_displacement_loss};
+pub use model::{Prediction, VehPoseModel, mean_squared_joint_distance, mpjpe_displacement_loss};
 pub use run::{RunSpec, TrainObserver, create_run, load_run_model, train_run};
 pub use summary::summary;
 

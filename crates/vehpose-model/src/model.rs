@@ -14,6 +14,7 @@ use vehpose_data::skeleton::NUM_JOINTS;
 use crate::batch::{Batch, RelIndex};
 use crate::config::{ModelConfig, Variant};
 use crate::dct::dct_matrix;
+use crate::inputs::VEHICLE_CONTEXT_FEATURES;
 
 const J3: usize = NUM_JOINTS * 3;
 
@@ -330,6 +331,25 @@ impl VehicleEncoder {
     }
 }
 
+/// The vehicle context encoder (`model.vehicle_context`): an MLP over each (pedestrian,
+/// vehicle) pair's context features, max-pooled over the vehicles, added to that
+/// pedestrian's decoder query.
+#[derive(Module, Debug)]
+pub struct VehicleContextEncoder {
+    /// `15 → D`.
+    pub fc1: Linear,
+    /// `D → D`.
+    pub fc2: Linear,
+}
+
+impl VehicleContextEncoder {
+    /// `context [B, P, K, 15]` → `[B, P, D]`.
+    pub fn forward(&self, context: Tensor<4>) -> Tensor<3> {
+        let h = self.fc2.forward(relu(self.fc1.forward(context))); //              [B,P,K,D]
+        h.max_dim(2).squeeze_dim(2) //                                             [B,P,D]
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // The network.
 
@@ -346,6 +366,8 @@ pub struct VehPoseModel {
     pub vehicle_encoder: Option<VehicleEncoder>,
     /// PVI-CA / plain cross-attention fusion (vehicle branch).
     pub fusion: Option<CrossFusion>,
+    /// Vehicle context encoder (`vehicle_context`, variants that see vehicles).
+    pub vehicle_context: Option<VehicleContextEncoder>,
     /// Decoder query embedding (the 1-D convolution over the last sub-sequence).
     pub query_embedding: Linear,
     /// Decoder layers.
@@ -427,6 +449,12 @@ impl ModelConfig {
                 }
                 .init_fusion(device)
             }),
+            vehicle_context: (self.vehicle_context && self.variant != Variant::Tbiformer).then(
+                || VehicleContextEncoder {
+                    fc1: LinearConfig::new(VEHICLE_CONTEXT_FEATURES, d).init(device),
+                    fc2: LinearConfig::new(d, d).init(device),
+                },
+            ),
             query_embedding: LinearConfig::new(J3 * k, d).init(device),
             decoder: (0..self.decoder_layers)
                 .map(|_| blk.init_decoder(device))
@@ -485,6 +513,9 @@ impl VehPoseModel {
         // Decoder: one query per pedestrian.
         let mut q =
             self.query_embedding.forward(batch.query_input.clone()) + batch.query_encoding.clone(); // [B,P,D]
+        if let (Some(enc), Some(ctx)) = (&self.vehicle_context, &batch.vehicle_context) {
+            q = q + enc.forward(ctx.clone()); //                                    [B,P,D]
+        }
         for layer in &self.decoder {
             q = layer.forward(q, memory.clone()); //                               [B,P,D]
         }
@@ -515,6 +546,14 @@ pub fn mpjpe_displacement_loss(pred: Tensor<4>, target: Tensor<4>) -> Tensor<1> 
     let [b, p, t, _] = pred.dims();
     let diff: Tensor<5> = (pred - target).reshape([b, p, t, NUM_JOINTS, 3]);
     diff.square().sum_dim(4).add_scalar(1e-12).sqrt().mean()
+}
+
+/// Mean over samples, persons, frames and joints of `‖ŷ − y‖₂²` (`[B, P, T, 45]` inputs,
+/// m²): `train.loss = "positions-squared"`.
+pub fn mean_squared_joint_distance(pred: Tensor<4>, target: Tensor<4>) -> Tensor<1> {
+    let [b, p, t, _] = pred.dims();
+    let diff: Tensor<5> = (pred - target).reshape([b, p, t, NUM_JOINTS, 3]);
+    diff.square().sum_dim(4).mean()
 }
 
 #[cfg(test)]

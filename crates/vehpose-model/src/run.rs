@@ -239,7 +239,8 @@ pub struct EpochRecord {
     /// 1-based epoch.
     pub epoch: usize,
     /// Mean training loss (MPJPE of the displacements, or of the positions with
-    /// `train.loss = "positions"`; metres) over the epoch's samples.
+    /// `train.loss = "positions"`, or the root of the mean squared joint distance with
+    /// `"positions-squared"`; metres) over the epoch's samples.
     pub train_loss: f64,
     /// The same on the validation samples.
     pub validation_loss: f64,

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::batch::Batch;
 use crate::error::{Error, Result};
-use crate::model::{VehPoseModel, mpjpe_displacement_loss};
+use crate::model::{VehPoseModel, mean_squared_joint_distance, mpjpe_displacement_loss};
 
 /// Training hyper-parameters; every field has the paper's default and can be set in the
 /// `[train]` table of a run's TOML configuration.
@@ -70,8 +70,8 @@ impl LrSchedule {
     }
 }
 
-/// What the training loss compares (both MPJPE: mean over joints and frames of the L2
-/// norm).
+/// What the training loss compares: MPJPE (mean over joints and frames of the L2 norm) of
+/// the displacements or the positions, or the mean squared joint distance.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LossTarget {
@@ -81,6 +81,14 @@ pub enum LossTarget {
     /// The predicted against the true future positions, which the metrics score: an error
     /// early in the forecast counts at every later frame, as it does in JPE and FDE.
     Positions,
+    /// The mean over joints and frames of the squared distance between the predicted and
+    /// the true future positions. MPJPE's gradient has the same size for every sample
+    /// whatever its error, so it is minimised by a median-like forecast that keeps walking
+    /// as most pedestrians do; the squared distance weighs each sample by its error, so the
+    /// rare windows where a pedestrian stops or starts (those a vehicle explains) steer the
+    /// training, and its minimiser is the conditional mean. The recorded training loss is
+    /// its root (metres), comparable in size with MPJPE.
+    PositionsSquared,
 }
 
 impl Default for TrainConfig {
@@ -169,8 +177,18 @@ impl Trainer {
                     .clone()
                     .expect("training batch needs the future"),
             ),
+            LossTarget::PositionsSquared => mean_squared_joint_distance(
+                pred.positions,
+                batch
+                    .target_positions
+                    .clone()
+                    .expect("training batch needs the future"),
+            ),
         };
-        let value = loss.clone().into_scalar::<f32>();
+        let mut value = loss.clone().into_scalar::<f32>();
+        if target == LossTarget::PositionsSquared {
+            value = value.sqrt();
+        }
         if !value.is_finite() {
             return (model, value);
         }

@@ -2,7 +2,7 @@
 //! save/load. Small configurations (the logic, not the scale).
 
 use burn::prelude::*;
-use burn::tensor::Tolerance;
+use burn::tensor::{TensorData, Tolerance};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use vehpose_model::batch::{Batch, RawBatch};
@@ -331,8 +331,15 @@ fn vehicles_change_full_but_not_tbiformer() {
     for v in moved.boxes.iter_mut() {
         *v += rng.random_range(-1.0..1.0f32);
     }
-    for variant in Variant::ALL {
-        let cfg = tiny(variant);
+    // With and without the vehicle context; tbiformer has none either way.
+    for (variant, context) in Variant::ALL
+        .into_iter()
+        .flat_map(|v| [(v, false), (v, true)])
+    {
+        let cfg = ModelConfig {
+            vehicle_context: context,
+            ..tiny(variant)
+        };
         let model = cfg.init(&device);
         let a = outputs(&cfg, &model, &d, &device);
         let b = outputs(&cfg, &model, &moved, &device);
@@ -354,7 +361,10 @@ fn vehicles_change_full_but_not_tbiformer() {
             assert_eq!(diff, 0.0);
             assert_eq!(diff0, 0.0);
         } else {
-            assert!(diff > 1e-5 && diff0 > 1e-5, "{variant:?}: {diff} {diff0}");
+            assert!(
+                diff > 1e-5 && diff0 > 1e-5,
+                "{variant:?} (context {context}): {diff} {diff0}"
+            );
         }
     }
 }
@@ -417,14 +427,17 @@ fn in_the_facing_frame_forecasts_turn_with_the_sample() {
 fn only_the_relative_vehicle_input_sees_where_a_standing_vehicle_is() {
     let _turn = backend_lock();
     // Plain cross-attention (no TRPE buckets): a vehicle that stands still has zero
-    // displacements, so the paper's input cannot tell where it stands; the relative input can.
+    // displacements, so the paper's input cannot tell where it stands; the relative input
+    // can, and so can the paper's input with the vehicle context beside it.
     let device = Device::flex();
-    for (input, sees) in [
-        (vehpose_model::inputs::VehicleInput::Paper, false),
-        (vehpose_model::inputs::VehicleInput::Relative, true),
+    for (input, context, sees) in [
+        (vehpose_model::inputs::VehicleInput::Paper, false, false),
+        (vehpose_model::inputs::VehicleInput::Relative, false, true),
+        (vehpose_model::inputs::VehicleInput::Paper, true, true),
     ] {
         let cfg = ModelConfig {
             vehicle_input: input,
+            vehicle_context: context,
             ..tiny(Variant::NoTrpe)
         };
         let model = cfg.init(&device);
@@ -452,10 +465,13 @@ fn only_the_relative_vehicle_input_sees_where_a_standing_vehicle_is() {
         if sees {
             assert!(
                 diff > 1e-4,
-                "{input:?} does not see the vehicle move ({diff})"
+                "{input:?} (context {context}) does not see the vehicle move ({diff})"
             );
         } else {
-            assert_eq!(diff, 0.0, "{input:?} saw a standing vehicle move");
+            assert_eq!(
+                diff, 0.0,
+                "{input:?} (context {context}) saw a standing vehicle move"
+            );
         }
     }
 }
@@ -650,4 +666,39 @@ fn the_position_loss_scores_the_forecast_positions_and_training_lowers_it() {
     }
     let (pos1, _) = loss_of(&model);
     assert!(pos1 < 0.8 * pos0, "{pos1} vs {pos0}");
+}
+
+#[test]
+fn the_squared_loss_is_the_mean_squared_joint_distance_and_the_step_reports_its_root() {
+    use vehpose_model::mean_squared_joint_distance;
+    use vehpose_model::train::LossTarget;
+    let _turn = backend_lock();
+    let device = Device::flex().autodiff();
+    // One joint of one frame off by (3, 4, 0) m: 25 m² over B·P·T·15 joint positions.
+    let (b, p, t) = (2usize, 1usize, 3usize);
+    let target = Tensor::<4>::zeros([b, p, t, 45], &device);
+    let mut off = vec![0f32; b * p * t * 45];
+    off[45 + 3 * 7] = 3.0;
+    off[45 + 3 * 7 + 1] = 4.0;
+    let pred = Tensor::<4>::from_data(TensorData::new(off, [b, p, t, 45]), &device);
+    let got: f32 = mean_squared_joint_distance(pred, target).into_scalar();
+    let want = 25.0 / (b * p * t * 15) as f32;
+    assert!((got - want).abs() < 1e-6 * want, "{got} vs {want}");
+
+    let cfg = ModelConfig {
+        dropout: 0.0,
+        ..tiny(Variant::Full)
+    };
+    let d = synth(&cfg, 4, 2, 2, 21);
+    let batch = Batch::prepare::<ChaCha8Rng>(&cfg, &d.raw(), &mut IdentityRule::Ordered, &device);
+    let model = cfg.init(&device);
+    let pred = model.forward(&batch);
+    let mse: f32 =
+        mean_squared_joint_distance(pred.positions, batch.target_positions.clone().unwrap())
+            .into_scalar();
+    let (_, reported) = Trainer::new(1e-3).step_on(model, &batch, LossTarget::PositionsSquared);
+    assert!(
+        (reported - mse.sqrt()).abs() <= 1e-5 * reported,
+        "{reported} vs √{mse}"
+    );
 }
