@@ -226,6 +226,13 @@ def main():
     ap.add_argument("--json")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument(
+        "--objective",
+        default="regression",
+        choices=["regression", "l1", "huber"],
+        help="LightGBM's loss: regression (squared error, the conditional mean), l1 (the "
+        "conditional median, like the networks' MPJPE), huber",
+    )
     args = ap.parse_args()
     import lightgbm as lgb
 
@@ -246,6 +253,7 @@ def main():
     report = {
         "samples": {s: len(v) for s, v in sets.items()},
         "condition": [np_, k],
+        "objective": args.objective,
         "horizons": horizons,
         "fps": fps,
         "subsets": {name: int(m.sum()) for name, m in subsets.items()},
@@ -262,7 +270,7 @@ def main():
         for hi, h in enumerate(horizons):
             for axis in range(3):
                 params = {
-                    "objective": "regression",
+                    "objective": args.objective,
                     "learning_rate": 0.03,
                     "num_leaves": 31,
                     "min_data_in_leaf": 20,
@@ -313,7 +321,10 @@ def main():
         with open(args.json, "w") as f:
             json.dump(report, f)
     last = f"{horizons[-1] / fps:.1f} s"
-    print(f"pelvis error at {last} (mm), test split of {args.samples} N_p={np_} K={k}")
+    print(
+        f"pelvis error at {last} (mm), test split of {args.samples} N_p={np_} K={k}, "
+        f"LightGBM objective {args.objective}"
+    )
     print("| model | " + " | ".join(f"{n} ({report['subsets'][n]})" for n in subsets) + " |")
     print("| --- |" + " --- |" * len(subsets))
     for label, m in report["models"].items():

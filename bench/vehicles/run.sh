@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The vehicle-conditioned networks against a non-neural peer on the same samples, in one job:
 # `vehpose compare` trains (or reuses) the networks over three seeds, `peer.py` fits
-# LightGBM with and without vehicle features, `table.py` prints the pelvis errors side by side.
+# LightGBM with and without vehicle features, once with the squared error (the conditional
+# mean) and once with the absolute error (the conditional median, the kind of forecast the
+# networks' MPJPE loss makes), `table.py` prints the pelvis errors side by side.
 #
 #   bench/vehicles/run.sh DEMO_OUT [COMPARE_OUT] [SEEDS]
 #
@@ -24,5 +26,7 @@ python="${PYTHON:-$here/.venv/bin/python}"
     --arm "paper-form=full:$demo/demo-paper-form.toml" \
     --out "$out"
 (cd "$here" && "$python" peer.py "$demo/samples" --condition 1,2 --json "$out/peer.json")
+(cd "$here" && "$python" peer.py "$demo/samples" --condition 1,2 --objective l1 \
+    --json "$out/peer-l1.json")
 echo
-"$python" "$here/table.py" "$out/compare.json" "$out/peer.json"
+"$python" "$here/table.py" "$out/compare.json" "$out/peer.json" "$out/peer-l1.json"

@@ -2,7 +2,7 @@
 peer (`peer.py --json`) on the same test samples: the pelvis's error at the last horizon
 (the networks' FDE there) per subset, networks as mean ± sd over their seeds.
 
-Usage: table.py COMPARE.json PEER.json
+Usage: table.py COMPARE.json PEER.json [PEER.json ...]   (e.g. one per LightGBM objective)
 """
 
 import json
@@ -10,21 +10,25 @@ import sys
 
 
 def main():
-    if len(sys.argv) != 3:
+    if len(sys.argv) < 3:
         sys.exit(__doc__)
     with open(sys.argv[1]) as f:
         cmp = json.load(f)
-    with open(sys.argv[2]) as f:
-        peer = json.load(f)
+    peers = []
+    for path in sys.argv[2:]:
+        with open(path) as f:
+            peers.append(json.load(f))
+    peer = peers[0]
     subsets = ["all", "speed-change", "near-vehicle"]
     last = cmp["horizons"][-1]
     counts = {s["subset"]: s["samples"] for s in cmp["arms"][0]["subsets"]}
-    for name in subsets:
-        if name in counts and counts[name] != peer["subsets"].get(name):
-            sys.exit(
-                f"the peer's {name} subset has {peer['subsets'].get(name)} samples, "
-                f"vehpose's {counts[name]}: not the same samples or definitions"
-            )
+    for p in peers:
+        for name in subsets:
+            if name in counts and counts[name] != p["subsets"].get(name):
+                sys.exit(
+                    f"the peer's {name} subset has {p['subsets'].get(name)} samples, "
+                    f"vehpose's {counts[name]}: not the same samples or definitions"
+                )
     print(f"Pelvis error at {last:.1f} s (mm) on the test split of {cmp['samples']}, "
           f"N_p={cmp['condition']['np']} K={cmp['condition']['k']}; "
           f"networks: mean ± sd over seeds {', '.join(map(str, cmp['seeds']))}")
@@ -36,9 +40,15 @@ def main():
         sees = "no" if arm["variant"] == "tbiformer" else "yes"
         cells = [f"{by[s]['mean']:.1f} ± {by[s]['sd']:.1f}" if s in by else "–" for s in subsets]
         print(f"| {arm['label']} ({arm['variant']}) | {sees} | " + " | ".join(cells) + " |")
-    for label, m in peer["models"].items():
-        sees = {"own": "no", "own+vehicles": "yes"}.get(label, "no")
-        name = f"LightGBM, {label} features" if label != "constant velocity" else label
+    rows = []
+    for p in peers:
+        objective = p.get("objective", "regression")
+        for label, m in p["models"].items():
+            if label != "constant velocity":
+                sees = "yes" if label == "own+vehicles" else "no"
+                rows.append((f"LightGBM ({objective}), {label} features", sees, m))
+    rows.append(("constant velocity", "no", peer["models"]["constant velocity"]))
+    for name, sees, m in rows:
         cells = [f"{m['pelvis_error_mm'][s][-1]:.1f}" for s in subsets]
         print(f"| {name} | {sees} | " + " | ".join(cells) + " |")
 
