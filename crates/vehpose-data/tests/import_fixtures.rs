@@ -607,9 +607,18 @@ fn bvh_forward_kinematics_and_errors() {
     let bad = text.replace("Frames: 2", "Frames: 3");
     let e = bvh::parse(p, &bad).unwrap_err().to_string();
     assert!(
-        e.contains("t.bvh: record line") && e.contains("unexpected end of file"),
+        e.contains("t.bvh: record line")
+            && e.contains("announces 3 frames")
+            && e.contains("at most 2"),
         "{e}"
     );
+    // A count far beyond what the file holds is refused before anything is allocated for it
+    // (it was a capacity-overflow panic).
+    for huge in ["99999999999999999999", "1e300", "18446744073709551615"] {
+        let bad = text.replace("Frames: 2", &format!("Frames: {huge}"));
+        let e = bvh::parse(p, &bad).unwrap_err().to_string();
+        assert!(e.contains("at most 2 frames of 54 channels"), "{huge}: {e}");
+    }
     let bad = text.replace("10 18 0 0 90", "10 18 0 0 nan");
     let e = bvh::parse(p, &bad).unwrap_err().to_string();
     assert!(
@@ -619,4 +628,76 @@ fn bvh_forward_kinematics_and_errors() {
     let bad = text.replace("10 18 0 0 90 0 ", "10 18 0 0 90 ");
     let e = bvh::parse(p, &bad).unwrap_err().to_string();
     assert!(e.contains("frame 1 has 53 values, expected 54"), "{e}");
+}
+
+/// A hierarchy nested 200 000 joints deep parses (iteratively: it was a stack overflow in
+/// `import bvh` and `lift`), and the conversion then refuses it for its missing joints.
+#[test]
+fn bvh_nested_deeper_than_any_stack() {
+    let depth = 200_000;
+    let mut text = String::from(
+        "HIERARCHY\nROOT Hips\n{\nOFFSET 0 0 0\nCHANNELS 3 Xposition Yposition Zposition\n",
+    );
+    for i in 0..depth {
+        text.push_str(&format!("JOINT j{i} {{ OFFSET 0 1 0\n"));
+    }
+    text.push_str("End Site { OFFSET 0 1 0 }\n");
+    for _ in 0..depth {
+        text.push_str("}\n");
+    }
+    text.push_str("}\nMOTION\nFrames: 1\nFrame Time: 0.1\n0 0 0\n");
+    let m = bvh::parse(Path::new("deep.bvh"), &text).unwrap();
+    assert_eq!(m.joints.len(), depth + 1);
+    assert_eq!(m.joints[depth].parent, Some(depth - 1));
+    let e = m
+        .poses(&bvh::BvhOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("deep.bvh"), "{e}");
+    // Unbalanced braces: a clean error, not a panic.
+    let cut = text.replacen("}\n}\nMOTION", "MOTION", 1);
+    assert!(bvh::parse(Path::new("deep.bvh"), &cut).is_err());
+}
+
+/// A `.npy` file (format 1.0) with the header `shape` written as given and `data` after it.
+fn raw_npy(path: &Path, shape: &str, data: &[u8]) {
+    let mut header = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': {shape}, }}");
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+    bytes.extend((header.len() as u16).to_le_bytes());
+    bytes.extend(header.as_bytes());
+    bytes.extend(data);
+    std::fs::write(path, bytes).unwrap();
+}
+
+/// A declared shape whose product overflows, or that the file cannot hold, or that holds
+/// nothing: a clean error naming the file (the first was a panic, the last an empty set).
+#[test]
+fn mrt_shapes_beyond_the_file_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("bad.npy");
+    let opts = mrt::MrtOptions {
+        fps: 25.0,
+        unit_scale: 1.0,
+    };
+    let data = vec![0u8; 8 * 45];
+    for (shape, message) in [
+        (
+            "(4294967296, 4294967296, 4294967296, 45)",
+            "declares more values",
+        ),
+        ("(1000000, 1, 1, 45)", "declares more values"),
+        ("(1, 1, 0, 45)", "holds no poses"),
+    ] {
+        raw_npy(&path, shape, &data);
+        let e = mrt::import(std::slice::from_ref(&path), &opts).unwrap_err();
+        let t = e.to_string();
+        assert!(t.contains("bad.npy") && t.contains(message), "{shape}: {t}");
+    }
+    // The same writer with a shape that fits reads.
+    raw_npy(&path, "(1, 1, 1, 45)", &data);
+    assert!(mrt::read_array(&path).is_ok());
 }

@@ -142,13 +142,14 @@ impl<'a> Tokens<'a> {
     }
 }
 
-/// Parses one joint block (after `ROOT`/`JOINT`), pushing it and its children.
-fn parse_joint(
+/// Parses one joint's header (after `ROOT`/`JOINT`: name, `{`, `OFFSET`, `CHANNELS`) and
+/// pushes it; returns its index.
+fn parse_joint_header(
     t: &mut Tokens<'_>,
     joints: &mut Vec<BvhJoint>,
     parent: Option<usize>,
     channels: &mut usize,
-) -> Result<()> {
+) -> Result<usize> {
     let name = t.next("a joint name")?.to_string();
     t.expect("{")?;
     t.expect("OFFSET")?;
@@ -189,22 +190,47 @@ fn parse_joint(
         end_site: None,
     });
     *channels += joints[index].channels.len();
+    Ok(index)
+}
+
+/// Parses the joint tree after `ROOT`, depth first, with an explicit stack of the open
+/// joints (not recursion), so that a file nested however deep cannot overflow the stack.
+fn parse_hierarchy(
+    t: &mut Tokens<'_>,
+    joints: &mut Vec<BvhJoint>,
+    channels: &mut usize,
+) -> Result<()> {
+    let mut open: Vec<usize> = Vec::new();
+    let mut parent = None;
     loop {
-        match t.next("`JOINT`, `End Site` or `}`")? {
-            "JOINT" => parse_joint(t, joints, Some(index), channels)?,
-            "End" => {
-                t.expect("Site")?;
-                t.expect("{")?;
-                t.expect("OFFSET")?;
-                joints[index].end_site = Some(t.vec3("an End Site OFFSET value")?);
-                t.expect("}")?;
-            }
-            "}" => return Ok(()),
-            other => {
-                t.pos -= 1;
-                return Err(t.err(format!(
-                    "expected `JOINT`, `End Site` or `}}`, found `{other}`"
-                )));
+        open.push(parse_joint_header(t, joints, parent, channels)?);
+        // The open joint's body, until a child starts or the root closes.
+        loop {
+            let index = *open.last().expect("an open joint");
+            match t.next("`JOINT`, `End Site` or `}`")? {
+                "JOINT" => {
+                    parent = Some(index);
+                    break;
+                }
+                "End" => {
+                    t.expect("Site")?;
+                    t.expect("{")?;
+                    t.expect("OFFSET")?;
+                    joints[index].end_site = Some(t.vec3("an End Site OFFSET value")?);
+                    t.expect("}")?;
+                }
+                "}" => {
+                    open.pop();
+                    if open.is_empty() {
+                        return Ok(());
+                    }
+                }
+                other => {
+                    t.pos -= 1;
+                    return Err(t.err(format!(
+                        "expected `JOINT`, `End Site` or `}}`, found `{other}`"
+                    )));
+                }
             }
         }
     }
@@ -228,7 +254,7 @@ pub fn parse(path: &Path, text: &str) -> Result<Motion> {
     t.expect("ROOT")?;
     let mut joints = Vec::new();
     let mut channels = 0;
-    parse_joint(&mut t, &mut joints, None, &mut channels)?;
+    parse_hierarchy(&mut t, &mut joints, &mut channels)?;
     t.expect("MOTION")?;
     t.expect("Frames:")?;
     let frames = t.number("the frame count")?;
@@ -240,6 +266,20 @@ pub fn parse(path: &Path, text: &str) -> Result<Motion> {
     let frame_time_s = t.number("the frame time")?;
     if frame_time_s <= 0.0 {
         return Err(t.err(format!("frame time {frame_time_s} is not positive")));
+    }
+    // The count is bounded by what the file holds before anything is allocated for it.
+    let remaining = t.toks.len() - t.pos;
+    if frames > 0.0 && channels == 0 {
+        return Err(t.err(format!(
+            "the header announces {frames} frames, but the hierarchy declares no channels"
+        )));
+    }
+    let at_most = remaining.div_ceil(channels.max(1));
+    if frames > at_most as f64 {
+        return Err(t.err(format!(
+            "the header announces {frames} frames, but the file holds {remaining} values \
+             after it: at most {at_most} frames of {channels} channels"
+        )));
     }
     let mut data = Vec::with_capacity(frames as usize);
     for f in 0..frames as usize {
