@@ -2,7 +2,7 @@
 //! → stats → train `tbiformer` and `full` → evaluate both beside the baselines → `report.md`
 //! with the tables, the loss curves and the figures.
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
@@ -37,9 +37,10 @@ const VIEWER_SAMPLES: usize = 24;
 /// switches are what makes the vehicle-conditioned network use its vehicles (issue 13;
 /// `vehpose_model::inputs`): both networks see each sample turned to face its pedestrian's
 /// direction, with standardised inputs; the vehicle encoder sees where each vehicle is
-/// relative to the pedestrian (4 corner groups, the vertical edges), and the decoder reads
-/// the vehicle tokens. `tbiformer` has no vehicle branch, so the vehicle switches do not
-/// change it. Both train on the positions' MPJPE with a cosine learning rate: on the demo's
+/// relative to the pedestrian (4 corner groups, the vertical edges), the decoder reads
+/// the vehicle tokens, and each decoder query gets the vehicle context (where each vehicle
+/// is, how it moves, when and how close it comes; `vehpose_model::inputs::vehicle_context`).
+/// `tbiformer` has no vehicle branch, so the vehicle switches do not change it. Both train on the positions' MPJPE with a cosine learning rate: on the demo's
 /// samples that took tbiformer's JPE at 1.0 s from 192.8 to 174.8 mm (seed 7), where the
 /// constant rate left the validation JPE swinging by 10 % from one epoch to the next.
 pub const DEMO_CONFIG: &str = r#"# vehpose demo: a small network trained for a few minutes on a CPU.
@@ -50,6 +51,7 @@ frame = "facing"
 standardize = true
 vehicle_input = "relative"
 decoder_reads_vehicles = true
+vehicle_context = true
 grouping = "VerticalEdges"
 
 [train]
@@ -94,6 +96,7 @@ frame = "facing"
 standardize = true
 vehicle_input = "relative"
 decoder_reads_vehicles = true
+vehicle_context = true
 grouping = "VerticalEdges"
 
 [train]
@@ -106,10 +109,37 @@ max_batches = 3
 max_validation = 64
 "#;
 
-pub fn demo(a: &DemoArgs) -> Result<()> {
-    if a.out.exists() && !a.out.is_dir() {
-        bail!("{} exists and is not a folder", a.out.display());
+/// The file that marks a folder as a demo's output, so that a demo run again over it
+/// replaces its own outputs without `--overwrite`.
+const DEMO_MARKER: &str = ".vehpose-demo";
+
+/// Refuses an output folder that holds anything but an earlier demo's outputs, unless
+/// `overwrite` (then only the demo's own files and folders in it are replaced).
+fn check_demo_folder(out: &Path, overwrite: bool) -> Result<()> {
+    if !out.exists() {
+        return Ok(());
     }
+    if !out.is_dir() {
+        bail!("{} exists and is not a folder", out.display());
+    }
+    let earlier_demo = out.join(DEMO_MARKER).is_file();
+    let empty = std::fs::read_dir(out)
+        .with_context(|| format!("reading {}", out.display()))?
+        .next()
+        .is_none();
+    if !(earlier_demo || empty || overwrite) {
+        bail!(
+            "{} already holds files that an earlier demo did not write; choose another --out, \
+             or pass --overwrite to replace the demo's outputs in it (scenes/, samples/, runs/, \
+             the report and figures; other files stay)",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+pub fn demo(a: &DemoArgs) -> Result<()> {
+    check_demo_folder(&a.out, a.overwrite)?;
     let t_start = Instant::now();
     let plan = if a.quick {
         Plan {
@@ -131,6 +161,10 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         }
     };
     std::fs::create_dir_all(&a.out)?;
+    write_file_atomic(
+        &a.out.join(DEMO_MARKER),
+        b"This folder holds the outputs of `vehpose demo`, which may replace them.\n",
+    )?;
     let scenes_dir = a.out.join("scenes");
     println!(
         "== vehpose demo: synthetic scenes → {}",

@@ -198,15 +198,34 @@ struct DemoArgs {
     /// Seed of the synthetic scenes and of the training runs.
     #[arg(long, default_value_t = 7)]
     seed: u64,
+    /// Write into a folder that holds other files (the demo's own outputs in it are
+    /// replaced, nothing else). An earlier demo's folder needs no flag.
+    #[arg(long)]
+    overwrite: bool,
 }
 
 fn main() {
     keep_freed_memory();
     let cli = Cli::parse();
+    if !matches!(cli.command, Command::View(_)) {
+        die_quietly_on_closed_stdout();
+    }
     init_logging(cli.verbose);
     if let Err(e) = run(cli) {
         eprintln!("error: {e:#}");
         std::process::exit(1);
+    }
+}
+
+/// Restores the default action of SIGPIPE (Rust ignores it), so that a command whose
+/// output is cut short by the reader (`vehpose inspect … | head -1`) ends as `cat` would,
+/// instead of panicking on the failed print. Not for `view`, whose server writes to sockets.
+fn die_quietly_on_closed_stdout() {
+    #[cfg(unix)]
+    // SAFETY: called at the start of `main`, before any thread is started; setting a
+    // signal's disposition to its default has no other effect on the process.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
 

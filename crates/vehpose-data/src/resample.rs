@@ -23,6 +23,9 @@ pub struct ResampleOptions {
     pub max_gap_s: f64,
 }
 
+/// The highest frame rate resampling writes (motion capture's rates are 100–240 Hz).
+pub const MAX_FPS: f64 = 1000.0;
+
 impl ResampleOptions {
     /// Resampling to `fps` with the default gap limit.
     pub fn new(fps: f64) -> Self {
@@ -32,11 +35,12 @@ impl ResampleOptions {
         }
     }
 
-    /// Checks that both values are finite and positive.
+    /// Checks that both values are finite and positive, and the rate at most
+    /// [`MAX_FPS`] (a rate of a million frames per second filled 3 GB in 8 s).
     pub fn validate(&self) -> Result<()> {
-        if !(self.fps.is_finite() && self.fps > 0.0) {
+        if !(self.fps.is_finite() && self.fps > 0.0 && self.fps <= MAX_FPS) {
             return Err(Error::Invalid(format!(
-                "target frame rate must be a positive number, got {}",
+                "target frame rate must be a positive number of at most {MAX_FPS} fps, got {}",
                 self.fps
             )));
         }

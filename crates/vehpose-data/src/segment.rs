@@ -583,6 +583,21 @@ pub struct SegmentSetOptions {
     pub counts_only: bool,
 }
 
+impl SegmentSetOptions {
+    /// Checks the split fractions: each in [0, 1], together at most 1 (the rest is test).
+    pub fn validate(&self) -> Result<()> {
+        let [train, validation] = self.split_fractions;
+        let ok = |f: f64| f.is_finite() && (0.0..=1.0).contains(&f);
+        if !(ok(train) && ok(validation) && train + validation <= 1.0) {
+            return Err(Error::Invalid(format!(
+                "split fractions (train {train}, validation {validation}) must each be in \
+                 [0, 1] and together at most 1; the rest of the scenes is the test split"
+            )));
+        }
+        Ok(())
+    }
+}
+
 impl Default for SegmentSetOptions {
     fn default() -> Self {
         Self {
@@ -609,6 +624,7 @@ pub fn segment_set(
     use crate::scene::Split;
     use std::collections::BTreeMap;
     cfg.validate()?;
+    opts.validate()?;
     if set.is_empty() {
         return Err(Error::Invalid(format!(
             "{}: the scene set has no scenes",

@@ -237,8 +237,33 @@ impl ModelConfig {
                 self.n_in()
             ));
         }
+        if self.d_model == 0 || self.d_ff == 0 {
+            return Err(format!(
+                "d_model ({}) and d_ff ({}) must be at least 1",
+                self.d_model, self.d_ff
+            ));
+        }
         if self.heads == 0 || !self.d_model.is_multiple_of(self.heads) {
             return Err("d_model must be a multiple of heads".into());
+        }
+        let t = &self.trpe;
+        if !(1..=256).contains(&t.num_buckets) {
+            return Err(format!(
+                "trpe.num_buckets must be in 1..=256, not {}",
+                t.num_buckets
+            ));
+        }
+        if !(t.theta.is_finite() && t.theta > 1.0) {
+            return Err(format!(
+                "trpe.theta must be a finite number above 1, not {}",
+                t.theta
+            ));
+        }
+        if !(t.gamma.is_finite() && t.gamma > 0.0 && t.scale.is_finite() && t.scale > 0.0) {
+            return Err(format!(
+                "trpe.gamma ({}) and trpe.scale ({}) must be finite and positive",
+                t.gamma, t.scale
+            ));
         }
         if !(0.0..1.0).contains(&self.dropout) {
             return Err("dropout must be in [0, 1)".into());
@@ -262,3 +287,64 @@ impl ModelConfig {
     }
 }
 
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Sizes that made the backend index out of bounds are refused with the field named.
+    #[test]
+    fn zero_sizes_and_bad_trpe_are_refused() {
+        let ok = ModelConfig::tiny(Variant::Full);
+        assert!(ok.validate().is_ok());
+        let cases: [(ModelConfig, &str); 5] = [
+            (
+                ModelConfig {
+                    d_model: 0,
+                    ..ok.clone()
+                },
+                "d_model",
+            ),
+            (
+                ModelConfig {
+                    d_ff: 0,
+                    ..ok.clone()
+                },
+                "d_ff",
+            ),
+            (
+                ModelConfig {
+                    trpe: TrpeConfig {
+                        num_buckets: 0,
+                        ..ok.trpe
+                    },
+                    ..ok.clone()
+                },
+                "trpe.num_buckets",
+            ),
+            (
+                ModelConfig {
+                    trpe: TrpeConfig {
+                        theta: 1.0,
+                        ..ok.trpe
+                    },
+                    ..ok.clone()
+                },
+                "trpe.theta",
+            ),
+            (
+                ModelConfig {
+                    trpe: TrpeConfig {
+                        gamma: f64::NAN,
+                        ..ok.trpe
+                    },
+                    ..ok.clone()
+                },
+                "trpe.gamma",
+            ),
+        ];
+        for (cfg, field) in cases {
+            let e = cfg.validate().unwrap_err();
+            assert!(e.contains(field), "{field}: {e}");
+        }
+    }
+}

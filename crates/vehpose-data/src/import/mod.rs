@@ -121,6 +121,15 @@ impl ImportReport {
 /// left at `out` on error). Scenes are sorted by id so the output does not depend on the
 /// order of the inputs.
 pub fn write_import(out: &Path, import: &Import, overwrite: bool) -> Result<Manifest> {
+    // An input that holds nothing (a zero-length TFRecord, an empty table, a zero-frame
+    // array) is an error, not an empty scene set.
+    let r = &import.report;
+    if import.scenes.iter().all(|s| s.timestamps_us.is_empty()) {
+        return Err(Error::Invalid(format!(
+            "the {} input ({} file(s), {} record(s)) holds no frames: nothing to import",
+            r.source, r.files, r.records
+        )));
+    }
     let mut scenes: Vec<&Scene> = import.scenes.iter().collect();
     scenes.sort_by(|a, b| a.id.cmp(&b.id));
     if let Some(w) = scenes.windows(2).find(|w| w[0].id == w[1].id) {

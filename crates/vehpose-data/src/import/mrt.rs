@@ -26,13 +26,53 @@ pub struct MrtOptions {
     pub unit_scale: f64,
 }
 
+/// Bytes read to find an `.npy` header's shape (format 1.0 headers are at most 64 KiB).
+const HEADER_LIMIT: u64 = 70_000;
+
+/// The `shape` tuple of an `.npy` header, read without multiplying it: npyz 0.9 multiplies
+/// the shape unchecked when it parses the header (an overflow panic in debug builds), so a
+/// shape whose product overflows is refused before npyz sees it. `None` when the header is
+/// not readable this way (npyz then reports what is wrong).
+fn declared_shape(head: &[u8]) -> Option<Vec<u64>> {
+    let text = String::from_utf8_lossy(head.get(10..)?);
+    let after = &text[text.find("'shape'")? + "'shape'".len()..];
+    let open = after.find('(')?;
+    let close = after.find(')')?;
+    after
+        .get(open + 1..close)?
+        .split(',')
+        .map(str::trim)
+        .filter(|d| !d.is_empty())
+        .map(|d| d.trim_end_matches('L').parse::<u64>().ok())
+        .collect()
+}
+
 /// Reads an MRT array: its shape `[scenes, persons, frames, 45]` and values (as f64).
 pub fn read_array(path: &Path) -> Result<([usize; 4], Vec<f64>)> {
     let fmt = |m: String| Error::Format {
         path: path.to_path_buf(),
         message: m,
     };
+    let bytes_head = {
+        use std::io::Read as _;
+        let mut head = Vec::new();
+        std::fs::File::open(path)
+            .map_err(|e| Error::io(path, e))?
+            .take(HEADER_LIMIT)
+            .read_to_end(&mut head)
+            .map_err(|e| Error::io(path, e))?;
+        head
+    };
+    if let Some(shape) = declared_shape(&bytes_head)
+        && shape.iter().try_fold(1u64, |n, &d| n.checked_mul(d)).is_none()
+    {
+        return Err(Error::schema(
+            path,
+            format!("array shape {shape:?} declares more values than any file holds"),
+        ));
+    }
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let file_bytes = file.metadata().map_err(|e| Error::io(path, e))?.len();
     let npy = npyz::NpyFile::new(BufReader::new(file))
         .map_err(|e| fmt(format!("not a readable .npy file: {e}")))?;
     let shape = npy.shape().to_vec();
@@ -60,6 +100,31 @@ pub fn read_array(path: &Path) -> Result<([usize; 4], Vec<f64>)> {
             ));
         }
     };
+    // The declared shape must fit in the file before anything is allocated for it (a
+    // shape whose product overflows was a panic).
+    let item_bytes: u64 = match &dtype[1..] {
+        "f8" => 8,
+        "f4" => 4,
+        _ => 1,
+    };
+    let values_declared = shape
+        .iter()
+        .try_fold(1u64, |n, &d| n.checked_mul(d))
+        .filter(|n| n.checked_mul(item_bytes).is_some_and(|b| b <= file_bytes));
+    let Some(values_declared) = values_declared else {
+        return Err(Error::schema(
+            path,
+            format!(
+                "array shape {shape:?} declares more values than the file's {file_bytes} bytes hold"
+            ),
+        ));
+    };
+    if values_declared == 0 {
+        return Err(Error::schema(
+            path,
+            format!("array shape {shape:?} holds no poses"),
+        ));
+    }
     let values: Vec<f64> = match &dtype[1..] {
         "f8" => npy.into_vec::<f64>(),
         "f4" => npy

@@ -1,0 +1,123 @@
+//! Careless and hostile input through the binary (issue 16): each case a clean error (exit
+//! 1 and a message naming what is wrong), or a quiet end, and never a panic (exit 101) or
+//! a user's file lost.
+
+use std::io::Read;
+use std::process::{Command, Stdio};
+
+mod common;
+use common::{s, text, vehpose};
+
+/// A panic exits with 101 and prints "panicked"; a clean error exits with 1.
+fn assert_clean_error(o: &std::process::Output, needle: &str) {
+    let t = text(o);
+    assert_eq!(o.status.code(), Some(1), "{t}");
+    assert!(!t.contains("panicked"), "{t}");
+    assert!(t.contains(needle), "expected `{needle}` in: {t}");
+}
+
+fn small_scene_set(dir: &std::path::Path) {
+    let o = vehpose(&[
+        "synth",
+        "--scenes",
+        "2",
+        "--seed",
+        "3",
+        "--duration",
+        "5",
+        "--out",
+        s(dir),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+}
+
+#[test]
+fn split_fractions_and_frame_rates_out_of_range_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenes = tmp.path().join("scenes");
+    small_scene_set(&scenes);
+    for split in ["1.5,0.5", "-0.5,0.5", "0.7,0.4", "nan,0.1"] {
+        let out = tmp.path().join("samples");
+        let o = vehpose(&[
+            "segment",
+            "--scenes",
+            s(&scenes),
+            "--out",
+            s(&out),
+            &format!("--split={split}"),
+        ]);
+        assert_clean_error(&o, "split fractions");
+        assert!(!out.exists(), "{split}: an output was left");
+    }
+    for fps in ["1e6", "1001", "0", "inf"] {
+        let out = tmp.path().join("resampled");
+        let o = vehpose(&[
+            "resample",
+            "--scenes",
+            s(&scenes),
+            "--fps",
+            fps,
+            "--out",
+            s(&out),
+        ]);
+        assert_clean_error(&o, "frame rate");
+        assert!(!out.exists(), "{fps}: an output was left");
+    }
+}
+
+/// `vehpose inspect … | head -1`: the reader goes away before the output is written. The
+/// command ends (by SIGPIPE, as `cat` does) without a panic message.
+#[test]
+fn a_closed_output_pipe_ends_the_command_quietly() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenes = tmp.path().join("scenes");
+    small_scene_set(&scenes);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_vehpose"))
+        .args(["inspect", s(&scenes)])
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    let status = child.wait().unwrap();
+    assert_ne!(status.code(), Some(101), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+/// `demo --out` a folder of the user's: refused before anything is written, the user's
+/// file intact; `--overwrite` is the way in.
+#[test]
+fn the_demo_does_not_write_into_a_users_folder_without_overwrite() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mine = tmp.path().join("mine");
+    std::fs::create_dir(&mine).unwrap();
+    std::fs::write(mine.join("notes.txt"), "my notes").unwrap();
+    let o = vehpose(&["demo", "--quick", "--out", s(&mine)]);
+    assert_clean_error(&o, "--overwrite");
+    let left: Vec<_> = std::fs::read_dir(&mine).unwrap().collect();
+    assert_eq!(left.len(), 1, "the demo wrote into the user's folder");
+    assert_eq!(
+        std::fs::read_to_string(mine.join("notes.txt")).unwrap(),
+        "my notes"
+    );
+}
+
+/// A zero-length TFRecord holds no scenario: an error, not an empty scene set with exit 0.
+#[test]
+fn an_empty_input_is_an_error_not_an_empty_scene_set() {
+    let tmp = tempfile::tempdir().unwrap();
+    let f = tmp.path().join("empty.tfrecord");
+    std::fs::write(&f, b"").unwrap();
+    let out = tmp.path().join("scenes");
+    let o = vehpose(&["import", "womd", s(&f), "--out", s(&out)]);
+    assert_clean_error(&o, "holds no frames");
+    assert!(!out.exists());
+}
