@@ -36,6 +36,7 @@ impl StagedDir {
         check_replaceable(target, overwrite, marker)?;
         let parent = parent_of(target);
         std::fs::create_dir_all(&parent).map_err(|e| Error::io(&parent, e))?;
+        remove_stale_siblings(target);
         let staging = hidden_sibling(target, "staging")?;
         std::fs::create_dir_all(&staging).map_err(|e| Error::io(&staging, e))?;
         Ok(Self {
@@ -113,6 +114,59 @@ fn hidden_sibling(dir: &Path, tag: &str) -> Result<PathBuf> {
     )))
 }
 
+/// Whether process `pid` is alive; `None` where this cannot be told (no `/proc`).
+fn process_alive(pid: u32) -> Option<bool> {
+    let proc = Path::new("/proc");
+    proc.join("self")
+        .exists()
+        .then(|| proc.join(pid.to_string()).exists())
+}
+
+/// Removes the hidden staging folders and temporary files of `target`
+/// (`.<name>.staging-<pid>-<n>`, `.<name>.tmp-<pid>-<n>`, as [`hidden_sibling`] names
+/// them) that a process killed before it could clean up left behind: only those whose
+/// process is no longer alive, and only where that can be told (Linux's `/proc`). A
+/// set-aside earlier output (`.<name>.old-…`) is kept: if the process died between the two
+/// renames of [`StagedDir::publish`], it is the only copy. Failures are logged, not
+/// returned: the new output does not depend on them.
+fn remove_stale_siblings(target: &Path) {
+    let Some(name) = target.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return;
+    };
+    let Ok(entries) = std::fs::read_dir(parent_of(target)) else {
+        return;
+    };
+    let prefix = format!(".{name}.");
+    for entry in entries.flatten() {
+        let file = entry.file_name().to_string_lossy().into_owned();
+        let Some(rest) = file.strip_prefix(&prefix) else {
+            continue;
+        };
+        // `<tag>-<pid>-<n>` with a tag of ours.
+        let mut parts = rest.rsplitn(3, '-');
+        let (Some(n), Some(pid), Some(tag)) = (parts.next(), parts.next(), parts.next()) else {
+            continue;
+        };
+        let ours = matches!(tag, "staging" | "tmp");
+        let (Ok(pid), true) = (pid.parse::<u32>(), n.parse::<usize>().is_ok()) else {
+            continue;
+        };
+        if !ours || pid == std::process::id() || process_alive(pid) != Some(false) {
+            continue;
+        }
+        let path = entry.path();
+        let removed = if path.is_dir() {
+            std::fs::remove_dir_all(&path)
+        } else {
+            std::fs::remove_file(&path)
+        };
+        match removed {
+            Ok(()) => tracing::info!("removed {} left by a process that died", path.display()),
+            Err(e) => tracing::warn!("could not remove {}: {e}", path.display()),
+        }
+    }
+}
+
 fn parent_of(dir: &Path) -> PathBuf {
     match dir.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
@@ -174,4 +228,40 @@ pub fn write_file_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         return Err(Error::io(path, e));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A staging folder of a dead process is removed when the same output is staged again;
+    /// a live process's, another output's and a set-aside earlier output are kept.
+    #[test]
+    fn stale_staging_of_dead_processes_is_removed() {
+        if process_alive(1).is_none() {
+            eprintln!("skipped: no /proc to tell dead processes from live ones");
+            return;
+        }
+        let tmp = tempfile::tempdir().unwrap();
+        let target = tmp.path().join("out");
+        // Linux pids are below 2^22: this one is not running.
+        let dead = tmp.path().join(".out.staging-99999999-0");
+        let dead_tmp = tmp.path().join(".out.tmp-99999999-3");
+        let live = tmp
+            .path()
+            .join(format!(".out.staging-{}-77", std::process::id()));
+        let other = tmp.path().join(".other.staging-99999999-0");
+        let aside = tmp.path().join(".out.old-99999999-1");
+        for d in [&dead, &live, &other, &aside] {
+            std::fs::create_dir_all(d.join("part")).unwrap();
+        }
+        std::fs::write(&dead_tmp, b"half").unwrap();
+        let staged = StagedDir::create(&target, false, "marker.json").unwrap();
+        assert!(
+            !dead.exists() && !dead_tmp.exists(),
+            "the dead process's files stay"
+        );
+        assert!(live.exists() && other.exists() && aside.exists());
+        drop(staged);
+    }
 }
