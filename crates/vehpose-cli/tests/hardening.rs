@@ -49,6 +49,39 @@ fn split_fractions_and_frame_rates_out_of_range_are_refused() {
         assert_clean_error(&o, "split fractions");
         assert!(!out.exists(), "{split}: an output was left");
     }
+    // A good segmentation writes every file with one mode (the window shards were 0600).
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let out = tmp.path().join("good");
+        let o = vehpose(&[
+            "segment",
+            "--scenes",
+            s(&scenes),
+            "--protocol",
+            "native10hz",
+            "--out",
+            s(&out),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        let mut modes = std::collections::BTreeMap::new();
+        let mut stack = vec![out.clone()];
+        while let Some(dir) = stack.pop() {
+            for e in std::fs::read_dir(&dir).unwrap() {
+                let e = e.unwrap();
+                let meta = e.metadata().unwrap();
+                if meta.is_dir() {
+                    stack.push(e.path());
+                } else {
+                    modes
+                        .entry(meta.permissions().mode() & 0o777)
+                        .or_insert_with(Vec::new)
+                        .push(e.path());
+                }
+            }
+        }
+        assert_eq!(modes.len(), 1, "files of several modes: {modes:?}");
+    }
     for fps in ["1e6", "1001", "0", "inf"] {
         let out = tmp.path().join("resampled");
         let o = vehpose(&[

@@ -210,7 +210,10 @@ fn write_tensors(path: &Path, tensors: Vec<(&str, Dtype, Vec<usize>, &[u8])>) ->
             ));
         }
     }
-    safetensors::serialize_to_file(views, None, path).map_err(st_err(path))
+    // Serialised in memory and written like every other output file: `serialize_to_file`
+    // goes through a temporary file created mode 0600, which the rename kept.
+    let bytes = safetensors::serialize(views, None).map_err(st_err(path))?;
+    crate::staging::write_file_atomic(path, &bytes)
 }
 
 fn write_json<T: Serialize>(path: &Path, value: &T, pretty: bool) -> Result<()> {

@@ -66,10 +66,16 @@ pub fn save_model(model: &VehPoseModel, dir: impl AsRef<Path>) -> Result<(), Mod
     let dir = dir.as_ref();
     std::fs::create_dir_all(dir)?;
     model.config().save(dir.join(CONFIG_FILE))?;
-    let mut store = SafetensorsStore::from_file(dir.join(WEIGHTS_FILE));
+    let weights = dir.join(WEIGHTS_FILE);
+    let mut store = SafetensorsStore::from_file(&weights);
     model
         .save_into(&mut store)
-        .map_err(|e| ModelIoError::Weights(format!("{e:?}")))
+        .map_err(|e| ModelIoError::Weights(format!("{e:?}")))?;
+    // The store writes through a temporary file of mode 0600; give the weights the mode
+    // of the configuration written beside them (the user's umask), like every other file.
+    let mode = std::fs::metadata(dir.join(CONFIG_FILE))?.permissions();
+    std::fs::set_permissions(&weights, mode)?;
+    Ok(())
 }
 
 /// Loads a model directory written by [`save_model`] onto `device`.

@@ -611,6 +611,18 @@ fn save_and_load_round_trip() {
     let dir = tempfile::tempdir().unwrap();
     save_model(&model, dir.path()).unwrap();
     assert!(dir.path().join("config.json").exists());
+    #[cfg(unix)]
+    {
+        // The weights get the mode every other output file gets (they were 0600).
+        use std::os::unix::fs::PermissionsExt;
+        let mode = |f: &str| {
+            std::fs::metadata(dir.path().join(f))
+                .unwrap()
+                .permissions()
+                .mode()
+        };
+        assert_eq!(mode("model.safetensors"), mode("config.json"));
+    }
     let loaded = load_model(dir.path(), &device).unwrap();
     assert_eq!(loaded.config(), &cfg);
     let d = synth(&cfg, 1, 2, 1, 4);
