@@ -756,3 +756,43 @@ fn timestamps_must_increase_per_agent() {
         ],
     );
 }
+
+/// A manifest whose shard paths leave the set (`../../etc/passwd`, an absolute path) is
+/// refused when the set is opened: nothing outside the folder is read.
+#[test]
+fn manifest_paths_outside_the_set_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("set");
+    let s = Scene {
+        id: "x".into(),
+        source: "t".into(),
+        split: None,
+        timestamps_us: vec![0, 100],
+        pedestrians: vec![PedestrianTrack {
+            id: "p".into(),
+            poses: vec![Some(pose_of(0.0)), Some(pose_of(1.0))],
+        }],
+        vehicles: vec![],
+        box_tracks: vec![],
+    };
+    write_scenes(&dir, std::slice::from_ref(&s), WriteOptions::default()).unwrap();
+    let manifest = std::fs::read_to_string(dir.join("manifest.json")).unwrap();
+    for evil in [
+        "../../etc/passwd",
+        "/etc/passwd",
+        "vehicles/../../x.parquet",
+    ] {
+        let bad = manifest.replace("vehicles/part-00000.parquet", evil);
+        assert_ne!(bad, manifest);
+        std::fs::write(dir.join("manifest.json"), bad).unwrap();
+        for verify_hash in [false, true] {
+            let e = SceneSet::open_with(&dir, &OpenOptions { verify_hash })
+                .unwrap_err()
+                .to_string();
+            assert_has(
+                &e,
+                &["manifest.json", evil, "not a path inside the scene set"],
+            );
+        }
+    }
+}

@@ -155,6 +155,16 @@ impl SceneSet {
                 ),
             ));
         }
+        // Every data file lies inside the set: a plain relative path, no `..`, no root.
+        if let Some(bad) = manifest.data_files().find(|f| !inside_set(f)) {
+            return Err(fmt_err(
+                mpath,
+                format!(
+                    "data file {bad:?} is not a path inside the scene set (relative, without \
+                     `..`)"
+                ),
+            ));
+        }
         let mut per_shard = vec![0usize; manifest.shards.len()];
         let mut ids = HashSet::new();
         for s in &manifest.scenes {
@@ -1387,4 +1397,11 @@ fn decode_boxes<P>(
         }
     }
     Ok(())
+}
+
+/// Whether a manifest's data file path names a file inside the set's folder.
+fn inside_set(rel: &str) -> bool {
+    use std::path::Component;
+    let p = Path::new(rel);
+    !rel.is_empty() && p.components().all(|c| matches!(c, Component::Normal(_)))
 }
