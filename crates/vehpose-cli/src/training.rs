@@ -1127,6 +1127,25 @@ pub fn predict(a: &PredictArgs) -> Result<()> {
             ),
         }
     };
+    // The network was trained on groups of N_p pedestrians with K vehicles: other shapes
+    // would be forecast without a word, and a window of 1 000 pedestrians filled the memory.
+    let c = spec.condition;
+    if let Some((i, w)) = windows
+        .iter()
+        .enumerate()
+        .find(|(_, w)| w.pedestrians.len() != c.np || w.vehicles.len() != c.k)
+    {
+        bail!(
+            "{}: window {i} has {} pedestrian(s) and {} vehicle(s); the run {} was trained on \
+             N_p = {}, K = {} (use a run of that condition, or give windows of its shape)",
+            a.input.display(),
+            w.pedestrians.len(),
+            w.vehicles.len(),
+            a.run.display(),
+            c.np,
+            c.k
+        );
+    }
     let device = eval_device();
     let model = load_run_model(&a.run, a.last, &device)?;
     let t0 = Instant::now();

@@ -278,6 +278,44 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
         text(&o)
     );
     assert!(!bad_out.exists());
+    // A window of another shape than the run's condition, and one far beyond any street:
+    // refused, no output (they were forecast without a word, and gave `null` forecasts).
+    let far: Vec<Vec<[f64; 3]>> = ped
+        .iter()
+        .map(|f| f.iter().map(|j| [j[0] * 1e200, j[1], j[2]]).collect())
+        .collect();
+    for (window, needle) in [
+        (
+            serde_json::json!({"pedestrians": [ped, ped], "vehicles": [car]}),
+            "was trained on N_p = 1, K = 1",
+        ),
+        (
+            serde_json::json!({"pedestrians": [far], "vehicles": [car]}),
+            "not a street's",
+        ),
+        (
+            serde_json::json!({"pedestrians": [ped], "vehicles": [car.iter().map(|f| f.iter().map(|c| [c[0] + 5e4, c[1], c[2]]).collect::<Vec<_>>()).collect::<Vec<_>>()]}),
+            "spans at most",
+        ),
+    ] {
+        std::fs::write(&inp, serde_json::json!([window]).to_string()).unwrap();
+        let o = vehpose(&[
+            "predict",
+            "--run",
+            s(&run),
+            "--input",
+            s(&inp),
+            "--out",
+            s(&bad_out),
+        ]);
+        let t = text(&o);
+        assert_eq!(o.status.code(), Some(1), "{t}");
+        assert!(
+            t.contains("window 0") && t.contains(needle),
+            "{needle}: {t}"
+        );
+        assert!(!bad_out.exists());
+    }
 
     // grid over one cell, then again: the finished cells are kept.
     let grid = tmp.path().join("grid");

@@ -207,6 +207,29 @@ pub fn evaluation_markdown(title: &str, rows: &[(&str, &MetricReport)]) -> Strin
     out
 }
 
+/// The largest distance (m) of a window's origin from the world origin that `forecast`
+/// accepts (Earth-centred coordinates are within 6.4e6 m).
+pub const MAX_COORDINATE_M: f64 = 1e7;
+
+/// The largest distance (m) of any joint or corner from its window's origin that
+/// `forecast` accepts (the samples' groups span 18 m, their vehicles 15 m more).
+pub const MAX_SPREAD_M: f64 = 1e4;
+
+/// Windows forecast in one network pass.
+const FORECAST_BATCH: usize = 64;
+
+/// The mean root of a window's pedestrians at its last observed frame.
+fn group_origin(w: &ObservedWindow, t_in: usize) -> [f64; 3] {
+    let p = w.pedestrians.len() as f64;
+    let mut o = [0.0; 3];
+    for ped in &w.pedestrians {
+        for (a, v) in o.iter_mut().zip(ped[t_in - 1][ROOT]) {
+            *a += v / p;
+        }
+    }
+    o
+}
+
 /// A forecast of one window: `[P][T_out]` poses in world coordinates.
 pub type Forecast = Vec<Vec<[[f64; 3]; NUM_JOINTS]>>;
 
@@ -262,23 +285,48 @@ pub fn forecast(
         if !finite {
             return bad("holds a NaN or infinite coordinate".into());
         }
+        // Coordinates a street can hold: the origin within MAX_COORDINATE_M, everything
+        // within MAX_SPREAD_M of the group (1e200 gave forecasts of `null` with exit 0).
+        let o = group_origin(w, t_in);
+        if let Some(v) = o.iter().find(|v| v.abs() > MAX_COORDINATE_M) {
+            return bad(format!(
+                "its pedestrians are {v} m from the origin; coordinates beyond \
+                 {MAX_COORDINATE_M} m are not a street's"
+            ));
+        }
+        let spread = w
+            .pedestrians
+            .iter()
+            .flatten()
+            .flatten()
+            .chain(w.vehicles.iter().flatten().flatten())
+            .flat_map(|c| (0..3).map(move |a| (c[a] - o[a]).abs()))
+            .fold(0.0f64, f64::max);
+        if spread > MAX_SPREAD_M {
+            return bad(format!(
+                "a joint or corner lies {spread:.0} m from its pedestrians' mean root; a \
+                 window spans at most {MAX_SPREAD_M} m"
+            ));
+        }
         by_shape
             .entry((w.pedestrians.len(), w.vehicles.len()))
             .or_default()
             .push(i);
     }
-    for ((p, k), members) in by_shape {
+    // Bounded batches: the network's memory does not grow with the number of windows.
+    let batches = by_shape.into_iter().flat_map(|((p, k), members)| {
+        members
+            .chunks(FORECAST_BATCH)
+            .map(|c| ((p, k), c.to_vec()))
+            .collect::<Vec<_>>()
+    });
+    for ((p, k), members) in batches {
         let mut observed = Vec::with_capacity(members.len() * p * t_in * 45);
         let mut corners = Vec::with_capacity(members.len() * k * t_in * 24);
         let mut offsets = Vec::with_capacity(members.len());
         for &i in &members {
             let w = &windows[i];
-            let mut o = [0.0; 3];
-            for ped in &w.pedestrians {
-                for (a, v) in o.iter_mut().zip(ped[t_in - 1][ROOT]) {
-                    *a += v / p as f64;
-                }
-            }
+            let o = group_origin(w, t_in);
             offsets.push(o);
             for ped in &w.pedestrians {
                 observed.extend(
@@ -314,6 +362,13 @@ pub fn forecast(
         for (s, &i) in members.iter().enumerate() {
             let o = offsets[s];
             let v = &positions[s * per_window..(s + 1) * per_window];
+            if !v.iter().all(|x| x.is_finite()) {
+                return Err(Error::input(
+                    source,
+                    format!("window {i}"),
+                    "its forecast is not finite (a NaN or infinity in the network's output)",
+                ));
+            }
             out[i] = (0..p)
                 .map(|pp| {
                     (0..t_out)
