@@ -64,7 +64,10 @@ pub fn read_array(path: &Path) -> Result<([usize; 4], Vec<f64>)> {
         head
     };
     if let Some(shape) = declared_shape(&bytes_head)
-        && shape.iter().try_fold(1u64, |n, &d| n.checked_mul(d)).is_none()
+        && shape
+            .iter()
+            .try_fold(1u64, |n, &d| n.checked_mul(d))
+            .is_none()
     {
         return Err(Error::schema(
             path,
