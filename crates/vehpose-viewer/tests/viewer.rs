@@ -293,3 +293,50 @@ fn chromium_works_every_control() {
         assert!(said.contains("all viewer controls work"), "{said}");
     });
 }
+
+/// Sends raw bytes and returns the status code of the reply (0 when the server closed the
+/// connection without one).
+fn raw_status(url: &str, request: &[u8]) -> u16 {
+    let addr = url.trim_start_matches("http://").trim_end_matches('/');
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(std::time::Duration::from_secs(20)))
+        .unwrap();
+    // The server may close while a long request is still being written.
+    let _ = s.write_all(request);
+    let mut reply = Vec::new();
+    let _ = s.read_to_end(&mut reply);
+    let reply = String::from_utf8_lossy(&reply);
+    reply.get(9..12).and_then(|c| c.parse().ok()).unwrap_or(0)
+}
+
+/// Hostile requests (issue 16): a declared body of 10¹⁴ bytes (tiny_http aborted the whole
+/// process on it), a head of 1 MB, a foreign `Host` (DNS rebinding), a client that sends
+/// half a request and waits. Each gets an error or a closed connection, and the server goes
+/// on answering.
+#[test]
+fn hostile_requests_do_not_bring_the_server_down() {
+    with_server(set(), |url| {
+        let addr = url.trim_start_matches("http://").trim_end_matches('/');
+        let huge =
+            format!("POST / HTTP/1.1\r\nHost: {addr}\r\nContent-Length: 99999999999999\r\n\r\n");
+        assert_eq!(raw_status(url, huge.as_bytes()), 405);
+        let get_body =
+            format!("GET / HTTP/1.1\r\nHost: {addr}\r\nContent-Length: 99999999999999\r\n\r\n");
+        assert_eq!(raw_status(url, get_body.as_bytes()), 413);
+        let big_head = format!(
+            "GET / HTTP/1.1\r\nHost: {addr}\r\nX-Filler: {}\r\n\r\n",
+            "a".repeat(1 << 20)
+        );
+        assert_ne!(raw_status(url, big_head.as_bytes()), 200);
+        let port = addr.rsplit_once(':').unwrap().1;
+        let rebound = format!("GET / HTTP/1.1\r\nHost: attacker.example:{port}\r\n\r\n");
+        assert_eq!(raw_status(url, rebound.as_bytes()), 403);
+        // Half a request, held open: the others are still answered meanwhile.
+        let mut slow = TcpStream::connect(addr).unwrap();
+        slow.write_all(b"GET / HTTP/1.1\r\nHo").unwrap();
+        let (code, page) = http(url, "GET", "/");
+        assert_eq!(code, 200);
+        assert!(page.contains("<canvas id=\"view\">"));
+        drop(slow);
+    });
+}
