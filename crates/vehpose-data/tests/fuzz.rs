@@ -1,0 +1,240 @@
+//! Seeded mutation fuzzing of the byte- and text-level readers (issue 16): truncations,
+//! byte flips, length fields set to huge values, deleted and duplicated chunks of valid
+//! inputs. Every mutation must give a clean error or a valid result, never a panic. The
+//! real sample files are used where `../shared/data/real/` exists, small fixtures always.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::{Path, PathBuf};
+use vehpose_data::import::{bvh, mrt, womd};
+
+/// A small deterministic generator (SplitMix64): the cases are the same on every run.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+/// One mutation of `base`: a truncation, byte flips, a huge decimal or binary number
+/// written over some bytes, a deleted or a duplicated chunk.
+fn mutate(base: &[u8], rng: &mut Rng) -> Vec<u8> {
+    let mut b = base.to_vec();
+    let n = b.len().max(1);
+    match rng.below(6) {
+        0 => b.truncate(rng.below(n)),
+        1 => {
+            for _ in 0..1 + rng.below(8) {
+                let i = rng.below(n);
+                if i < b.len() {
+                    b[i] ^= 1 << rng.below(8);
+                }
+            }
+        }
+        2 => {
+            let huge: &[&[u8]] = &[
+                b"99999999999999999999",
+                b"18446744073709551615",
+                b"-1",
+                b"1e308",
+                b"NaN",
+                &[0xff; 8],
+            ];
+            let h = huge[rng.below(huge.len())];
+            let i = rng.below(n);
+            b.splice(i..(i + h.len()).min(b.len()), h.iter().copied());
+        }
+        3 => {
+            let i = rng.below(n);
+            let j = (i + 1 + rng.below(64)).min(b.len());
+            b.drain(i..j);
+        }
+        4 => {
+            let i = rng.below(n);
+            let j = (i + 1 + rng.below(256)).min(b.len());
+            let chunk = b[i..j].to_vec();
+            b.splice(i..i, chunk);
+        }
+        _ => {
+            // A digit changed: numbers and counts in text formats.
+            let digits: Vec<usize> = (0..b.len()).filter(|&i| b[i].is_ascii_digit()).collect();
+            if !digits.is_empty() {
+                let i = digits[rng.below(digits.len())];
+                b[i] = b'0' + rng.below(10) as u8;
+            }
+        }
+    }
+    b
+}
+
+/// Runs `read` on `cases` mutations of `base` written to `path`; returns how many were
+/// read without an error. A panic fails the test with the seed of the case.
+fn fuzz(name: &str, base: &[u8], path: &Path, cases: usize, read: impl Fn(&Path) -> bool) {
+    let mut rng = Rng(0x5eed ^ base.len() as u64);
+    let started = std::time::Instant::now();
+    let mut ok = 0;
+    for case in 0..cases {
+        let bytes = mutate(base, &mut rng);
+        std::fs::write(path, &bytes).unwrap();
+        match catch_unwind(AssertUnwindSafe(|| read(path))) {
+            Ok(true) => ok += 1,
+            Ok(false) => {}
+            Err(_) => {
+                let keep = path.with_extension(format!("panic-{case}"));
+                std::fs::write(&keep, &bytes).unwrap();
+                panic!(
+                    "{name}: mutation {case} panicked (input kept at {})",
+                    keep.display()
+                );
+            }
+        }
+    }
+    eprintln!(
+        "{name}: {cases} mutations, {ok} read, {} refused, {:.2} s",
+        cases - ok,
+        started.elapsed().as_secs_f64()
+    );
+}
+
+fn real(rel: &str) -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/real")
+        .join(rel);
+    if p.is_file() {
+        Some(p)
+    } else {
+        eprintln!("skipped the real file {rel}: ../shared/data/real is absent");
+        None
+    }
+}
+
+/// A BVH of the header and the first `frames` frames of `text` (the count rewritten).
+fn bvh_head(text: &str, frames: usize) -> String {
+    let (head, motion) = text.split_once("MOTION").unwrap();
+    let lines: Vec<&str> = motion.lines().collect();
+    let time = lines.iter().find(|l| l.starts_with("Frame Time")).unwrap();
+    let first = lines
+        .iter()
+        .position(|l| l.starts_with("Frame Time"))
+        .unwrap()
+        + 1;
+    let rows = &lines[first..(first + frames).min(lines.len())];
+    format!(
+        "{head}MOTION\nFrames: {}\n{time}\n{}\n",
+        rows.len(),
+        rows.join("\n")
+    )
+}
+
+const SMALL_BVH: &str = "HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation
+  JOINT Spine { OFFSET 0 2 0 CHANNELS 3 Zrotation Yrotation Xrotation
+    JOINT Head { OFFSET 0 8 0 CHANNELS 3 Zrotation Yrotation Xrotation
+      End Site { OFFSET 0 2 0 } } }
+}
+MOTION
+Frames: 2
+Frame Time: 0.5
+0 18 0 0 0 0 0 0 0 0 0 0
+1 18 0 0 90 0 0 0 0 0 5 0
+";
+
+#[test]
+fn bvh_mutations_never_panic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("m.bvh");
+    let read = |p: &Path| {
+        bvh::read(p).is_ok_and(|m| {
+            // The conversion may refuse the skeleton; it must not panic either.
+            let _ = m.poses(&bvh::BvhOptions::default());
+            true
+        })
+    };
+    fuzz("bvh fixture", SMALL_BVH.as_bytes(), &path, 2000, read);
+    if let Some(p) = real("cmu-mocap/131_01.bvh") {
+        let text = std::fs::read_to_string(p).unwrap();
+        fuzz(
+            "bvh 131_01 (20 frames)",
+            bvh_head(&text, 20).as_bytes(),
+            &path,
+            1000,
+            read,
+        );
+    }
+}
+
+#[test]
+fn npy_mutations_never_panic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("m.npy");
+    let mut base = Vec::new();
+    {
+        use npyz::WriterBuilder;
+        let mut w = npyz::WriteOptions::new()
+            .default_dtype()
+            .shape(&[1, 2, 3, 45])
+            .writer(&mut base)
+            .begin_nd()
+            .unwrap();
+        w.extend((0..270).map(|i| i as f64 * 0.01)).unwrap();
+        w.finish().unwrap();
+    }
+    let opts = mrt::MrtOptions {
+        fps: 25.0,
+        unit_scale: 1.0,
+    };
+    fuzz("npy fixture", &base, &path, 2000, |p| {
+        mrt::import(&[p.to_path_buf()], &opts).is_ok()
+    });
+}
+
+/// The real TFRecord's records, mutated inside the payload with the checksums written anew,
+/// so that the protobuf decoding and the conversion see the damage (a flipped byte alone is
+/// caught by the checksum).
+#[test]
+fn tfrecord_mutations_never_panic() {
+    let Some(p) = real("waymo/motion/motion_data_one_scenario.tfrecord") else {
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("m.tfrecord");
+    let bytes = std::fs::read(&p).unwrap();
+    // Raw mutations: the framing must refuse them cleanly.
+    fuzz("tfrecord framing", &bytes, &path, 200, |p| {
+        womd::read_tfrecords(p).is_ok()
+    });
+    let payload = womd::read_tfrecords(&p).unwrap().remove(0).1;
+    let frame = |data: &[u8]| {
+        let mut out = Vec::new();
+        let len = (data.len() as u64).to_le_bytes();
+        out.extend(len);
+        out.extend(womd::masked_crc(&len).to_le_bytes());
+        out.extend(data);
+        out.extend(womd::masked_crc(data).to_le_bytes());
+        out
+    };
+    let mut rng = Rng(77);
+    let started = std::time::Instant::now();
+    let cases = 150;
+    for case in 0..cases {
+        std::fs::write(&path, frame(&mutate(&payload, &mut rng))).unwrap();
+        let r = catch_unwind(AssertUnwindSafe(|| {
+            let _ = womd::import(std::slice::from_ref(&path));
+        }));
+        assert!(r.is_ok(), "tfrecord payload mutation {case} panicked");
+    }
+    eprintln!(
+        "tfrecord payloads: {cases} mutations, {:.2} s",
+        started.elapsed().as_secs_f64()
+    );
+}
