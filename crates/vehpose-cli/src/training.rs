@@ -260,8 +260,45 @@ pub fn train(a: &TrainArgs) -> Result<()> {
             a.cfg.config.as_deref(),
             &a.cfg.overrides(a.groups)?,
         )?;
+        // An earlier run at `run` is replaced only by a new one whose session ended
+        // without error: the new run trains in a staging folder beside it, published at
+        // the end (a failed `--overwrite` left only the new run.toml, the old run gone).
+        let replacing = a.overwrite && std::fs::read_dir(run).is_ok_and(|mut d| d.next().is_some());
+        if replacing {
+            let staged =
+                vehpose_data::staging::StagedDir::create(run, true, vehpose_model::run::RUN_FILE)?;
+            create_run(staged.path(), &spec, false)?;
+            let outcome = train_session(a, staged.path()).with_context(|| {
+                format!(
+                    "the new run failed; the earlier run at {} is unchanged",
+                    run.display()
+                )
+            })?;
+            staged.publish()?;
+            return report_session(&outcome, run);
+        }
         create_run(run, &spec, a.overwrite)?;
+        // A new run that fails before its first checkpoint leaves nothing behind, so the
+        // same command can be run again (a later failure keeps the run for --resume).
+        return match train_session(a, run) {
+            Ok(outcome) => report_session(&outcome, run),
+            Err(e) if !run.join(vehpose_model::run::CHECKPOINT_DIR).exists() => {
+                let _ = std::fs::remove_dir_all(run);
+                Err(e.context(format!(
+                    "no epoch finished, so {} was not kept: fix the cause and run the same \
+                     command again",
+                    run.display()
+                )))
+            }
+            Err(e) => Err(e),
+        };
     }
+    let outcome = train_session(a, run)?;
+    report_session(&outcome, run)
+}
+
+/// Trains the run at `run` for one session (until finished, or `--stop-after`).
+fn train_session(a: &TrainArgs, run: &Path) -> Result<(vehpose_model::run::TrainOutcome, f64)> {
     let spec = RunSpec::load(run)?;
     let label = spec.model.variant.name().to_string();
     let t0 = Instant::now();
@@ -273,6 +310,14 @@ pub fn train(a: &TrainArgs) -> Result<()> {
         },
         &mut Progress::new(run, &label, false),
     )?;
+    Ok((outcome, t0.elapsed().as_secs_f64()))
+}
+
+/// Prints how a training session of `seconds` ended.
+fn report_session(
+    (outcome, seconds): &(vehpose_model::run::TrainOutcome, f64),
+    run: &Path,
+) -> Result<()> {
     let s = &outcome.state;
     println!(
         "{} after epoch {} in {:.1} s; best epoch {} (validation JPE {:.1} mm) in {}",
@@ -286,7 +331,7 @@ pub fn train(a: &TrainArgs) -> Result<()> {
             "paused"
         },
         s.epoch,
-        t0.elapsed().as_secs_f64(),
+        seconds,
         s.best_epoch.map_or("-".into(), |e| e.to_string()),
         s.best_validation_jpe.unwrap_or(f64::NAN),
         run.join(vehpose_model::run::BEST_DIR).display()

@@ -102,6 +102,54 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
     assert!(text(&o).contains("resuming after epoch 1"), "{}", text(&o));
     let lines = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap();
     assert_eq!(lines.lines().count(), 2);
+    // A run whose loss turns non-finite (learning rate 1e30): with --overwrite it leaves the
+    // earlier run as it was (it left only the new run.toml); as a new run it leaves nothing,
+    // so the same command can be run again (its folder blocked the retry).
+    let nan_cfg = tmp.path().join("nan.toml");
+    std::fs::write(&nan_cfg, TINY.replace("1e-3", "1e30")).unwrap();
+    let before: Vec<(std::path::PathBuf, Vec<u8>)> =
+        ["run.toml", "metrics.jsonl", "best/model.safetensors"]
+            .iter()
+            .map(|f| (run.join(f), std::fs::read(run.join(f)).unwrap()))
+            .collect();
+    let fresh = tmp.path().join("fresh");
+    for (out, overwrite) in [(&run, true), (&fresh, false)] {
+        let mut args = vec![
+            "train",
+            "--samples",
+            s(&samples),
+            "--condition",
+            "1,1",
+            "--variant",
+            "full",
+            "--config",
+            s(&nan_cfg),
+            "--out",
+            s(out),
+        ];
+        if overwrite {
+            args.push("--overwrite");
+        }
+        let o = vehpose(&args);
+        let t = text(&o);
+        assert_eq!(o.status.code(), Some(1), "{t}");
+        assert!(t.contains("the training loss became"), "{t}");
+        let said = if overwrite {
+            "is unchanged"
+        } else {
+            "was not kept"
+        };
+        assert!(t.contains(said), "{t}");
+    }
+    for (path, bytes) in &before {
+        assert_eq!(
+            &std::fs::read(path).unwrap(),
+            bytes,
+            "{} changed",
+            path.display()
+        );
+    }
+    assert!(!fresh.exists(), "a failed new run left its folder");
     let o = vehpose(&["eval", "--run", s(&run), "--split", "test"]);
     let t = text(&o);
     assert!(o.status.success(), "{t}");
