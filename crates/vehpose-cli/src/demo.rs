@@ -207,6 +207,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         split: vec![0.7, 0.15],
         overwrite: true,
         counts_only: false,
+        no_verify: false,
         verify: false,
     })?;
     println!("== stats");

@@ -377,8 +377,12 @@ struct SegmentArgs {
     /// Only count the samples (segmentation.json for `stats`); write no sample set.
     #[arg(long)]
     counts_only: bool,
-    /// Check the scene set's content hash first (reads every file once more).
+    /// Skip the check of the scene set's content hash (one more read of every file; on by
+    /// default, because a flipped byte in a shard otherwise gives other samples silently).
     #[arg(long)]
+    no_verify: bool,
+    /// The check is the default now; kept so that older command lines still run.
+    #[arg(long, hide = true, conflicts_with = "no_verify")]
     verify: bool,
 }
 
@@ -421,7 +425,7 @@ fn segment(a: &SegmentArgs) -> Result<()> {
         ..SegmentSetOptions::default()
     };
     let open = OpenOptions {
-        verify_hash: a.verify,
+        verify_hash: !a.no_verify,
     };
     let set = SceneSet::open_with(&a.scenes, &open)?;
     let t0 = Instant::now();

@@ -154,3 +154,33 @@ fn an_empty_input_is_an_error_not_an_empty_scene_set() {
     assert_clean_error(&o, "holds no frames");
     assert!(!out.exists());
 }
+
+/// A flipped byte in a scene shard: segmentation refuses the set by default (its content
+/// hash), instead of cutting other samples with exit 0; `--no-verify` skips the check.
+#[test]
+fn segmentation_checks_the_scene_sets_content_by_default() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenes = tmp.path().join("scenes");
+    small_scene_set(&scenes);
+    let shard = std::fs::read_dir(scenes.join("pedestrians"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "parquet"))
+        .unwrap();
+    let mut bytes = std::fs::read(&shard).unwrap();
+    let i = bytes.len() / 2;
+    bytes[i] ^= 0x10;
+    std::fs::write(&shard, bytes).unwrap();
+    let out = tmp.path().join("samples");
+    let o = vehpose(&[
+        "segment",
+        "--scenes",
+        s(&scenes),
+        "--protocol",
+        "native10hz",
+        "--out",
+        s(&out),
+    ]);
+    assert_clean_error(&o, "content hash mismatch");
+    assert!(!out.exists());
+}
