@@ -796,3 +796,59 @@ fn manifest_paths_outside_the_set_are_refused() {
         }
     }
 }
+
+/// Edited totals and rates in a manifest are refused when the set opens (they were
+/// accepted): counts against the scene entries, an entry's frames against its span and
+/// rate, the nominal rate against the entries'.
+#[test]
+fn manifest_totals_and_rates_must_agree_with_its_scenes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("set");
+    let s = Scene {
+        id: "x".into(),
+        source: "t".into(),
+        split: None,
+        timestamps_us: vec![0, 100_000, 200_000],
+        pedestrians: vec![PedestrianTrack {
+            id: "p".into(),
+            poses: vec![Some(pose_of(0.0)), None, Some(pose_of(1.0))],
+        }],
+        vehicles: vec![],
+        box_tracks: vec![],
+    };
+    write_scenes(&dir, std::slice::from_ref(&s), WriteOptions::default()).unwrap();
+    let path = dir.join("manifest.json");
+    let good: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    type Edit = fn(&mut serde_json::Value);
+    let edits: [(Edit, &str); 5] = [
+        (|m| m["counts"]["frames"] = 7.into(), "counts.frames is 7"),
+        (|m| m["counts"]["scenes"] = 2.into(), "counts.scenes is 2"),
+        (
+            |m| m["counts"]["pedestrian_tracks"] = 5.into(),
+            "counts.pedestrian_tracks",
+        ),
+        (
+            |m| m["frame_rate_hz"] = 25.0.into(),
+            "frame_rate_hz is Some(25.0)",
+        ),
+        (
+            |m| {
+                m["scenes"][0]["frames"] = 0.into();
+                m["counts"]["frames"] = 0.into();
+            },
+            "do not fit",
+        ),
+    ];
+    for (edit, needle) in edits {
+        let mut m = good.clone();
+        edit(&mut m);
+        std::fs::write(&path, serde_json::to_vec_pretty(&m).unwrap()).unwrap();
+        let e = SceneSet::open_with(&dir, &OpenOptions { verify_hash: false })
+            .unwrap_err()
+            .to_string();
+        assert_has(&e, &["manifest.json", needle]);
+    }
+    std::fs::write(&path, serde_json::to_vec_pretty(&good).unwrap()).unwrap();
+    assert!(SceneSet::open(&dir).is_ok());
+}

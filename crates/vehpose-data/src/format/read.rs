@@ -165,6 +165,7 @@ impl SceneSet {
                 ),
             ));
         }
+        check_manifest_totals(&manifest).map_err(|m| fmt_err(mpath, m))?;
         let mut per_shard = vec![0usize; manifest.shards.len()];
         let mut ids = HashSet::new();
         for s in &manifest.scenes {
@@ -1395,6 +1396,57 @@ fn decode_boxes<P>(
                 heading: v[6],
             });
         }
+    }
+    Ok(())
+}
+
+/// The manifest's totals and rates against its own scene entries (an edited count or
+/// rate was accepted): the scene, track and frame counts are the entries' sums, each
+/// entry's time span and rate fit its frame count, and the nominal rate is theirs.
+fn check_manifest_totals(m: &Manifest) -> std::result::Result<(), String> {
+    let c = &m.counts;
+    let sum = |f: fn(&SceneEntry) -> usize| -> u64 { m.scenes.iter().map(|s| f(s) as u64).sum() };
+    for (name, recorded, entries) in [
+        ("scenes", c.scenes, m.scenes.len() as u64),
+        (
+            "pedestrian_tracks",
+            c.pedestrian_tracks,
+            sum(|s| s.pedestrians),
+        ),
+        ("vehicle_tracks", c.vehicle_tracks, sum(|s| s.vehicles)),
+        ("box_tracks", c.box_tracks, sum(|s| s.box_tracks)),
+        ("frames", c.frames, sum(|s| s.frames)),
+    ] {
+        if recorded != entries {
+            return Err(format!(
+                "counts.{name} is {recorded}, but the scene entries add up to {entries}"
+            ));
+        }
+    }
+    for s in &m.scenes {
+        let span_ok = match (s.frames, s.start_us, s.end_us) {
+            (0, None, None) => true,
+            (n, Some(a), Some(b)) if n > 0 => a <= b && (n > 1 || a == b),
+            _ => false,
+        };
+        let rate_ok = match s.frame_rate_hz {
+            None => s.frames < 2,
+            Some(r) => r.is_finite() && r > 0.0 && s.frames >= 2,
+        };
+        if !span_ok || !rate_ok {
+            return Err(format!(
+                "scene {:?}: {} frames do not fit its start {:?}, end {:?} and rate {:?}",
+                s.id, s.frames, s.start_us, s.end_us, s.frame_rate_hz
+            ));
+        }
+    }
+    let nominal =
+        super::manifest::nominal_frame_rate(m.scenes.iter().filter_map(|s| s.frame_rate_hz));
+    if nominal != m.frame_rate_hz {
+        return Err(format!(
+            "frame_rate_hz is {:?}, but the scenes' rates give {nominal:?}",
+            m.frame_rate_hz
+        ));
     }
     Ok(())
 }
