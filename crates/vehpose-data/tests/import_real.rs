@@ -349,3 +349,76 @@ fn lift_walks_at_the_track_speed_and_stands_when_the_track_stands() {
     assert!(ground_ankle > 0.0 && ground_ankle < 0.2, "{ground_ankle}");
     assert!((poses[80][8][2] - 1.75).abs() < 0.2, "{}", poses[80][8][2]);
 }
+
+/// A sweep whose labels are all of skipped categories still needs its ego pose (it is a
+/// frame of the scene): the real log with every label of one sweep made a BOLLARD and that
+/// sweep's ego pose removed is refused, naming the timestamp.
+#[test]
+fn av2_frame_of_skipped_labels_without_an_ego_pose_is_refused() {
+    use arrow::array::{Array, AsArray, Int64Array, StringArray};
+    use arrow::compute::filter_record_batch;
+    use arrow::ipc::writer::FileWriter;
+    use std::sync::Arc;
+    let Some(real) = real() else { return };
+    let log = real.join("argoverse2/adcf7d18-0510-35b0-a2fa-b4cea13a6d76");
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("adcf7d18-0510-35b0-a2fa-b4cea13a6d76");
+    std::fs::create_dir(&out).unwrap();
+    let write = |name: &str, batches: &[arrow::array::RecordBatch]| {
+        let f = std::fs::File::create(out.join(name)).unwrap();
+        let mut w = FileWriter::try_new(f, &batches[0].schema()).unwrap();
+        for b in batches {
+            w.write(b).unwrap();
+        }
+        w.finish().unwrap();
+    };
+    let ann = av2::read_feather(&log.join("annotations.feather")).unwrap();
+    let ts_of = |b: &arrow::array::RecordBatch| -> Int64Array {
+        let i = b.schema().index_of("timestamp_ns").unwrap();
+        arrow::compute::cast(b.column(i), &arrow::datatypes::DataType::Int64)
+            .unwrap()
+            .as_primitive::<arrow::datatypes::Int64Type>()
+            .clone()
+    };
+    let t0 = ts_of(&ann[0]).value(0);
+    let relabelled: Vec<_> = ann
+        .iter()
+        .map(|b| {
+            let ts = ts_of(b);
+            let ci = b.schema().index_of("category").unwrap();
+            let cat =
+                arrow::compute::cast(b.column(ci), &arrow::datatypes::DataType::Utf8).unwrap();
+            let cat = cat.as_string::<i32>();
+            let new: StringArray = (0..b.num_rows())
+                .map(|r| {
+                    Some(if ts.value(r) == t0 {
+                        "BOLLARD".to_string()
+                    } else {
+                        cat.value(r).to_string()
+                    })
+                })
+                .collect();
+            let mut cols = b.columns().to_vec();
+            let new: Arc<dyn Array> = Arc::new(new);
+            cols[ci] = arrow::compute::cast(&new, b.column(ci).data_type()).unwrap();
+            arrow::array::RecordBatch::try_new(b.schema(), cols).unwrap()
+        })
+        .collect();
+    write("annotations.feather", &relabelled);
+    let ego = av2::read_feather(&log.join("city_SE3_egovehicle.feather")).unwrap();
+    let kept: Vec<_> = ego
+        .iter()
+        .map(|b| {
+            let ts = ts_of(b);
+            let keep: arrow::array::BooleanArray =
+                (0..b.num_rows()).map(|r| Some(ts.value(r) != t0)).collect();
+            filter_record_batch(b, &keep).unwrap()
+        })
+        .collect();
+    write("city_SE3_egovehicle.feather", &kept);
+    let e = av2::import(&[out]).unwrap_err().to_string();
+    assert!(
+        e.contains(&format!("no ego pose at timestamp_ns {t0}")),
+        "{e}"
+    );
+}

@@ -252,16 +252,8 @@ pub fn import(logs: &[std::path::PathBuf]) -> Result<Import> {
                 }
                 ns_of_us.insert(us, tns);
                 times.insert(us);
-                let class = if VEHICLE_CATEGORIES.contains(&category) {
-                    Class::Vehicle
-                } else if category == "PEDESTRIAN" {
-                    Class::Pedestrian
-                } else if category == "BICYCLIST" {
-                    Class::Cyclist
-                } else {
-                    skipped.insert((id.to_string(), category.to_string()));
-                    continue;
-                };
+                // Every frame needs its ego pose, whatever is labelled in it (a sweep holding
+                // only skipped categories was accepted without one).
                 let Some(e) = ego.get(&tns) else {
                     return Err(Error::record(
                         &ann,
@@ -271,6 +263,16 @@ pub fn import(logs: &[std::path::PathBuf]) -> Result<Import> {
                             ego_path.display()
                         ),
                     ));
+                };
+                let class = if VEHICLE_CATEGORIES.contains(&category) {
+                    Class::Vehicle
+                } else if category == "PEDESTRIAN" {
+                    Class::Pedestrian
+                } else if category == "BICYCLIST" {
+                    Class::Cyclist
+                } else {
+                    skipped.insert((id.to_string(), category.to_string()));
+                    continue;
                 };
                 let pose = pose_at(&ann, &q, &t, r, &rec)?;
                 let mut dims = [0.0; 3];
