@@ -108,7 +108,7 @@ struct SynthArgs {
     /// Standard deviation of the joint measurement noise, metres.
     #[arg(long)]
     noise: Option<f64>,
-    /// Short detection dropouts per pedestrian per second of track (default 0.02).
+    /// Short detection gaps per pedestrian and second of track, 0 to 1 (default 0.02).
     #[arg(long)]
     dropout: Option<f64>,
     /// Fraction of pedestrians who cross the road (default 0.45; at most 0.88).

@@ -81,13 +81,15 @@ fn bad_parameters_are_named() {
         },
         "noise_m",
     );
-    invalid(
-        SynthConfig {
-            dropout_prob: -0.1,
-            ..d()
-        },
-        "dropout_prob",
-    );
+    for dropout_prob in [-0.1, 2.0] {
+        invalid(
+            SynthConfig {
+                dropout_prob,
+                ..d()
+            },
+            "dropout_prob",
+        );
+    }
     invalid(
         SynthConfig {
             courteous_prob: 1.5,

@@ -145,6 +145,10 @@ impl Default for SynthConfig {
     }
 }
 
+/// The highest rate of detection gaps per pedestrian and second that [`SynthConfig`]
+/// accepts.
+pub const MAX_DROPOUT_PER_S: f64 = 1.0;
+
 impl SynthConfig {
     /// Checks every parameter; `Error::Invalid` names the first bad one.
     pub fn validate(&self) -> Result<()> {
@@ -195,10 +199,13 @@ impl SynthConfig {
                 self.noise_m
             ));
         }
-        if self.dropout_prob < 0.0 || self.dropout_prob > self.fps {
+        // Short detection gaps: a rate above one per second of track would leave no track
+        // whole (`--dropout 2` was accepted, read as a probability).
+        if !(0.0..=MAX_DROPOUT_PER_S).contains(&self.dropout_prob) {
             return bad(format!(
-                "dropout_prob (gaps per pedestrian per second) must be in [0, fps = {}], got {}",
-                self.fps, self.dropout_prob
+                "dropout_prob (short detection gaps per pedestrian and second of track) must \
+                 be in [0, {MAX_DROPOUT_PER_S}], got {}",
+                self.dropout_prob
             ));
         }
         if !(0.0..=2.0).contains(&self.vehicles_per_lane_per_s) {
