@@ -413,3 +413,101 @@ fn reader_and_writer_are_shareable() {
     shareable::<SceneSet>();
     shareable::<SceneSetWriter>();
 }
+
+/// Property: any valid scene set — random numbers of scenes, shards, frames, tracks with
+/// random gaps, boxes and f64 values of any size — reads back exactly as written, and its
+/// content hash checks (60 seeded cases).
+#[test]
+fn random_scene_sets_round_trip_exactly() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(16);
+    let value = |rng: &mut rand_chacha::ChaCha8Rng| -> f64 {
+        match rng.random_range(0..4) {
+            0 => rng.random_range(-50.0..50.0),
+            1 => rng.random_range(-1e6..1e6),
+            2 => f64::from_bits(rng.random_range(0x0010_0000_0000_0000..0x7fe0_0000_0000_0000)),
+            _ => -rng.random_range(0.0..1e-3),
+        }
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    for case in 0..60 {
+        let scenes: Vec<Scene> = (0..rng.random_range(1..5))
+            .map(|s| {
+                let n = rng.random_range(1..12usize);
+                let mut t = rng.random_range(-1_000_000_000i64..1_000_000_000);
+                let timestamps_us: Vec<i64> = (0..n)
+                    .map(|_| {
+                        t += rng.random_range(1..500_000);
+                        t
+                    })
+                    .collect();
+                let present = |rng: &mut rand_chacha::ChaCha8Rng| -> Vec<bool> {
+                    let mut p: Vec<bool> = (0..n).map(|_| rng.random_bool(0.7)).collect();
+                    p[rng.random_range(0..n)] = true;
+                    p
+                };
+                let boxes = |rng: &mut rand_chacha::ChaCha8Rng| -> Vec<Option<VehicleBox>> {
+                    present(rng)
+                        .into_iter()
+                        .map(|on| {
+                            on.then(|| VehicleBox {
+                                center: [value(rng), value(rng), value(rng)],
+                                length: rng.random_range(0.5..20.0),
+                                width: rng.random_range(0.5..3.0),
+                                height: rng.random_range(0.5..4.0),
+                                heading: rng.random_range(-3.1..3.1),
+                            })
+                        })
+                        .collect()
+                };
+                Scene {
+                    id: format!("case{case}-s{s}"),
+                    source: "property".into(),
+                    split: [
+                        None,
+                        Some(Split::Train),
+                        Some(Split::Validation),
+                        Some(Split::Test),
+                    ][rng.random_range(0..4)],
+                    timestamps_us,
+                    pedestrians: (0..rng.random_range(0..4))
+                        .map(|k| PedestrianTrack {
+                            id: format!("p{k}"),
+                            poses: present(&mut rng)
+                                .into_iter()
+                                .map(|on| {
+                                    on.then(|| {
+                                        std::array::from_fn(|_| {
+                                            std::array::from_fn(|_| value(&mut rng))
+                                        })
+                                    })
+                                })
+                                .collect(),
+                        })
+                        .collect(),
+                    vehicles: (0..rng.random_range(0..4))
+                        .map(|k| VehicleTrack {
+                            id: format!("v{k}"),
+                            category: rng.random_bool(0.5).then(|| "car".to_string()),
+                            boxes: boxes(&mut rng),
+                        })
+                        .collect(),
+                    box_tracks: (0..rng.random_range(0..3))
+                        .map(|k| BoxTrack {
+                            id: format!("b{k}"),
+                            category: Some(["pedestrian", "cyclist"][k % 2].to_string()),
+                            boxes: boxes(&mut rng),
+                        })
+                        .collect(),
+                }
+            })
+            .collect();
+        let dir = tmp.path().join(format!("set{case}"));
+        write_scenes(&dir, &scenes, opts(rng.random_range(1..4))).unwrap();
+        let set = SceneSet::open(&dir).unwrap();
+        assert_eq!(set.len(), scenes.len(), "case {case}");
+        for (i, s) in scenes.iter().enumerate() {
+            assert_eq!(&set.read_scene(i).unwrap(), s, "case {case}, scene {i}");
+        }
+    }
+}
