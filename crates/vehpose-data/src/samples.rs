@@ -154,6 +154,10 @@ pub struct WindowShardEntry {
     pub windows: usize,
     pub pedestrian_rows: usize,
     pub vehicle_rows: usize,
+    /// `sha256:<hex>` of `file`, checked when the store is opened (absent in stores
+    /// written before it was recorded, which open unchecked).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sha256: Option<String>,
 }
 
 /// The index of one split's window store (`windows/{split}/index.json`).
@@ -185,6 +189,10 @@ pub struct SampleIndex {
     /// The window store the samples refer to, relative to the sample folder.
     pub windows: String,
     pub file: String,
+    /// `sha256:<hex>` of `file`, checked when the set is opened (absent in sets written
+    /// before it was recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sha256: Option<String>,
 }
 
 fn bytes_of<T: bytemuck::Pod>(v: &[T]) -> &[u8] {
@@ -198,9 +206,37 @@ fn st_err(path: &Path) -> impl Fn(safetensors::SafeTensorError) -> Error + '_ {
     }
 }
 
+/// `sha256:<hex>` of `bytes`.
+fn sha256_of(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    let digest = Sha256::digest(bytes);
+    let mut hex = String::with_capacity(7 + 64);
+    hex.push_str("sha256:");
+    for b in digest {
+        hex.push_str(&format!("{b:02x}"));
+    }
+    hex
+}
+
+/// Checks `bytes` of the file `path` against the `recorded` hash, if one was recorded: a
+/// flipped byte in a shard otherwise gives other numbers silently.
+fn check_sha256(path: &Path, bytes: &[u8], recorded: Option<&str>) -> Result<()> {
+    match recorded {
+        Some(want) if sha256_of(bytes) != want => Err(Error::schema(
+            path,
+            format!(
+                "content hash mismatch: the index records {want}, the file hashes to {}; it \
+                 changed since it was written (segment the scenes again)",
+                sha256_of(bytes)
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// Writes `tensors` (name, dtype, shape, bytes) as a safetensors file, leaving out the
-/// empty ones.
-fn write_tensors(path: &Path, tensors: Vec<(&str, Dtype, Vec<usize>, &[u8])>) -> Result<()> {
+/// empty ones; returns the file's `sha256:<hex>`.
+fn write_tensors(path: &Path, tensors: Vec<(&str, Dtype, Vec<usize>, &[u8])>) -> Result<String> {
     let mut views = Vec::new();
     for (name, dtype, shape, data) in tensors {
         if shape.iter().product::<usize>() > 0 {
@@ -213,7 +249,8 @@ fn write_tensors(path: &Path, tensors: Vec<(&str, Dtype, Vec<usize>, &[u8])>) ->
     // Serialised in memory and written like every other output file: `serialize_to_file`
     // goes through a temporary file created mode 0600, which the rename kept.
     let bytes = safetensors::serialize(views, None).map_err(st_err(path))?;
-    crate::staging::write_file_atomic(path, &bytes)
+    crate::staging::write_file_atomic(path, &bytes)?;
+    Ok(sha256_of(&bytes))
 }
 
 fn write_json<T: Serialize>(path: &Path, value: &T, pretty: bool) -> Result<()> {
@@ -321,7 +358,7 @@ impl WindowWriter {
         let keys = format!("shard-{k:05}.keys.json");
         let rows_p = *self.ped_first.last().unwrap() as usize;
         let rows_v = *self.veh_first.last().unwrap() as usize;
-        write_tensors(
+        let sha256 = write_tensors(
             &self.dir.join(&file),
             vec![
                 (
@@ -358,6 +395,7 @@ impl WindowWriter {
             windows: n,
             pedestrian_rows: rows_p,
             vehicle_rows: rows_v,
+            sha256: Some(sha256),
         });
         self.poses.clear();
         self.boxes.clear();
@@ -427,10 +465,10 @@ impl SampleWriter {
     }
 
     /// Writes the references and the index; returns the index.
-    pub fn finish(self) -> Result<SampleIndex> {
+    pub fn finish(mut self) -> Result<SampleIndex> {
         let n = self.index.count;
         let c = self.index.condition;
-        write_tensors(
+        let sha256 = write_tensors(
             &self.dir.join(&self.index.file),
             vec![
                 ("window", Dtype::U32, vec![n], bytes_of(&self.windows)),
@@ -449,6 +487,7 @@ impl SampleWriter {
                 ("offset", Dtype::F64, vec![n, 3], bytes_of(&self.offsets)),
             ],
         )?;
+        self.index.sha256 = Some(sha256);
         write_json(&self.dir.join("index.json"), &self.index, true)?;
         Ok(self.index)
     }
@@ -555,6 +594,7 @@ impl WindowStore {
             let f = std::fs::File::open(&p).map_err(|e| Error::io(&p, e))?;
             // SAFETY: the shard is a finished file that vehpose does not modify while open.
             let map = unsafe { memmap2::Mmap::map(&f) }.map_err(|e| Error::io(&p, e))?;
+            check_sha256(&p, &map, s.sha256.as_deref())?;
             let st = SafeTensors::deserialize(&map).map_err(st_err(&p))?;
             let (n, rp, rv) = (s.windows, s.pedestrian_rows, s.vehicle_rows);
             let poses = tensor_range(&p, &st, Some(&map), "poses", Dtype::F32, &[rp, t, 15, 3])?
@@ -746,6 +786,7 @@ impl SampleSet {
         }
         let path = dir.join(&index.file);
         let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+        check_sha256(&path, &bytes, index.sha256.as_deref())?;
         let st = SafeTensors::deserialize(&bytes).map_err(st_err(&path))?;
         let (n, c) = (index.count, condition);
         let windows: Vec<u32> = tensor_vec(&path, &st, "window", Dtype::U32, &[n])?;

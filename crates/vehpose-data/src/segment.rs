@@ -666,6 +666,7 @@ pub fn segment_set(
                         source_manifest_hash: hash.clone(),
                         windows: rel.clone(),
                         file: "samples.safetensors".into(),
+                        sha256: None,
                     };
                     writers.insert((c, split), SampleWriter::new(dir, index)?);
                 }

@@ -238,3 +238,154 @@ fn tfrecord_mutations_never_panic() {
         started.elapsed().as_secs_f64()
     );
 }
+
+/// A scene set's Parquet shards, mutated one file at a time: opening (without the content
+/// hash, which would refuse them all) and reading every scene gives an error or scenes.
+#[test]
+fn scene_set_shard_mutations_never_panic() {
+    use vehpose_data::format::{OpenOptions, SceneSet, WriteOptions};
+    use vehpose_data::synth::{SynthConfig, generate_set};
+    let tmp = tempfile::tempdir().unwrap();
+    let good = tmp.path().join("good");
+    let cfg = SynthConfig {
+        scenes: 2,
+        duration_s: 4.0,
+        pedestrians_per_scene: 4.0,
+        ..SynthConfig::default()
+    };
+    generate_set(&cfg, &good, WriteOptions::default()).unwrap();
+    for table in ["pedestrians", "vehicles", "frames"] {
+        let file = std::fs::read_dir(good.join(table))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .find(|p| p.extension().is_some_and(|x| x == "parquet"))
+            .unwrap();
+        let base = std::fs::read(&file).unwrap();
+        let set_dir = tmp.path().join(format!("m-{table}"));
+        copy_dir(&good, &set_dir);
+        let target = set_dir.join(file.strip_prefix(&good).unwrap());
+        fuzz(
+            &format!("scene set {table} shard"),
+            &base,
+            &target,
+            300,
+            |_| {
+                SceneSet::open_with(&set_dir, &OpenOptions { verify_hash: false })
+                    .is_ok_and(|set| (0..set.len()).all(|i| set.read_scene(i).is_ok()))
+            },
+        );
+    }
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let dest = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &dest);
+        } else {
+            std::fs::copy(e.path(), dest).unwrap();
+        }
+    }
+}
+
+/// A sample set's files (a condition's index and sample table, the window store's index,
+/// keys and shard), mutated one at a time: opening and reading every sample gives an error
+/// or samples.
+#[test]
+fn sample_set_mutations_never_panic() {
+    use vehpose_data::format::{SceneSet, WriteOptions};
+    use vehpose_data::samples::{Condition, SampleSet};
+    use vehpose_data::scene::Split;
+    use vehpose_data::segment::{Protocol, SegmentConfig, SegmentSetOptions, segment_set};
+    use vehpose_data::synth::{SynthConfig, generate_set};
+    let tmp = tempfile::tempdir().unwrap();
+    let scenes = tmp.path().join("scenes");
+    let cfg = SynthConfig {
+        scenes: 3,
+        duration_s: 5.0,
+        pedestrians_per_scene: 6.0,
+        ..SynthConfig::default()
+    };
+    generate_set(&cfg, &scenes, WriteOptions::default()).unwrap();
+    let set = SceneSet::open(&scenes).unwrap();
+    let good = tmp.path().join("good");
+    let seg = SegmentConfig {
+        max_peds: 1,
+        max_vehicles: 1,
+        ..SegmentConfig::new(Protocol::by_name("native10hz").unwrap())
+    };
+    let opts = SegmentSetOptions {
+        split_fractions: [0.4, 0.3],
+        ..SegmentSetOptions::default()
+    };
+    segment_set(&set, &seg, &good, &opts).unwrap();
+    let condition = Condition { np: 1, k: 1 };
+    let read_all = |dir: &Path| {
+        [Split::Train, Split::Validation, Split::Test]
+            .iter()
+            .all(|&split| {
+                SampleSet::open(dir, condition, split).is_ok_and(|s| {
+                    let all: Vec<usize> = (0..s.len()).collect();
+                    all.chunks(16).all(|c| s.batch(c).is_ok())
+                })
+            })
+    };
+    assert!(read_all(&good), "the unmutated set reads");
+    let mut files = Vec::new();
+    let mut stack = vec![good.clone()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p
+                .components()
+                .any(|c| c.as_os_str() == "np1_k1" || c.as_os_str() == "windows")
+                && p.parent()
+                    .and_then(|q| q.file_name())
+                    .is_some_and(|n| n == "train")
+            {
+                files.push(p);
+            }
+        }
+    }
+    files.sort();
+    assert!(files.len() >= 4, "{files:?}");
+    // One flipped byte in the data of a window shard or of a sample table: refused by the
+    // content hashes in the indexes (the values changed silently before).
+    for file in files
+        .iter()
+        .filter(|f| f.extension().is_some_and(|x| x == "safetensors"))
+    {
+        let rel = file.strip_prefix(&good).unwrap();
+        let dir = tmp.path().join("flipped");
+        let _ = std::fs::remove_dir_all(&dir);
+        copy_dir(&good, &dir);
+        let mut bytes = std::fs::read(file).unwrap();
+        let i = bytes.len() - 9;
+        bytes[i] ^= 0x04;
+        std::fs::write(dir.join(rel), bytes).unwrap();
+        let e = SampleSet::open(&dir, condition, Split::Train)
+            .err()
+            .unwrap_or_else(|| panic!("{}: a flipped byte was read", rel.display()))
+            .to_string();
+        assert!(e.contains("content hash mismatch"), "{e}");
+    }
+    for file in files {
+        let rel = file.strip_prefix(&good).unwrap().to_path_buf();
+        let dir = tmp
+            .path()
+            .join(format!("m-{}", rel.display()).replace('/', "_"));
+        copy_dir(&good, &dir);
+        let base = std::fs::read(&file).unwrap();
+        fuzz(
+            &format!("samples {}", rel.display()),
+            &base,
+            &dir.join(&rel),
+            300,
+            |_| read_all(&dir),
+        );
+    }
+}
