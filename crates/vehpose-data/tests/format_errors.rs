@@ -763,19 +763,7 @@ fn timestamps_must_increase_per_agent() {
 fn manifest_paths_outside_the_set_are_refused() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("set");
-    let s = Scene {
-        id: "x".into(),
-        source: "t".into(),
-        split: None,
-        timestamps_us: vec![0, 100],
-        pedestrians: vec![PedestrianTrack {
-            id: "p".into(),
-            poses: vec![Some(pose_of(0.0)), Some(pose_of(1.0))],
-        }],
-        vehicles: vec![],
-        box_tracks: vec![],
-    };
-    write_scenes(&dir, std::slice::from_ref(&s), WriteOptions::default()).unwrap();
+    write_one_pedestrian_set(&dir, vec![0, 100, 200]);
     let manifest = std::fs::read_to_string(dir.join("manifest.json")).unwrap();
     for evil in [
         "../../etc/passwd",
@@ -804,19 +792,7 @@ fn manifest_paths_outside_the_set_are_refused() {
 fn manifest_totals_and_rates_must_agree_with_its_scenes() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("set");
-    let s = Scene {
-        id: "x".into(),
-        source: "t".into(),
-        split: None,
-        timestamps_us: vec![0, 100_000, 200_000],
-        pedestrians: vec![PedestrianTrack {
-            id: "p".into(),
-            poses: vec![Some(pose_of(0.0)), None, Some(pose_of(1.0))],
-        }],
-        vehicles: vec![],
-        box_tracks: vec![],
-    };
-    write_scenes(&dir, std::slice::from_ref(&s), WriteOptions::default()).unwrap();
+    write_one_pedestrian_set(&dir, vec![0, 100_000, 200_000]);
     let path = dir.join("manifest.json");
     let good: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
@@ -851,4 +827,25 @@ fn manifest_totals_and_rates_must_agree_with_its_scenes() {
     }
     std::fs::write(&path, serde_json::to_vec_pretty(&good).unwrap()).unwrap();
     assert!(SceneSet::open(&dir).is_ok());
+}
+
+/// A one-pedestrian scene `x` at `timestamps_us` (present at the first and the last frame
+/// of three), written as the set `dir`.
+fn write_one_pedestrian_set(dir: &std::path::Path, timestamps_us: Vec<i64>) {
+    let poses = (0..timestamps_us.len())
+        .map(|f| (f != 1).then(|| pose_of(f as f64)))
+        .collect();
+    let s = Scene {
+        id: "x".into(),
+        source: "t".into(),
+        split: None,
+        timestamps_us,
+        pedestrians: vec![PedestrianTrack {
+            id: "p".into(),
+            poses,
+        }],
+        vehicles: vec![],
+        box_tracks: vec![],
+    };
+    write_scenes(dir, std::slice::from_ref(&s), WriteOptions::default()).unwrap();
 }
