@@ -31,6 +31,19 @@ fn small_scene_set(dir: &std::path::Path) {
     assert!(o.status.success(), "{}", text(&o));
 }
 
+/// `vehpose segment` of `scenes` into `out` with the native 10 Hz protocol.
+fn segment_native(scenes: &std::path::Path, out: &std::path::Path) -> std::process::Output {
+    vehpose(&[
+        "segment",
+        "--scenes",
+        s(scenes),
+        "--protocol",
+        "native10hz",
+        "--out",
+        s(out),
+    ])
+}
+
 #[test]
 fn split_fractions_and_frame_rates_out_of_range_are_refused() {
     let tmp = tempfile::tempdir().unwrap();
@@ -54,15 +67,7 @@ fn split_fractions_and_frame_rates_out_of_range_are_refused() {
     {
         use std::os::unix::fs::PermissionsExt;
         let out = tmp.path().join("good");
-        let o = vehpose(&[
-            "segment",
-            "--scenes",
-            s(&scenes),
-            "--protocol",
-            "native10hz",
-            "--out",
-            s(&out),
-        ]);
+        let o = segment_native(&scenes, &out);
         assert!(o.status.success(), "{}", text(&o));
         let mut modes = std::collections::BTreeMap::new();
         let mut stack = vec![out.clone()];
@@ -172,15 +177,7 @@ fn segmentation_checks_the_scene_sets_content_by_default() {
     bytes[i] ^= 0x10;
     std::fs::write(&shard, bytes).unwrap();
     let out = tmp.path().join("samples");
-    let o = vehpose(&[
-        "segment",
-        "--scenes",
-        s(&scenes),
-        "--protocol",
-        "native10hz",
-        "--out",
-        s(&out),
-    ]);
+    let o = segment_native(&scenes, &out);
     assert_clean_error(&o, "content hash mismatch");
     assert!(!out.exists());
 }

@@ -81,19 +81,25 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
     let cfg = tmp.path().join("tiny.toml");
     std::fs::write(&cfg, TINY).unwrap();
     let run = tmp.path().join("run");
-    let o = vehpose(&[
-        "train",
-        "--samples",
-        s(&samples),
-        "--condition",
-        "1,1",
-        "--variant",
-        "full",
-        "--config",
-        s(&cfg),
-        "--out",
-        s(&run),
-    ]);
+    // `train` of `full` on the demo's samples, N_p = 1, K = 1.
+    let train_full = |config: &std::path::Path, out: &std::path::Path, more: &[&str]| {
+        let mut args = vec![
+            "train",
+            "--samples",
+            s(&samples),
+            "--condition",
+            "1,1",
+            "--variant",
+            "full",
+            "--config",
+            s(config),
+            "--out",
+            s(out),
+        ];
+        args.extend_from_slice(more);
+        vehpose(&args)
+    };
+    let o = train_full(&cfg, &run, &[]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(run.join("loss.png").is_file() && run.join("metrics.jsonl").is_file());
     // Extending the run by one epoch resumes it.
@@ -114,23 +120,8 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
             .collect();
     let fresh = tmp.path().join("fresh");
     for (out, overwrite) in [(&run, true), (&fresh, false)] {
-        let mut args = vec![
-            "train",
-            "--samples",
-            s(&samples),
-            "--condition",
-            "1,1",
-            "--variant",
-            "full",
-            "--config",
-            s(&nan_cfg),
-            "--out",
-            s(out),
-        ];
-        if overwrite {
-            args.push("--overwrite");
-        }
-        let o = vehpose(&args);
+        let more: &[&str] = if overwrite { &["--overwrite"] } else { &[] };
+        let o = train_full(&nan_cfg, out, more);
         let t = text(&o);
         assert_eq!(o.status.code(), Some(1), "{t}");
         assert!(t.contains("the training loss became"), "{t}");
