@@ -212,9 +212,23 @@ fn main() {
     }
     init_logging(cli.verbose);
     if let Err(e) = run(cli) {
-        eprintln!("error: {e:#}");
+        eprintln!("error: {}", error_chain(&e));
         std::process::exit(1);
     }
+}
+
+/// The error and its causes, outermost first, joined by ": ", leaving out a cause whose
+/// text the message already holds (the library's errors print their I/O cause themselves).
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut msg = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !msg.contains(&c) {
+            msg.push_str(": ");
+            msg.push_str(&c);
+        }
+    }
+    msg
 }
 
 /// Restores the default action of SIGPIPE (Rust ignores it), so that a command whose
@@ -515,4 +529,17 @@ fn model(a: &ModelArgs) -> Result<()> {
         print!("{}", vehpose_model::summary::summary_for(cfg));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::error_chain;
+
+    /// An I/O error that prints its cause is not printed twice; context above it is kept.
+    #[test]
+    fn error_chain_prints_each_cause_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::AlreadyExists, "not replaced");
+        let e = anyhow::Error::new(vehpose_data::Error::io("/x/run", io)).context("training");
+        assert_eq!(error_chain(&e), "training: /x/run: not replaced");
+    }
 }

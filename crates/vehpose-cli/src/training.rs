@@ -266,7 +266,7 @@ pub fn train(a: &TrainArgs) -> Result<()> {
         let replacing = a.overwrite && std::fs::read_dir(run).is_ok_and(|mut d| d.next().is_some());
         if replacing {
             let staged =
-                vehpose_data::staging::StagedDir::create(run, true, vehpose_model::run::RUN_FILE)?;
+                vehpose_data::staging::StagedDir::create(run, true, &vehpose_model::run::RUN)?;
             create_run(staged.path(), &spec, false)?;
             let outcome = train_session(a, staged.path()).with_context(|| {
                 format!(

@@ -181,3 +181,60 @@ fn segmentation_checks_the_scene_sets_content_by_default() {
     assert_clean_error(&o, "content hash mismatch");
     assert!(!out.exists());
 }
+
+/// `--overwrite` over a scene set or a segmentation output that also holds a user's file:
+/// refused, naming the file, with the earlier output and the file intact; without the file
+/// the same command replaces the output.
+#[test]
+fn overwrite_never_deletes_files_vehpose_did_not_write() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenes = tmp.path().join("scenes");
+    small_scene_set(&scenes);
+    let samples = tmp.path().join("samples");
+    assert!(segment_native(&scenes, &samples).status.success());
+    for dir in [&scenes, &samples] {
+        std::fs::write(dir.join("notes.txt"), "my notes").unwrap();
+    }
+    let resynth = || {
+        vehpose(&[
+            "synth",
+            "--scenes",
+            "1",
+            "--duration",
+            "5",
+            "--out",
+            s(&scenes),
+            "--overwrite",
+        ])
+    };
+    let resegment = || {
+        vehpose(&[
+            "segment",
+            "--scenes",
+            s(&scenes),
+            "--protocol",
+            "native10hz",
+            "--out",
+            s(&samples),
+            "--overwrite",
+        ])
+    };
+    assert_clean_error(&resynth(), "notes.txt");
+    assert_clean_error(&resegment(), "notes.txt");
+    for (dir, marker) in [(&scenes, "manifest.json"), (&samples, "segmentation.json")] {
+        assert_eq!(
+            std::fs::read_to_string(dir.join("notes.txt")).unwrap(),
+            "my notes"
+        );
+        assert!(
+            dir.join(marker).is_file(),
+            "{} lost its output",
+            dir.display()
+        );
+        std::fs::remove_file(dir.join("notes.txt")).unwrap();
+    }
+    let o = resynth();
+    assert!(o.status.success(), "{}", text(&o));
+    let o = resegment();
+    assert!(o.status.success(), "{}", text(&o));
+}

@@ -172,6 +172,22 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
     let subsets = ev["reliance"]["subsets"].as_array().unwrap();
     assert_eq!(subsets[0]["subset"], "all");
     assert_eq!(subsets[0]["counterfactuals"].as_array().unwrap().len(), 3);
+    // `--overwrite` of a run beside which the user keeps a file: refused, run and file kept
+    // (it deleted every folder holding a run.toml); without the file, the new run replaces
+    // the old one, its evaluation included.
+    std::fs::write(run.join("notes.txt"), "my notes").unwrap();
+    let o = train_full(&cfg, &run, &["--overwrite"]);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{t}");
+    assert!(t.contains("notes.txt") && t.contains("not replaced"), "{t}");
+    assert!(run.join("notes.txt").is_file() && run.join("eval-test.json").is_file());
+    std::fs::remove_file(run.join("notes.txt")).unwrap();
+    let o = train_full(&cfg, &run, &["--overwrite"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        !run.join("eval-test.json").exists(),
+        "the old run's evaluation stayed"
+    );
 
     // compare: tbiformer against full over two seeds on the same test samples; run again,
     // the finished runs are kept.

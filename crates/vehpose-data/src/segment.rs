@@ -528,6 +528,21 @@ pub fn assign_splits(
 /// The file in a sample folder that describes the segmentation.
 pub const REPORT_FILE: &str = "segmentation.json";
 
+/// The output folder of a segmentation: its report, Table 1 and Figure 3 (written by the
+/// CLI beside it), the window store and one folder of sample sets per condition (`np1_k2`).
+pub const SAMPLE_SETS: crate::staging::OutputKind = crate::staging::OutputKind {
+    name: "segmentation output",
+    marker: REPORT_FILE,
+    entries: &[
+        REPORT_FILE,
+        "table1.md",
+        "table1.csv",
+        "figure3.png",
+        "np*_k*",
+        crate::samples::WINDOWS_DIR,
+    ],
+};
+
 /// The thresholds th of the paper's Figure 3, metres.
 pub const FIGURE3_THRESHOLDS: [f64; 6] = [5.0, 10.0, 15.0, 20.0, 25.0, 30.0];
 
@@ -631,7 +646,7 @@ pub fn segment_set(
             set.dir().display()
         )));
     }
-    let staging = crate::staging::StagedDir::create(out, opts.overwrite, REPORT_FILE)?;
+    let staging = crate::staging::StagedDir::create(out, opts.overwrite, &SAMPLE_SETS)?;
     let ids: Vec<String> = set.scene_ids().map(str::to_owned).collect();
     let assigned = assign_splits(&ids, opts.split_seed, opts.split_fractions);
     let p = &cfg.protocol;

@@ -1,6 +1,8 @@
 //! Output folders that appear whole or not at all: everything is written into a hidden
 //! staging folder beside the target, then published by one rename. Dropping an unpublished
 //! [`StagedDir`] removes what it wrote, so a failed command never leaves a partial output.
+//! An earlier output is replaced only when it holds nothing but what vehpose writes there
+//! ([`OutputKind`]), so `--overwrite` cannot delete a user's own files.
 
 use crate::error::{Error, Result};
 use std::fs::File;
@@ -10,30 +12,77 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 static STAGING_COUNTER: AtomicUsize = AtomicUsize::new(0);
 
+/// A kind of output folder: the file that marks one, and the entries vehpose writes at its
+/// top level. With `--overwrite`, a folder is replaced only when it holds the marker and
+/// nothing but these entries: a user's notes beside a run or a scene set are never deleted
+/// with it.
+#[derive(Debug, Clone, Copy)]
+pub struct OutputKind {
+    /// What it is, for messages ("scene set").
+    pub name: &'static str,
+    /// The file whose presence marks a folder as this kind of output.
+    pub marker: &'static str,
+    /// The names of the entries vehpose writes there (glob patterns: `eval-*.json`).
+    pub entries: &'static [&'static str],
+}
+
+impl OutputKind {
+    /// Whether vehpose writes an entry named `name` in this kind of folder: one of
+    /// [`entries`](Self::entries), or the hidden staging folder, temporary file or
+    /// set-aside copy of one (`.<entry>.staging-<pid>-<n>`, as [`hidden_sibling`] names
+    /// them) that a killed process left behind.
+    pub fn owns(&self, name: &str) -> bool {
+        let matches = |n: &str| {
+            self.entries.iter().any(|p| {
+                glob::Pattern::new(p)
+                    .expect("OutputKind entries are valid glob patterns")
+                    .matches(n)
+            })
+        };
+        if matches(name) {
+            return true;
+        }
+        let Some(hidden) = name.strip_prefix('.') else {
+            return false;
+        };
+        let mut parts = hidden.rsplitn(3, '-');
+        let (Some(n), Some(pid), Some(rest)) = (parts.next(), parts.next(), parts.next()) else {
+            return false;
+        };
+        let Some((entry, tag)) = rest.rsplit_once('.') else {
+            return false;
+        };
+        matches!(tag, "staging" | "tmp" | "old")
+            && pid.parse::<u32>().is_ok()
+            && n.parse::<usize>().is_ok()
+            && matches(entry)
+    }
+}
+
 /// A staging folder for the output folder `target`.
 #[derive(Debug)]
 pub struct StagedDir {
     target: PathBuf,
     staging: PathBuf,
     overwrite: bool,
-    /// A file whose presence marks `target` as a replaceable output of this kind.
-    marker: &'static str,
+    /// What `target` is, to tell whether an earlier output there may be replaced.
+    kind: &'static OutputKind,
     published: bool,
 }
 
 impl StagedDir {
-    /// Checks `target` (absent, empty, or — with `overwrite` — an earlier output that holds
-    /// `marker`) and creates the staging folder `.<name>.staging-<pid>-<n>` beside it.
-    /// A non-empty folder without `marker` is never replaced, so a wrong path cannot delete
-    /// unrelated files.
-    pub fn create(target: &Path, overwrite: bool, marker: &'static str) -> Result<Self> {
+    /// Checks `target` (absent, empty, or — with `overwrite` — an earlier output of `kind`)
+    /// and creates the staging folder `.<name>.staging-<pid>-<n>` beside it. A non-empty
+    /// folder without the marker, or with anything vehpose does not write there, is never
+    /// replaced, so a wrong path cannot delete unrelated files.
+    pub fn create(target: &Path, overwrite: bool, kind: &'static OutputKind) -> Result<Self> {
         if target.exists() && !target.is_dir() {
             return Err(Error::io(
                 target,
                 io::Error::new(io::ErrorKind::AlreadyExists, "exists and is not a folder"),
             ));
         }
-        check_replaceable(target, overwrite, marker)?;
+        check_replaceable(target, overwrite, kind)?;
         let parent = parent_of(target);
         std::fs::create_dir_all(&parent).map_err(|e| Error::io(&parent, e))?;
         remove_stale_siblings(target);
@@ -43,7 +92,7 @@ impl StagedDir {
             target: target.to_path_buf(),
             staging,
             overwrite,
-            marker,
+            kind,
             published: false,
         })
     }
@@ -64,7 +113,7 @@ impl StagedDir {
         let dir = &self.target;
         let mut old = None;
         if dir.exists() {
-            if check_replaceable(dir, self.overwrite, self.marker)? {
+            if check_replaceable(dir, self.overwrite, self.kind)? {
                 let aside = hidden_sibling(dir, "old")?;
                 std::fs::rename(dir, &aside).map_err(|e| Error::io(dir, e))?;
                 old = Some(aside);
@@ -183,8 +232,9 @@ fn non_empty_dir(dir: &Path) -> Result<bool> {
     }
 }
 
-/// Whether `dir` is an existing output to replace (`Ok(false)`: absent or empty).
-fn check_replaceable(dir: &Path, overwrite: bool, marker: &str) -> Result<bool> {
+/// Whether `dir` is an existing output to replace (`Ok(false)`: absent or empty): an error
+/// unless `overwrite`, and unless it holds `kind`'s marker and only what vehpose writes.
+fn check_replaceable(dir: &Path, overwrite: bool, kind: &OutputKind) -> Result<bool> {
     if !non_empty_dir(dir)? {
         return Ok(false);
     }
@@ -197,16 +247,38 @@ fn check_replaceable(dir: &Path, overwrite: bool, marker: &str) -> Result<bool> 
             ),
         ));
     }
-    if !dir.join(marker).is_file() {
-        return Err(Error::io(
+    let refuse = |why: String| {
+        Err(Error::io(
             dir,
-            io::Error::new(
-                io::ErrorKind::AlreadyExists,
-                format!(
-                    "folder is not empty and is not a vehpose output (no {marker}): not \
-                     replaced even with overwrite"
-                ),
-            ),
+            io::Error::new(io::ErrorKind::AlreadyExists, why),
+        ))
+    };
+    if !dir.join(kind.marker).is_file() {
+        return refuse(format!(
+            "folder is not empty and is not a vehpose {} (no {}): not replaced even with \
+             overwrite",
+            kind.name, kind.marker
+        ));
+    }
+    let mut foreign = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let entry = entry.map_err(|e| Error::io(dir, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if !kind.owns(&name) {
+            foreign.push(name);
+        }
+    }
+    if !foreign.is_empty() {
+        foreign.sort();
+        let n = foreign.len();
+        let shown = foreign.into_iter().take(5).collect::<Vec<_>>().join(", ");
+        return refuse(format!(
+            "holds {n} entr{} that vehpose does not write in a {} ({shown}{}): not replaced \
+             even with overwrite, so that they are not deleted; move them out or choose \
+             another output folder",
+            if n == 1 { "y" } else { "ies" },
+            kind.name,
+            if n > 5 { ", …" } else { "" }
         ));
     }
     Ok(true)
@@ -234,6 +306,71 @@ pub fn write_file_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 mod tests {
     use super::*;
 
+    const TEST_KIND: OutputKind = OutputKind {
+        name: "test output",
+        marker: "marker.json",
+        entries: &["marker.json", "part", "eval-*.json"],
+    };
+
+    /// `--overwrite` replaces an earlier output only while it holds nothing but what
+    /// vehpose writes there; a user's file beside it makes it irreplaceable, and stays.
+    #[test]
+    fn overwrite_replaces_only_folders_of_vehpose_files() {
+        let tmp = tempfile::tempdir().unwrap();
+        let target = tmp.path().join("out");
+        let write = |staged: &StagedDir, name: &str| {
+            std::fs::write(staged.path().join(name), name).unwrap();
+        };
+        let staged = StagedDir::create(&target, false, &TEST_KIND).unwrap();
+        write(&staged, "marker.json");
+        write(&staged, "eval-test.json");
+        staged.publish().unwrap();
+        // Our own files (and a killed process's temporary file) are replaced.
+        std::fs::write(target.join(".eval-test.json.tmp-99999999-2"), "half").unwrap();
+        let staged = StagedDir::create(&target, true, &TEST_KIND).unwrap();
+        write(&staged, "marker.json");
+        staged.publish().unwrap();
+        assert!(!target.join("eval-test.json").exists());
+        // A user's notes beside them are not.
+        std::fs::write(target.join("notes.txt"), "mine").unwrap();
+        let err = StagedDir::create(&target, true, &TEST_KIND).unwrap_err();
+        let msg = err.to_string();
+        assert!(
+            msg.contains("notes.txt") && msg.contains("not replaced"),
+            "{msg}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(target.join("notes.txt")).unwrap(),
+            "mine"
+        );
+        assert!(target.join("marker.json").is_file());
+    }
+
+    #[test]
+    fn kinds_own_their_entries_and_leftovers_only() {
+        for own in [
+            "marker.json",
+            "part",
+            "eval-val.json",
+            ".part.staging-12-0",
+            ".eval-x.json.tmp-3-4",
+            ".part.old-5-6",
+        ] {
+            assert!(TEST_KIND.owns(own), "{own}");
+        }
+        for foreign in [
+            "notes.txt",
+            "eval-val.md",
+            ".part",
+            ".notes.txt.tmp-3-4",
+            ".part.backup-1-2",
+            ".part.staging-x-0",
+            ".DS_Store",
+        ] {
+            assert!(!TEST_KIND.owns(foreign), "{foreign}");
+        }
+    }
+
     /// A staging folder of a dead process is removed when the same output is staged again;
     /// a live process's, another output's and a set-aside earlier output are kept.
     #[test]
@@ -256,7 +393,7 @@ mod tests {
             std::fs::create_dir_all(d.join("part")).unwrap();
         }
         std::fs::write(&dead_tmp, b"half").unwrap();
-        let staged = StagedDir::create(&target, false, "marker.json").unwrap();
+        let staged = StagedDir::create(&target, false, &TEST_KIND).unwrap();
         assert!(
             !dead.exists() && !dead_tmp.exists(),
             "the dead process's files stay"

@@ -354,7 +354,7 @@ fn existing_folder_needs_overwrite() {
     let e = write_scenes(&other, &input, o.clone())
         .unwrap_err()
         .to_string();
-    assert!(e.contains("not a vehpose output"), "{e}");
+    assert!(e.contains("is not a vehpose scene set"), "{e}");
     assert_eq!(std::fs::read(other.join("notes.txt")).unwrap(), b"keep me");
     std::fs::remove_dir_all(&other).unwrap();
     // An existing empty folder is fine without overwrite.

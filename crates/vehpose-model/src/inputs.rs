@@ -437,7 +437,7 @@ mod tests {
         two.extend(body(0.3 + std::f64::consts::PI));
         assert!((facing_yaw(&two, 2, 1) - 0.3).abs() < 1e-5);
         // No skeleton: 0.
-        assert_eq!(facing_yaw(&vec![0.0; 45], 1, 1), 0.0);
+        assert_eq!(facing_yaw(&[0.0; 45], 1, 1), 0.0);
     }
 
     #[test]

@@ -25,7 +25,7 @@ use vehpose_data::metrics::MetricReport;
 use vehpose_data::samples::{Condition, SampleSet};
 use vehpose_data::scene::Split;
 use vehpose_data::segment::Protocol;
-use vehpose_data::staging::{StagedDir, write_file_atomic};
+use vehpose_data::staging::{OutputKind, StagedDir, write_file_atomic};
 
 use crate::batch::{Batch, accumulate_scale};
 use crate::config::{ModelConfig, Variant};
@@ -44,6 +44,37 @@ pub const CHECKPOINT_DIR: &str = "checkpoint";
 pub const BEST_DIR: &str = "best";
 /// The per-epoch metrics log.
 pub const METRICS_FILE: &str = "metrics.jsonl";
+
+/// A run folder: what `train`, `eval` (`eval-<split>[-tag].json/.md`), `plot` and `compare`
+/// write there.
+pub const RUN: OutputKind = OutputKind {
+    name: "run",
+    marker: RUN_FILE,
+    entries: &[
+        RUN_FILE,
+        CHECKPOINT_DIR,
+        BEST_DIR,
+        METRICS_FILE,
+        "loss.png",
+        "eval-*.json",
+        "eval-*.md",
+        crate::compare::RECORDS_FILE,
+    ],
+};
+
+/// A run's last checkpoint.
+const CHECKPOINT: OutputKind = OutputKind {
+    name: "checkpoint",
+    marker: STATE_FILE,
+    entries: &[STATE_FILE, "model.bpk", "optimizer.bpk", crate::CONFIG_FILE],
+};
+
+/// A run's best model so far.
+const BEST: OutputKind = OutputKind {
+    name: "best model",
+    marker: "best.json",
+    entries: &["best.json", crate::WEIGHTS_FILE, crate::CONFIG_FILE],
+};
 const STATE_FILE: &str = "state.json";
 
 /// Everything that defines a run, saved as `run.toml`.
@@ -321,7 +352,7 @@ pub struct TrainOutcome {
 /// Creates the run folder `run` with its `run.toml` (an error if the folder holds anything,
 /// unless `overwrite` and it is an earlier run).
 pub fn create_run(run: &Path, spec: &RunSpec, overwrite: bool) -> Result<()> {
-    let staged = StagedDir::create(run, overwrite, RUN_FILE)?;
+    let staged = StagedDir::create(run, overwrite, &RUN)?;
     let path = staged.path().join(RUN_FILE);
     std::fs::write(&path, spec.to_toml()?).map_err(|e| Error::io(&path, e))?;
     staged.publish()?;
@@ -398,7 +429,7 @@ fn save_checkpoint(
     trainer: &Trainer,
     state: &RunState,
 ) -> Result<()> {
-    let staged = StagedDir::create(&run.join(CHECKPOINT_DIR), true, STATE_FILE)?;
+    let staged = StagedDir::create(&run.join(CHECKPOINT_DIR), true, &CHECKPOINT)?;
     let dir = staged.path();
     let weights = dir.join("model.bpk");
     let mut store = BurnpackStore::from_file(&weights).overwrite(true);
@@ -418,7 +449,7 @@ fn save_checkpoint(
 }
 
 fn save_best(run: &Path, model: &VehPoseModel, record: &EpochRecord) -> Result<()> {
-    let staged = StagedDir::create(&run.join(BEST_DIR), true, "best.json")?;
+    let staged = StagedDir::create(&run.join(BEST_DIR), true, &BEST)?;
     crate::save_model(model, staged.path())
         .map_err(|e| Error::weights(staged.path(), e.to_string()))?;
     let path = staged.path().join("best.json");

@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 use crate::geometry::VehicleBox;
 use crate::scene::Scene;
 use crate::skeleton::NUM_JOINTS;
-use crate::staging::StagedDir;
+use crate::staging::{OutputKind, StagedDir};
 use arrow::array::{ArrayRef, Float64Array, Int64Array, StringArray, StringBuilder};
 use arrow::datatypes::SchemaRef;
 use parquet::arrow::ArrowWriter;
@@ -57,6 +57,19 @@ struct ShardRecord {
     counts: Counts,
 }
 
+/// A scene set folder: its manifest and the four tables' shard folders.
+pub const SCENE_SET: OutputKind = OutputKind {
+    name: "scene set",
+    marker: MANIFEST_FILE,
+    entries: &[
+        MANIFEST_FILE,
+        "pedestrians",
+        "vehicles",
+        "frames",
+        "box_tracks",
+    ],
+};
+
 /// Writes a scene set shard by shard (shards may be written concurrently from several
 /// threads), then [`finish`](Self::finish) publishes it atomically. Dropping the writer
 /// without `finish` removes everything it wrote.
@@ -72,7 +85,7 @@ impl SceneSetWriter {
     /// — an existing scene set) and creates the staging folder `.<name>.staging-<pid>-<n>`
     /// beside it.
     pub fn create(dir: &Path, opts: WriteOptions) -> Result<Self> {
-        let staged = StagedDir::create(dir, opts.overwrite, MANIFEST_FILE)?;
+        let staged = StagedDir::create(dir, opts.overwrite, &SCENE_SET)?;
         // The box-tracks folder is made by the first shard that has such tracks.
         for t in [Table::Pedestrians, Table::Vehicles, Table::Frames] {
             let sub = staged.path().join(t.name());
