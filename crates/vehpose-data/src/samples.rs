@@ -158,6 +158,9 @@ pub struct WindowShardEntry {
     /// written before it was recorded, which open unchecked).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sha256: Option<String>,
+    /// `sha256:<hex>` of `keys`, checked whenever the keys are read.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub keys_sha256: Option<String>,
 }
 
 /// The index of one split's window store (`windows/{split}/index.json`).
@@ -253,18 +256,29 @@ fn write_tensors(path: &Path, tensors: Vec<(&str, Dtype, Vec<usize>, &[u8])>) ->
     Ok(sha256_of(&bytes))
 }
 
-fn write_json<T: Serialize>(path: &Path, value: &T, pretty: bool) -> Result<()> {
+/// Writes `value` as JSON to `path`; returns the file's `sha256:<hex>`.
+fn write_json<T: Serialize>(path: &Path, value: &T, pretty: bool) -> Result<String> {
     let bytes = if pretty {
         serde_json::to_vec_pretty(value)
     } else {
         serde_json::to_vec(value)
     }
     .expect("index serialises");
-    std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
+    std::fs::write(path, &bytes).map_err(|e| Error::io(path, e))?;
+    Ok(sha256_of(&bytes))
 }
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    read_json_checked(path, None)
+}
+
+/// Reads JSON from `path`, first checking its bytes against the `recorded` hash.
+fn read_json_checked<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    recorded: Option<&str>,
+) -> Result<T> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    check_sha256(path, &bytes, recorded)?;
     serde_json::from_slice(&bytes).map_err(|e| Error::Format {
         path: path.to_path_buf(),
         message: e.to_string(),
@@ -388,7 +402,7 @@ impl WindowWriter {
                 ),
             ],
         )?;
-        write_json(&self.dir.join(&keys), &self.keys, false)?;
+        let keys_sha256 = write_json(&self.dir.join(&keys), &self.keys, false)?;
         self.index.shards.push(WindowShardEntry {
             file,
             keys,
@@ -396,6 +410,7 @@ impl WindowWriter {
             pedestrian_rows: rows_p,
             vehicle_rows: rows_v,
             sha256: Some(sha256),
+            keys_sha256: Some(keys_sha256),
         });
         self.poses.clear();
         self.boxes.clear();
@@ -565,6 +580,22 @@ struct WindowShard {
     /// Number of the shard's first window in the store.
     first: usize,
     keys_path: PathBuf,
+    keys_sha256: Option<String>,
+}
+
+/// `dir/name` for a file `name` read from the index `ipath`, which must be a plain file name:
+/// an edited index must not make vehpose read files outside the store (`../../etc/passwd`).
+fn file_in(dir: &Path, name: &str, ipath: &Path) -> Result<PathBuf> {
+    let plain = Path::new(name)
+        .file_name()
+        .is_some_and(|f| f == std::ffi::OsStr::new(name));
+    if !plain || name.starts_with('.') {
+        return Err(Error::schema(
+            ipath,
+            format!("{name:?} is not a file name inside {}", dir.display()),
+        ));
+    }
+    Ok(dir.join(name))
 }
 
 /// A memory-mapped window store of one split.
@@ -590,7 +621,8 @@ impl WindowStore {
         let mut shards = Vec::with_capacity(index.shards.len());
         let mut first = 0;
         for s in &index.shards {
-            let p = dir.join(&s.file);
+            let p = file_in(dir, &s.file, &ipath)?;
+            let keys_path = file_in(dir, &s.keys, &ipath)?;
             let f = std::fs::File::open(&p).map_err(|e| Error::io(&p, e))?;
             // SAFETY: the shard is a finished file that vehpose does not modify while open.
             let map = unsafe { memmap2::Mmap::map(&f) }.map_err(|e| Error::io(&p, e))?;
@@ -632,7 +664,8 @@ impl WindowStore {
                 ped_first,
                 veh_first,
                 first,
-                keys_path: dir.join(&s.keys),
+                keys_path,
+                keys_sha256: s.keys_sha256.clone(),
             });
             first += n;
         }
@@ -695,10 +728,15 @@ impl WindowStore {
             )));
         }
         let (s, l) = self.locate(w);
-        let keys: Vec<WindowKey> = read_json(&s.keys_path)?;
-        keys.into_iter()
-            .nth(l)
-            .ok_or_else(|| Error::schema(&s.keys_path, format!("has fewer than {} keys", l + 1)))
+        let keys: Vec<WindowKey> = read_json_checked(&s.keys_path, s.keys_sha256.as_deref())?;
+        let n = s.ped_first.len() - 1;
+        if keys.len() != n {
+            return Err(Error::schema(
+                &s.keys_path,
+                format!("holds {} keys for the shard's {n} windows", keys.len()),
+            ));
+        }
+        Ok(keys.into_iter().nth(l).expect("l < n"))
     }
 }
 
@@ -739,6 +777,82 @@ pub struct Batch {
     pub offsets: Vec<f64>,
 }
 
+/// Checks a sample index's metadata against itself, its window store and the folder's
+/// segmentation report (where there is one): an edited protocol, radius or count would
+/// otherwise pass silently into every report and every run trained on the set.
+fn check_index(root: &Path, ipath: &Path, index: &SampleIndex, store: &WindowStore) -> Result<()> {
+    use crate::segment::{REPORT_FILE, SegmentConfig, read_report};
+    let bad = |m: String| Err(Error::schema(ipath, m));
+    let config = SegmentConfig {
+        protocol: index.protocol.clone(),
+        stride: index.stride,
+        group_radius: index.group_radius,
+        vehicle_radius: index.vehicle_radius,
+        max_peds: index.condition.np.max(1),
+        max_vehicles: index.condition.k,
+    };
+    if let Err(e) = config.validate() {
+        return bad(e.to_string());
+    }
+    if index.frames != index.protocol.window() {
+        return bad(format!(
+            "{} frames per sample, but its protocol's window is {}",
+            index.frames,
+            index.protocol.window()
+        ));
+    }
+    let w = &store.index;
+    if w.frames != index.frames {
+        return bad(format!(
+            "samples of {} frames refer to windows of {}",
+            index.frames, w.frames
+        ));
+    }
+    if w.split != index.split || w.source_manifest_hash != index.source_manifest_hash {
+        return bad(format!(
+            "refers to the {} windows of scene set {}, not to {} windows of {}",
+            w.split, w.source_manifest_hash, index.split, index.source_manifest_hash
+        ));
+    }
+    if !root.join(REPORT_FILE).is_file() {
+        return Ok(());
+    }
+    let report = read_report(root)?;
+    let c = &report.config;
+    let counted = report.count(
+        index.condition.np,
+        index.condition.k,
+        index.split,
+        c.vehicle_radius,
+    );
+    let same = c.protocol == index.protocol
+        && c.stride == index.stride
+        && c.group_radius == index.group_radius
+        && c.vehicle_radius == index.vehicle_radius
+        && report.source_manifest_hash == index.source_manifest_hash;
+    if !same || counted != index.count {
+        return bad(format!(
+            "differs from {}: {} samples ({} in the report), protocol {}, stride {}, radii {} \
+             and {} m, scene set {} (report: {}, {}, {} and {} m, {}); it was edited or \
+             copied from another segmentation (segment the scenes again)",
+            root.join(REPORT_FILE).display(),
+            index.count,
+            counted,
+            index.protocol.name,
+            index.stride,
+            index.group_radius,
+            index.vehicle_radius,
+            index.source_manifest_hash,
+            c.protocol.name,
+            c.stride,
+            c.group_radius,
+            c.vehicle_radius,
+            report.source_manifest_hash
+        ));
+    }
+    Ok(())
+}
+
 impl SampleSet {
     /// Opens `root/np{N}_k{K}/{split}` and the window store it refers to, checking every
     /// reference against the store.
@@ -775,16 +889,8 @@ impl SampleSet {
             ));
         }
         let store = WindowStore::open(&root.join(rel))?;
-        if store.index.frames != index.frames {
-            return Err(Error::schema(
-                &ipath,
-                format!(
-                    "samples of {} frames refer to windows of {}",
-                    index.frames, store.index.frames
-                ),
-            ));
-        }
-        let path = dir.join(&index.file);
+        check_index(root, &ipath, &index, &store)?;
+        let path = file_in(&dir, &index.file, &ipath)?;
         let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
         check_sha256(&path, &bytes, index.sha256.as_deref())?;
         let st = SafeTensors::deserialize(&bytes).map_err(st_err(&path))?;

@@ -243,9 +243,32 @@ fn damaged_sample_sets_give_errors_that_name_the_file() {
         .unwrap()
         .to_string();
     assert!(
+        e.contains("index.json") && e.contains(&format!("({n} in the report)")),
+        "{e}"
+    );
+    // Without the segmentation report to compare with, the sample table's shape refuses it.
+    let report = out.join("segmentation.json");
+    let report_text = std::fs::read(&report).unwrap();
+    std::fs::remove_file(&report).unwrap();
+    let e = SampleSet::open(&out, c, Split::Train)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
         e.contains("samples.safetensors") && e.contains("window"),
         "{e}"
     );
+    std::fs::write(&report, report_text).unwrap();
+    std::fs::write(&index, &text).unwrap();
+    // An edited radius: the index no longer agrees with the report.
+    let bad = text.replace("\"group_radius\": 18.0", "\"group_radius\": 9.0");
+    assert_ne!(bad, text);
+    std::fs::write(&index, bad).unwrap();
+    let e = SampleSet::open(&out, c, Split::Train)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("radii 9 and 15 m"), "{e}");
     std::fs::write(&index, &text).unwrap();
     // A window store whose shard is missing.
     let shard = out.join("windows/train/shard-00000.safetensors");
