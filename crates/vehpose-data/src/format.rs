@@ -85,7 +85,7 @@
 //! frames table, and content hash mismatches.
 
 mod manifest;
-mod read;
+pub(crate) mod read;
 mod schema;
 mod write;
 

@@ -5,7 +5,9 @@
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
-use vehpose_data::import::{bvh, mrt, womd};
+use vehpose_data::import::{av2, bvh, mrt, waymo_v2, womd};
+
+mod common;
 
 /// A small deterministic generator (SplitMix64): the cases are the same on every run.
 struct Rng(u64);
@@ -285,7 +287,9 @@ fn copy_dir(from: &Path, to: &Path) {
         if e.file_type().unwrap().is_dir() {
             copy_dir(&e.path(), &dest);
         } else {
-            std::fs::copy(e.path(), dest).unwrap();
+            // Read and written, not copied: the shared data are read-only, and so would be
+            // a copy of their permissions.
+            std::fs::write(dest, std::fs::read(e.path()).unwrap()).unwrap();
         }
     }
 }
@@ -329,6 +333,7 @@ fn sample_set_mutations_never_panic() {
                 SampleSet::open(dir, condition, split).is_ok_and(|s| {
                     let all: Vec<usize> = (0..s.len()).collect();
                     all.chunks(16).all(|c| s.batch(c).is_ok())
+                        && all.iter().all(|&i| s.key(i).is_ok())
                 })
             })
     };
@@ -353,12 +358,12 @@ fn sample_set_mutations_never_panic() {
     }
     files.sort();
     assert!(files.len() >= 4, "{files:?}");
-    // One flipped byte in the data of a window shard or of a sample table: refused by the
-    // content hashes in the indexes (the values changed silently before).
-    for file in files
-        .iter()
-        .filter(|f| f.extension().is_some_and(|x| x == "safetensors"))
-    {
+    // One flipped byte in the data of a window shard, its keys or a sample table: refused
+    // by the content hashes in the indexes (the values changed silently before).
+    for file in files.iter().filter(|f| {
+        f.extension().is_some_and(|x| x == "safetensors")
+            || f.to_string_lossy().ends_with(".keys.json")
+    }) {
         let rel = file.strip_prefix(&good).unwrap();
         let dir = tmp.path().join("flipped");
         let _ = std::fs::remove_dir_all(&dir);
@@ -368,6 +373,7 @@ fn sample_set_mutations_never_panic() {
         bytes[i] ^= 0x04;
         std::fs::write(dir.join(rel), bytes).unwrap();
         let e = SampleSet::open(&dir, condition, Split::Train)
+            .and_then(|s| (0..s.len()).try_for_each(|i| s.key(i).map(drop)))
             .err()
             .unwrap_or_else(|| panic!("{}: a flipped byte was read", rel.display()))
             .to_string();
@@ -387,5 +393,65 @@ fn sample_set_mutations_never_panic() {
             300,
             |_| read_all(&dir),
         );
+    }
+}
+
+/// The real Argoverse 2 log's two Feather tables, mutated one at a time: the import gives an
+/// error or scenes.
+#[test]
+fn feather_mutations_never_panic() {
+    let Some(ann) = real("argoverse2/adcf7d18-0510-35b0-a2fa-b4cea13a6d76/annotations.feather")
+    else {
+        return;
+    };
+    let log = ann.parent().unwrap();
+    for (file, cases) in [(av2::ANNOTATIONS, 300), (av2::EGO_POSES, 300)] {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("log");
+        copy_dir(log, &dir);
+        let base = std::fs::read(log.join(file)).unwrap();
+        fuzz(
+            &format!("feather {file}"),
+            &base,
+            &dir.join(file),
+            cases,
+            |_| av2::import(std::slice::from_ref(&dir)).is_ok(),
+        );
+    }
+}
+
+/// Waymo Perception v2 Parquet: the real `vehicle_pose` file alone and a fixture
+/// `lidar_box` + `vehicle_pose` pair, mutated one file at a time: an error or scenes.
+#[test]
+fn waymo_v2_parquet_mutations_never_panic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let fixture = common::waymo_fixture(&tmp.path().join("fixture"), false);
+    let mut cases = vec![
+        (
+            "lidar_box",
+            fixture.clone(),
+            fixture.lidar_box.clone().unwrap(),
+        ),
+        (
+            "vehicle_pose",
+            fixture.clone(),
+            fixture.vehicle_pose.clone(),
+        ),
+    ];
+    if let Some(p) = real("waymo/v2/vehicle_pose/10023947602400723454_1120_000_1140_000.parquet") {
+        let vp = tmp.path().join("real.parquet");
+        std::fs::write(&vp, std::fs::read(&p).unwrap()).unwrap();
+        let seg = waymo_v2::SegmentFiles {
+            lidar_box: None,
+            vehicle_pose: vp.clone(),
+        };
+        cases.push(("real vehicle_pose", seg, vp));
+    }
+    for (name, seg, target) in cases {
+        let base = std::fs::read(&target).unwrap();
+        fuzz(&format!("waymo v2 {name}"), &base, &target, 300, |_| {
+            waymo_v2::import(std::slice::from_ref(&seg), None).is_ok()
+        });
+        std::fs::write(&target, base).unwrap();
     }
 }

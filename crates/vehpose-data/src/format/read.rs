@@ -583,6 +583,7 @@ impl SceneSet {
         let file = File::open(&f.path).map_err(|e| Error::io(&f.path, e))?;
         let meta = ArrowReaderMetadata::load(&file, ArrowReaderOptions::new())
             .map_err(|e| fmt_err(&f.path, format!("not a readable Parquet file: {e}")))?;
+        check_column_chunks(&f.path, &file, meta.metadata())?;
         let layout = resolve(&f.path, f.table, meta.schema())?;
         let groups = meta.metadata().row_groups();
         if let Some(n) = f.expected_row_groups
@@ -1456,4 +1457,38 @@ fn inside_set(rel: &str) -> bool {
     use std::path::Component;
     let p = Path::new(rel);
     !rel.is_empty() && p.components().all(|c| matches!(c, Component::Normal(_)))
+}
+
+/// Checks that every column chunk the footer of the Parquet file `path` declares lies inside
+/// the file: the parquet crate asserts this (a panic) where a damaged footer gives a negative
+/// offset or size, and reads past the end where it is too large.
+pub(crate) fn check_column_chunks(
+    path: &Path,
+    file: &File,
+    meta: &parquet::file::metadata::ParquetMetaData,
+) -> Result<()> {
+    let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    for (g, group) in meta.row_groups().iter().enumerate() {
+        for (c, col) in group.columns().iter().enumerate() {
+            let start = col
+                .dictionary_page_offset()
+                .unwrap_or(col.data_page_offset());
+            let size = col.compressed_size();
+            let end = start.checked_add(size);
+            let inside = start >= 0
+                && size >= 0
+                && end.is_some_and(|e| u64::try_from(e).is_ok_and(|e| e <= len));
+            if !inside {
+                return Err(fmt_err(
+                    path,
+                    format!(
+                        "row group {g}, column {c} ({}): the footer places {size} bytes at \
+                         offset {start}, outside the file's {len} bytes (a damaged file)",
+                        col.column_path()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }

@@ -94,12 +94,15 @@ pub struct SegmentPoses {
 
 fn parquet_batches(path: &Path) -> Result<Vec<RecordBatch>> {
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
-    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-        .and_then(|b| b.with_batch_size(8192).build())
-        .map_err(|e| Error::Format {
-            path: path.to_path_buf(),
-            message: format!("not a readable Parquet file: {e}"),
-        })?;
+    let not_parquet = |e: parquet::errors::ParquetError| Error::Format {
+        path: path.to_path_buf(),
+        message: format!("not a readable Parquet file: {e}"),
+    };
+    let builder =
+        ParquetRecordBatchReaderBuilder::try_new(file.try_clone().map_err(|e| Error::io(path, e))?)
+            .map_err(not_parquet)?;
+    crate::format::read::check_column_chunks(path, &file, builder.metadata())?;
+    let reader = builder.with_batch_size(8192).build().map_err(not_parquet)?;
     reader
         .map(|b| {
             b.map_err(|e| Error::Format {
