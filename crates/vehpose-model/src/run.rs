@@ -370,6 +370,8 @@ fn derive_seed(seed: u64, epoch: usize, stream: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// Training batches prepared ahead of the step on the preparing thread.
+const PREFETCH_BATCHES: usize = 2;
 const STREAM_SHUFFLE: u64 = 1;
 const STREAM_DROPOUT: u64 = 2;
 const STREAM_BATCH: u64 = 3;
@@ -572,54 +574,76 @@ pub fn train_run(
         }
         observer.epoch_started(epoch, tc.epochs, batches.len());
         let (mut loss_sum, mut seen) = (0.0f64, 0usize);
-        for (b, chunk) in batches.iter().enumerate() {
+        // Batch `b`, from its own seeded generator: the same whichever thread makes it.
+        let prepare = |b: usize, chunk: &[usize]| -> Result<Batch> {
             let mut rng =
                 ChaCha8Rng::seed_from_u64(derive_seed(tc.seed, epoch, STREAM_BATCH) ^ b as u64);
             let mut windows = SplitWindows::from_batch(&train_set.batch(chunk)?, t_in, t_out);
             if tc.rotate {
                 windows.rotate_random(&mut rng);
             }
-            let batch = Batch::prepare(
+            Ok(Batch::prepare(
                 &spec.model,
                 &windows.raw(true),
                 &mut IdentityRule::Random(&mut rng),
                 device,
-            );
-            trainer.lr = tc.lr_schedule.rate(
-                tc.learning_rate,
-                ((epoch - 1) * batches.len() + b) as f64
-                    / (tc.epochs * batches.len()).saturating_sub(1).max(1) as f64,
-            );
-            let (m, loss) = trainer.step_on(model, &batch, tc.loss);
-            model = m;
-            if !loss.is_finite() {
-                let last_good = if state.epoch == 0 {
-                    "none: the first epoch failed".to_string()
-                } else {
-                    format!(
-                        "epoch {} in {}",
-                        state.epoch,
-                        run.join(CHECKPOINT_DIR).display()
-                    )
-                };
-                return Err(Error::NonFiniteLoss {
+            ))
+        };
+        // The batches are prepared (read, DCT, body partition, TRPE) on a second thread, up
+        // to PREFETCH_BATCHES ahead of the training step, in order.
+        model = std::thread::scope(|scope| -> Result<VehPoseModel> {
+            let (ready, next) = std::sync::mpsc::sync_channel(PREFETCH_BATCHES);
+            let prepare = &prepare;
+            let batches = &batches;
+            scope.spawn(move || {
+                for (b, chunk) in batches.iter().enumerate() {
+                    // A closed channel: the training step stopped on an error.
+                    if ready.send(prepare(b, chunk)).is_err() {
+                        break;
+                    }
+                }
+            });
+            for (b, chunk) in batches.iter().enumerate() {
+                let batch = next
+                    .recv()
+                    .expect("the preparing thread sends every batch or panics")?;
+                trainer.lr = tc.lr_schedule.rate(
+                    tc.learning_rate,
+                    ((epoch - 1) * batches.len() + b) as f64
+                        / (tc.epochs * batches.len()).saturating_sub(1).max(1) as f64,
+                );
+                let (m, loss) = trainer.step_on(model, &batch, tc.loss);
+                model = m;
+                if !loss.is_finite() {
+                    let last_good = if state.epoch == 0 {
+                        "none: the first epoch failed".to_string()
+                    } else {
+                        format!(
+                            "epoch {} in {}",
+                            state.epoch,
+                            run.join(CHECKPOINT_DIR).display()
+                        )
+                    };
+                    return Err(Error::NonFiniteLoss {
+                        epoch,
+                        batch: b + 1,
+                        value: loss,
+                        last_good,
+                    });
+                }
+                loss_sum += loss as f64 * chunk.len() as f64;
+                seen += chunk.len();
+                observer.batch_done(&BatchProgress {
                     epoch,
+                    epochs: tc.epochs,
                     batch: b + 1,
-                    value: loss,
-                    last_good,
+                    batches: batches.len(),
+                    loss,
+                    samples_per_second: seen as f64 / started.elapsed().as_secs_f64(),
                 });
             }
-            loss_sum += loss as f64 * chunk.len() as f64;
-            seen += chunk.len();
-            observer.batch_done(&BatchProgress {
-                epoch,
-                epochs: tc.epochs,
-                batch: b + 1,
-                batches: batches.len(),
-                loss,
-                samples_per_second: seen as f64 / started.elapsed().as_secs_f64(),
-            });
-        }
+            Ok(model)
+        })?;
         let train_seconds = started.elapsed().as_secs_f64();
         observer.validating(epoch);
         let valid = model.valid();
