@@ -18,6 +18,8 @@ pub mod import;
 pub mod inspect;
 pub mod lift;
 pub mod metrics;
+pub mod protocol;
+pub mod report;
 pub mod resample;
 pub mod samples;
 pub mod segment;

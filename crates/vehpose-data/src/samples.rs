@@ -28,8 +28,8 @@
 
 use crate::error::{Error, Result};
 use crate::geometry::VehicleBox;
+use crate::protocol::Protocol;
 use crate::scene::{Scene, Split};
-use crate::segment::Protocol;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -781,7 +781,8 @@ pub struct Batch {
 /// segmentation report (where there is one): an edited protocol, radius or count would
 /// otherwise pass silently into every report and every run trained on the set.
 fn check_index(root: &Path, ipath: &Path, index: &SampleIndex, store: &WindowStore) -> Result<()> {
-    use crate::segment::{REPORT_FILE, SegmentConfig, read_report};
+    use crate::protocol::SegmentConfig;
+    use crate::report::{REPORT_FILE, read_report};
     let bad = |m: String| Err(Error::schema(ipath, m));
     let config = SegmentConfig {
         protocol: index.protocol.clone(),

@@ -8,124 +8,15 @@
 use crate::error::{Error, Result};
 use crate::scene::{Scene, SceneRoots};
 use kiddo::{KdTree, SquaredEuclidean};
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 
-/// Frame rate and lengths of a forecasting protocol (SPEC §3).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Protocol {
-    /// Short name (`paper`, `native10hz`).
-    pub name: String,
-    /// Frame rate in Hz.
-    pub fps: f64,
-    /// Observed frames T_in.
-    pub t_in: usize,
-    /// Predicted frames T_out.
-    pub t_out: usize,
-    /// Evaluation horizons as 1-based future frame numbers (frame 5 = 0.2 s at 25 fps).
-    pub horizons: Vec<usize>,
-}
-
-impl Protocol {
-    /// The paper's protocol: 25 fps, 50 frames (2 s) in, 25 frames (1 s) out, horizons
-    /// 0.2 / 0.6 / 1.0 s = frames 5 / 15 / 25.
-    pub fn paper() -> Self {
-        Self {
-            name: "paper".into(),
-            fps: 25.0,
-            t_in: 50,
-            t_out: 25,
-            horizons: vec![5, 15, 25],
-        }
-    }
-
-    /// Waymo's native rate: 10 Hz, 20 in, 10 out, horizons frames 2 / 6 / 10.
-    pub fn native10hz() -> Self {
-        Self {
-            name: "native10hz".into(),
-            fps: 10.0,
-            t_in: 20,
-            t_out: 10,
-            horizons: vec![2, 6, 10],
-        }
-    }
-
-    /// A protocol by name.
-    pub fn by_name(name: &str) -> Option<Self> {
-        match name {
-            "paper" => Some(Self::paper()),
-            "native10hz" => Some(Self::native10hz()),
-            _ => None,
-        }
-    }
-
-    /// Frames of one window, T_in + T_out.
-    pub fn window(&self) -> usize {
-        self.t_in + self.t_out
-    }
-}
-
-/// Parameters of the segmentation.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SegmentConfig {
-    pub protocol: Protocol,
-    /// Frames between window starts; default: the window length (non-overlapping windows).
-    pub stride: usize,
-    /// Group radius: keep a group when R < this, metres (paper: 18 m, from UMPM).
-    pub group_radius: f64,
-    /// Vehicle selection threshold th, metres (paper: 15 m).
-    pub vehicle_radius: f64,
-    /// Largest group size N_p (4 for the statistics).
-    pub max_peds: usize,
-    /// Largest vehicle count K.
-    pub max_vehicles: usize,
-}
-
-impl SegmentConfig {
-    /// The paper's settings for `protocol`.
-    pub fn new(protocol: Protocol) -> Self {
-        let stride = protocol.window();
-        Self {
-            protocol,
-            stride,
-            group_radius: 18.0,
-            vehicle_radius: 15.0,
-            max_peds: 4,
-            max_vehicles: 4,
-        }
-    }
-
-    /// Checks that every parameter is usable.
-    pub fn validate(&self) -> Result<()> {
-        let p = &self.protocol;
-        let bad = |m: String| Err(Error::Invalid(m));
-        if !(p.fps.is_finite() && p.fps > 0.0) {
-            return bad(format!(
-                "protocol frame rate must be positive, got {}",
-                p.fps
-            ));
-        }
-        if p.t_in < 2 || p.t_out < 1 {
-            return bad(format!(
-                "protocol needs at least 2 observed and 1 future frame, got {} and {}",
-                p.t_in, p.t_out
-            ));
-        }
-        if let Some(h) = p.horizons.iter().find(|&&h| h == 0 || h > p.t_out) {
-            return bad(format!("horizon frame {h} is outside 1..={}", p.t_out));
-        }
-        if self.stride == 0 {
-            return bad("stride must be at least 1 frame".into());
-        }
-        if !(self.group_radius > 0.0 && self.vehicle_radius >= 0.0) {
-            return bad("group and vehicle radii must be positive".into());
-        }
-        if self.max_peds == 0 {
-            return bad("max-peds must be at least 1".into());
-        }
-        Ok(())
-    }
-}
+// The protocol, the settings and the report of a segmentation live in their own modules so
+// that the sample sets can read them without depending on the segmentation itself.
+pub use crate::protocol::{Protocol, SegmentConfig};
+pub use crate::report::{
+    CountRow, FIGURE3_THRESHOLDS, REPORT_FILE, SegmentationReport, read_report, table1_csv,
+    table1_markdown,
+};
 
 /// A pedestrian group in one window with the distances of all vehicles to it.
 #[derive(Debug, Clone, PartialEq)]
@@ -525,9 +416,6 @@ pub fn assign_splits(
         .collect()
 }
 
-/// The file in a sample folder that describes the segmentation.
-pub const REPORT_FILE: &str = "segmentation.json";
-
 /// The output folder of a segmentation: its report, Table 1 and Figure 3 (written by the
 /// CLI beside it), the window store and one folder of sample sets per condition (`np1_k2`).
 pub const SAMPLE_SETS: crate::staging::OutputKind = crate::staging::OutputKind {
@@ -542,47 +430,6 @@ pub const SAMPLE_SETS: crate::staging::OutputKind = crate::staging::OutputKind {
         crate::samples::WINDOWS_DIR,
     ],
 };
-
-/// The thresholds th of the paper's Figure 3, metres.
-pub const FIGURE3_THRESHOLDS: [f64; 6] = [5.0, 10.0, 15.0, 20.0, 25.0, 30.0];
-
-/// Number of samples of one condition in one split at one vehicle threshold.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CountRow {
-    pub np: usize,
-    pub k: usize,
-    pub split: crate::scene::Split,
-    pub threshold: f64,
-    pub count: usize,
-}
-
-/// What `segment_set` did: written next to the samples as `segmentation.json`, read back by
-/// `vehpose stats`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SegmentationReport {
-    pub format: String,
-    pub version: u32,
-    pub config: SegmentConfig,
-    pub split_seed: u64,
-    pub split_fractions: [f64; 2],
-    pub source_manifest_hash: String,
-    pub scenes_per_split: std::collections::BTreeMap<String, usize>,
-    /// Counts at the configured threshold (the written samples) and at every Figure 3
-    /// threshold, per condition and split.
-    pub counts: Vec<CountRow>,
-    /// Notes for the user (scenes too short, scenes without pedestrians, ...).
-    pub notes: Vec<String>,
-}
-
-impl SegmentationReport {
-    /// Samples of (np, k) in `split` at threshold `th` (0 when not counted).
-    pub fn count(&self, np: usize, k: usize, split: crate::scene::Split, th: f64) -> usize {
-        self.counts
-            .iter()
-            .find(|r| r.np == np && r.k == k && r.split == split && r.threshold == th)
-            .map_or(0, |r| r.count)
-    }
-}
 
 /// Options of `segment_set` that are not part of the algorithm.
 #[derive(Debug, Clone, PartialEq)]
@@ -843,79 +690,6 @@ fn needs_resampling(timestamps_us: &[i64], fps: f64) -> bool {
     timestamps_us
         .windows(2)
         .any(|w| ((w[1] - w[0]) as f64 - step).abs() > 1.0)
-}
-
-/// Reads `segmentation.json` of a sample folder.
-pub fn read_report(dir: &std::path::Path) -> Result<SegmentationReport> {
-    let path = dir.join(REPORT_FILE);
-    let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-    serde_json::from_slice(&bytes).map_err(|e| Error::Format {
-        path,
-        message: e.to_string(),
-    })
-}
-
-/// The paper's Table 1 as Markdown: samples per K (rows) × N_p (columns), each cell
-/// "train + validation", at the configured vehicle threshold.
-pub fn table1_markdown(report: &SegmentationReport) -> String {
-    use crate::scene::Split;
-    use std::fmt::Write;
-    let c = &report.config;
-    let th = c.vehicle_radius;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "Number of segmented samples (train + validation) with N_p pedestrians and K vehicles \
-         within {th} m ({} protocol: {} fps, {} + {} frames, stride {}, group radius {} m).\n",
-        c.protocol.name,
-        c.protocol.fps,
-        c.protocol.t_in,
-        c.protocol.t_out,
-        c.stride,
-        c.group_radius
-    );
-    let _ = write!(s, "| K \\ N_p |");
-    for np in 1..=c.max_peds {
-        let _ = write!(s, " {np} |");
-    }
-    let _ = write!(s, "\n|---|");
-    for _ in 1..=c.max_peds {
-        let _ = write!(s, "---|");
-    }
-    s.push('\n');
-    for k in 0..=c.max_vehicles {
-        let _ = write!(s, "| {k} |");
-        for np in 1..=c.max_peds {
-            let _ = write!(
-                s,
-                " {} + {} |",
-                report.count(np, k, Split::Train, th),
-                report.count(np, k, Split::Validation, th)
-            );
-        }
-        s.push('\n');
-    }
-    s
-}
-
-/// Table 1 as CSV: one row per (N_p, K) with train, validation and test counts at the
-/// configured threshold.
-pub fn table1_csv(report: &SegmentationReport) -> String {
-    use crate::scene::Split;
-    let c = &report.config;
-    let th = c.vehicle_radius;
-    let mut s = String::from("n_pedestrians,n_vehicles,threshold_m,train,validation,test\n");
-    for np in 1..=c.max_peds {
-        for k in 0..=c.max_vehicles {
-            s.push_str(&format!(
-                "{np},{k},{th},{},{},{}\n",
-                report.count(np, k, Split::Train, th),
-                report.count(np, k, Split::Validation, th),
-                report.count(np, k, Split::Test, th)
-            ));
-        }
-    }
-    s
 }
 
 #[cfg(test)]
