@@ -581,6 +581,26 @@ struct WindowShard {
     first: usize,
     keys_path: PathBuf,
     keys_sha256: Option<String>,
+    /// The keys, read and checked on first use (evaluation asks for every sample's).
+    keys: std::sync::OnceLock<Vec<WindowKey>>,
+}
+
+impl WindowShard {
+    /// The shard's window keys, checked against their hash and the shard's window count.
+    fn keys(&self) -> Result<&[WindowKey]> {
+        if let Some(k) = self.keys.get() {
+            return Ok(k);
+        }
+        let keys: Vec<WindowKey> = read_json_checked(&self.keys_path, self.keys_sha256.as_deref())?;
+        let n = self.ped_first.len() - 1;
+        if keys.len() != n {
+            return Err(Error::schema(
+                &self.keys_path,
+                format!("holds {} keys for the shard's {n} windows", keys.len()),
+            ));
+        }
+        Ok(self.keys.get_or_init(|| keys))
+    }
 }
 
 /// `dir/name` for a file `name` read from the index `ipath`, which must be a plain file name:
@@ -666,6 +686,7 @@ impl WindowStore {
                 first,
                 keys_path,
                 keys_sha256: s.keys_sha256.clone(),
+                keys: std::sync::OnceLock::new(),
             });
             first += n;
         }
@@ -728,15 +749,7 @@ impl WindowStore {
             )));
         }
         let (s, l) = self.locate(w);
-        let keys: Vec<WindowKey> = read_json_checked(&s.keys_path, s.keys_sha256.as_deref())?;
-        let n = s.ped_first.len() - 1;
-        if keys.len() != n {
-            return Err(Error::schema(
-                &s.keys_path,
-                format!("holds {} keys for the shard's {n} windows", keys.len()),
-            ));
-        }
-        Ok(keys.into_iter().nth(l).expect("l < n"))
+        Ok(s.keys()?[l].clone())
     }
 }
 
