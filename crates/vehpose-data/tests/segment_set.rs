@@ -232,16 +232,20 @@ fn damaged_sample_sets_give_errors_that_name_the_file() {
     let c = Condition { np: 2, k: 1 };
     let n = SampleSet::open(&out, c, Split::Train).unwrap().len();
     assert!(n > 0);
+    // The message of opening the damaged set.
+    let open_err = || {
+        SampleSet::open(&out, c, Split::Train)
+            .err()
+            .expect("the damaged set opened")
+            .to_string()
+    };
     // An index that claims more samples than its file holds.
     let index = out.join("np2_k1/train/index.json");
     let text = std::fs::read_to_string(&index).unwrap();
     let bad = text.replace(&format!("\"count\": {n}"), &format!("\"count\": {}", n + 1));
     assert_ne!(bad, text);
     std::fs::write(&index, bad).unwrap();
-    let e = SampleSet::open(&out, c, Split::Train)
-        .err()
-        .unwrap()
-        .to_string();
+    let e = open_err();
     assert!(
         e.contains("index.json") && e.contains(&format!("({n} in the report)")),
         "{e}"
@@ -250,10 +254,7 @@ fn damaged_sample_sets_give_errors_that_name_the_file() {
     let report = out.join("segmentation.json");
     let report_text = std::fs::read(&report).unwrap();
     std::fs::remove_file(&report).unwrap();
-    let e = SampleSet::open(&out, c, Split::Train)
-        .err()
-        .unwrap()
-        .to_string();
+    let e = open_err();
     assert!(
         e.contains("samples.safetensors") && e.contains("window"),
         "{e}"
@@ -264,19 +265,13 @@ fn damaged_sample_sets_give_errors_that_name_the_file() {
     let bad = text.replace("\"group_radius\": 18.0", "\"group_radius\": 9.0");
     assert_ne!(bad, text);
     std::fs::write(&index, bad).unwrap();
-    let e = SampleSet::open(&out, c, Split::Train)
-        .err()
-        .unwrap()
-        .to_string();
+    let e = open_err();
     assert!(e.contains("radii 9 and 15 m"), "{e}");
     std::fs::write(&index, &text).unwrap();
     // A window store whose shard is missing.
     let shard = out.join("windows/train/shard-00000.safetensors");
     std::fs::remove_file(&shard).unwrap();
-    let e = SampleSet::open(&out, c, Split::Train)
-        .err()
-        .unwrap()
-        .to_string();
+    let e = open_err();
     assert!(e.contains("shard-00000.safetensors"), "{e}");
 }
 
