@@ -245,17 +245,10 @@ fn tfrecord_mutations_never_panic() {
 /// hash, which would refuse them all) and reading every scene gives an error or scenes.
 #[test]
 fn scene_set_shard_mutations_never_panic() {
-    use vehpose_data::format::{OpenOptions, SceneSet, WriteOptions};
-    use vehpose_data::synth::{SynthConfig, generate_set};
+    use vehpose_data::format::{OpenOptions, SceneSet};
     let tmp = tempfile::tempdir().unwrap();
     let good = tmp.path().join("good");
-    let cfg = SynthConfig {
-        scenes: 2,
-        duration_s: 4.0,
-        pedestrians_per_scene: 4.0,
-        ..SynthConfig::default()
-    };
-    generate_set(&cfg, &good, WriteOptions::default()).unwrap();
+    synth_set(&good, 2, 4.0, 4.0);
     for table in ["pedestrians", "vehicles", "frames"] {
         let file = std::fs::read_dir(good.join(table))
             .unwrap()
@@ -279,6 +272,20 @@ fn scene_set_shard_mutations_never_panic() {
     }
 }
 
+/// A small synthetic scene set at `dir`: `scenes` scenes of `duration_s` seconds with about
+/// `pedestrians` pedestrians each.
+fn synth_set(dir: &Path, scenes: usize, duration_s: f64, pedestrians: f64) {
+    use vehpose_data::format::WriteOptions;
+    use vehpose_data::synth::{SynthConfig, generate_set};
+    let cfg = SynthConfig {
+        scenes,
+        duration_s,
+        pedestrians_per_scene: pedestrians,
+        ..SynthConfig::default()
+    };
+    generate_set(&cfg, dir, WriteOptions::default()).unwrap();
+}
+
 fn copy_dir(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).unwrap();
     for e in std::fs::read_dir(from).unwrap() {
@@ -299,20 +306,13 @@ fn copy_dir(from: &Path, to: &Path) {
 /// or samples.
 #[test]
 fn sample_set_mutations_never_panic() {
-    use vehpose_data::format::{SceneSet, WriteOptions};
+    use vehpose_data::format::SceneSet;
     use vehpose_data::samples::{Condition, SampleSet};
     use vehpose_data::scene::Split;
     use vehpose_data::segment::{Protocol, SegmentConfig, SegmentSetOptions, segment_set};
-    use vehpose_data::synth::{SynthConfig, generate_set};
     let tmp = tempfile::tempdir().unwrap();
     let scenes = tmp.path().join("scenes");
-    let cfg = SynthConfig {
-        scenes: 3,
-        duration_s: 5.0,
-        pedestrians_per_scene: 6.0,
-        ..SynthConfig::default()
-    };
-    generate_set(&cfg, &scenes, WriteOptions::default()).unwrap();
+    synth_set(&scenes, 3, 5.0, 6.0);
     let set = SceneSet::open(&scenes).unwrap();
     let good = tmp.path().join("good");
     let seg = SegmentConfig {
