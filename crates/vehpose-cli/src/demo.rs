@@ -181,6 +181,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         crossers: Some(plan.crossers),
         traffic: Some(plan.traffic),
         courteous: None,
+        rolling: None,
         output: OutputArgs {
             out: scenes_dir.clone(),
             overwrite: true,

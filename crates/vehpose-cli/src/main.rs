@@ -121,6 +121,10 @@ struct SynthArgs {
     /// Probability that a driver yields to pedestrians waiting at the curb (default 0.5).
     #[arg(long)]
     courteous: Option<f64>,
+    /// Fraction of crossers who walk on without stopping at the curb when the road looks
+    /// clear (default 0.6); the others always stop to look.
+    #[arg(long)]
+    rolling: Option<f64>,
     #[command(flatten)]
     output: OutputArgs,
 }
@@ -303,6 +307,9 @@ fn synth(a: &SynthArgs) -> Result<()> {
     }
     if let Some(c) = a.courteous {
         cfg.courteous_prob = c;
+    }
+    if let Some(r) = a.rolling {
+        cfg.rolling_prob = r;
     }
     let t0 = Instant::now();
     let stats = generate_set(&cfg, &a.output.out, a.output.write_options()).with_context(|| {

@@ -163,3 +163,33 @@ fn no_traffic_means_no_vehicle_triggered_changes() {
     assert!(total.crossings > 5, "{total}");
     assert_eq!(total.vehicle_triggered, 0, "{total}");
 }
+
+#[test]
+fn rolling_prob_sets_who_walks_on_at_a_clear_curb() {
+    let rolled = |rolling_prob: f64| {
+        let cfg = SynthConfig {
+            duration_s: 10.0,
+            crosser_fraction: 0.7,
+            rolling_prob,
+            ..SynthConfig::default()
+        };
+        let mut total = InteractionStats::default();
+        for i in 0..6 {
+            total.merge(&generate_scene(&cfg, i).1);
+        }
+        total
+    };
+    let (never, default, always) = (rolled(0.0), rolled(0.6), rolled(1.0));
+    assert_eq!(never.rolling_crossings, 0, "{never}");
+    assert!(default.rolling_crossings > 0, "{default}");
+    assert!(
+        always.rolling_crossings > default.rolling_crossings,
+        "{default}\n{always}"
+    );
+    let bad = SynthConfig {
+        rolling_prob: 1.5,
+        ..SynthConfig::default()
+    };
+    let err = bad.validate().unwrap_err().to_string();
+    assert!(err.contains("rolling_prob"), "{err}");
+}

@@ -5,7 +5,7 @@
 //! pedestrian's future is caused by the vehicle alone.
 
 use super::body::BodyParams;
-use super::pedestrians::{Ped, PedKind, Spot, Task};
+use super::pedestrians::{Ped, PedKind, ROLLING_PROB, Spot, Task};
 use super::sim::{DT, World};
 use super::street::{Crosswalk, HIGH, LOW, Street};
 use super::vehicles::{Vehicle, VehicleKind, VehicleSpec};
@@ -94,6 +94,7 @@ pub fn simulate_encounter(e: &Encounter) -> EncounterOutcome {
     let pos = [0.0, street.curb_offset(LOW, 0.5)];
     let mut ped = Ped::new(
         &mut rng,
+        ROLLING_PROB,
         PedKind::Crosser,
         body,
         1.3,

@@ -125,6 +125,9 @@ pub struct SynthConfig {
     pub crosser_fraction: f64,
     /// Fraction of crossers that jaywalk mid-block instead of using a crosswalk.
     pub jaywalk_prob: f64,
+    /// Fraction of crossers who walk straight onto the road when it looks clear 2.5 m
+    /// before the curb; the others always stop there to look first, whatever the traffic.
+    pub rolling_prob: f64,
 }
 
 impl Default for SynthConfig {
@@ -141,6 +144,7 @@ impl Default for SynthConfig {
             vehicles_per_lane_per_s: 0.2,
             crosser_fraction: 0.45,
             jaywalk_prob: 0.2,
+            rolling_prob: pedestrians::ROLLING_PROB,
         }
     }
 }
@@ -165,6 +169,7 @@ impl SynthConfig {
             ("vehicles_per_lane_per_s", self.vehicles_per_lane_per_s),
             ("crosser_fraction", self.crosser_fraction),
             ("jaywalk_prob", self.jaywalk_prob),
+            ("rolling_prob", self.rolling_prob),
         ];
         if let Some((name, v)) = finite.iter().find(|(_, v)| !v.is_finite()) {
             return bad(format!("{name} must be a finite number, got {v}"));
@@ -218,6 +223,7 @@ impl SynthConfig {
             ("courteous_prob", self.courteous_prob),
             ("crosser_fraction", self.crosser_fraction),
             ("jaywalk_prob", self.jaywalk_prob),
+            ("rolling_prob", self.rolling_prob),
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return bad(format!("{name} is a probability in [0, 1], got {v}"));

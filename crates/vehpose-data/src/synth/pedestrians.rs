@@ -43,8 +43,9 @@ pub(crate) const MAX_WARMUP: f64 = 45.0;
 pub(crate) const DOOR_PROB: f64 = 0.35;
 /// Share of the pedestrians standing in idle groups.
 pub(crate) const GROUP_FRACTION: f64 = 0.12;
-/// Share of crossers who walk straight onto the road when it looks clear as they approach
-/// the curb, instead of stopping there to look (most people at a clear crossing do).
+/// Default share of crossers who walk straight onto the road when it looks clear as they
+/// approach the curb, instead of stopping there to look (most people at a clear crossing
+/// do); [`SynthConfig::rolling_prob`](super::SynthConfig::rolling_prob) sets it per set.
 pub(crate) const ROLLING_PROB: f64 = 0.6;
 /// How far before the curb point (m) a rolling crosser decides whether to stop.
 pub(crate) const ROLL_LOOK_M: f64 = 2.5;
@@ -174,7 +175,7 @@ pub(crate) struct Ped {
     /// the whole crossing).
     pub distracted: bool,
     /// Crosses without stopping at the curb when the road looks clear [`ROLL_LOOK_M`] before
-    /// it (a crosser's trait, [`ROLLING_PROB`]); blocked, they stop and wait like the others.
+    /// it (a crosser's trait, drawn with `rolling_prob`); blocked, they stop and wait like the others.
     pub rolling: bool,
     pub cross_factor: f64,
     pub look_phase: f64,
@@ -234,10 +235,12 @@ struct Threat {
 }
 
 impl Ped {
-    /// A pedestrian of `kind` starting at `pos` with walking speed `u` and heading `heading`.
+    /// A pedestrian of `kind` starting at `pos` with walking speed `u` and heading `heading`;
+    /// a crosser rolls through clear crossings with probability `rolling_prob`.
     #[allow(clippy::too_many_arguments)]
     pub fn new<R: Rng>(
         rng: &mut R,
+        rolling_prob: f64,
         kind: PedKind,
         body: BodyParams,
         pref: f64,
@@ -249,7 +252,7 @@ impl Ped {
     ) -> Self {
         let crosser = matches!(kind, PedKind::Crosser | PedKind::Jaywalker);
         let distracted = crosser && rng.random_bool(0.2);
-        let rolling = crosser && rng.random_bool(ROLLING_PROB);
+        let rolling = crosser && rng.random_bool(rolling_prob);
         Ped {
             kind,
             body,
@@ -1110,6 +1113,7 @@ pub(crate) fn populate<R: Rng>(street: &Street, cfg: &SynthConfig, rng: &mut R) 
                 let body = BodyParams::random(rng);
                 peds.push(Ped::new(
                     rng,
+                    cfg.rolling_prob,
                     PedKind::Group,
                     body,
                     pref,
@@ -1277,7 +1281,16 @@ pub(crate) fn populate<R: Rng>(street: &Street, cfg: &SynthConfig, rng: &mut R) 
         };
         let body = BodyParams::random(rng);
         peds.push(Ped::new(
-            rng, kind, body, pref, start, heading, u, tasks, spawn,
+            rng,
+            cfg.rolling_prob,
+            kind,
+            body,
+            pref,
+            start,
+            heading,
+            u,
+            tasks,
+            spawn,
         ));
     }
     peds.sort_by(|a, b| a.spawn_time.total_cmp(&b.spawn_time));
