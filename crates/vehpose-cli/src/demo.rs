@@ -266,11 +266,11 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     let full_run = a.out.join("runs").join("full");
     // The samples where the two networks differ most: Figure 5 shows the first, the grid
     // four, the viewer all of them.
-    let (indices, scenes) = crate::training::forecast_scenes(
+    let (indices, scenes) = vehpose_model::scene_forecast::forecast_scenes(
         &full_run,
         Some(&tbi_run),
         Split::Test,
-        &crate::training::Pick::MostDifferent(VIEWER_SAMPLES),
+        &vehpose_model::scene_forecast::Pick::MostDifferent(VIEWER_SAMPLES),
     )?;
     vehpose_viz::figure5(&scenes[0], &figure)?;
     let grid = a.out.join("figure5_grid.png");

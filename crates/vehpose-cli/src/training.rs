@@ -16,6 +16,7 @@ use vehpose_model::run::{
     BatchProgress, EpochRecord, Preset, RunSpec, RunState, SessionOptions, SpecOverrides,
     TrainObserver, create_run, load_run_model, read_metrics, train_run,
 };
+use vehpose_model::scene_forecast::{Pick, WindowSource, forecast_scenes, scene_windows};
 use vehpose_model::{Evaluation, Variant, evaluate};
 
 use vehpose_model::{inference_device as eval_device, training_device as train_device};
@@ -1026,138 +1027,15 @@ pub struct PredictOutput {
     pub sources: Vec<WindowSource>,
 }
 
-/// Where a window cut from a scene set came from.
-#[derive(Debug, Clone, Serialize, serde::Deserialize)]
-pub struct WindowSource {
-    pub scene: String,
-    /// Last observed frame and its timestamp.
-    pub frame: usize,
-    pub timestamp_us: i64,
-    pub pedestrians: Vec<String>,
-    pub vehicles: Vec<String>,
-}
-
-/// The observed windows of a scene set for a run: in each scene, the T_in frames ending at
-/// `frame`, every group of N_p pedestrians present over them (KD-tree groups and the group
-/// radius of the run's samples, as in segmentation) with its K nearest vehicles within the
-/// samples' vehicle radius (SPEC §4, on the observed frames only: the future is unknown).
-fn scene_windows(
-    dir: &Path,
-    spec: &RunSpec,
-    frame: Option<i64>,
-) -> Result<(Vec<vehpose_model::ObservedWindow>, Vec<WindowSource>)> {
-    use vehpose_data::format::SceneSet;
-    use vehpose_data::segment::{Protocol, SegmentConfig, build_sample, scene_groups};
-    let index = SampleSet::open(&spec.samples, spec.condition, Split::Train)?
-        .index()
-        .clone();
-    let set = SceneSet::open(dir)?;
-    let t_in = spec.model.t_in;
-    let protocol = Protocol {
-        name: "observed".into(),
-        fps: spec.protocol.fps,
-        t_in,
-        t_out: 0,
-        horizons: vec![],
-    };
-    let mut cfg = SegmentConfig::new(protocol.clone());
-    cfg.stride = 1;
-    cfg.group_radius = index.group_radius;
-    cfg.vehicle_radius = index.vehicle_radius;
-    cfg.max_peds = spec.condition.np;
-    cfg.max_vehicles = spec.condition.k;
-    let (mut windows, mut sources) = (Vec::new(), Vec::new());
-    for i in 0..set.len() {
-        let scene = set.read_scene(i)?;
-        let n = scene.num_frames();
-        let end = match frame {
-            None => n as i64 - 1,
-            Some(f) if f < 0 => n as i64 + f,
-            Some(f) => f,
-        };
-        if end < t_in as i64 - 1 || end >= n as i64 {
-            println!(
-                "{}: scene {} has {n} frames, no {t_in} observed frames end at frame {end}; skipped",
-                dir.display(),
-                scene.id
-            );
-            continue;
-        }
-        let end = end as usize;
-        let frames = end + 1 - t_in..end + 1;
-        let crop = vehpose_data::Scene {
-            timestamps_us: scene.timestamps_us[frames.clone()].to_vec(),
-            pedestrians: scene
-                .pedestrians
-                .iter()
-                .map(|p| vehpose_data::PedestrianTrack {
-                    id: p.id.clone(),
-                    poses: p.poses[frames.clone()].to_vec(),
-                })
-                .collect(),
-            vehicles: scene
-                .vehicles
-                .iter()
-                .map(|v| vehpose_data::VehicleTrack {
-                    boxes: v.boxes[frames.clone()].to_vec(),
-                    ..v.clone()
-                })
-                .collect(),
-            box_tracks: Vec::new(),
-            ..scene.clone()
-        };
-        for g in scene_groups(&crop, &cfg)
-            .iter()
-            .filter(|g| g.pedestrians.len() == spec.condition.np)
-        {
-            let Some(sample) =
-                build_sample(&crop, g, spec.condition.k, index.vehicle_radius, &protocol)
-            else {
-                continue;
-            };
-            let o = sample.offset;
-            let point = |c: &[f32]| -> [f64; 3] { std::array::from_fn(|a| c[a] as f64 + o[a]) };
-            let pedestrians = sample
-                .poses
-                .chunks_exact(t_in * 45)
-                .map(|track| {
-                    track
-                        .chunks_exact(45)
-                        .map(|pose| std::array::from_fn(|j| point(&pose[3 * j..])))
-                        .collect()
-                })
-                .collect();
-            let vehicles = sample
-                .corners
-                .chunks_exact(t_in * 24)
-                .map(|track| {
-                    track
-                        .chunks_exact(24)
-                        .map(|c| std::array::from_fn(|k| point(&c[3 * k..])))
-                        .collect()
-                })
-                .collect();
-            windows.push(vehpose_model::ObservedWindow {
-                pedestrians,
-                vehicles,
-            });
-            sources.push(WindowSource {
-                scene: scene.id.clone(),
-                frame: end,
-                timestamp_us: scene.timestamps_us[end],
-                pedestrians: sample.pedestrians,
-                vehicles: sample.vehicles,
-            });
-        }
-    }
-    Ok((windows, sources))
-}
-
 /// `vehpose predict`.
 pub fn predict(a: &PredictArgs) -> Result<()> {
     let spec = RunSpec::load(&a.run)?;
     let (windows, sources) = if a.input.is_dir() {
-        scene_windows(&a.input, &spec, a.frame)?
+        let cut = scene_windows(&a.input, &spec, a.frame)?;
+        for line in &cut.skipped {
+            println!("{line}");
+        }
+        (cut.windows, cut.sources)
     } else {
         let text = std::fs::read_to_string(&a.input)
             .with_context(|| format!("reading {}", a.input.display()))?;
@@ -1226,7 +1104,7 @@ pub struct VizArgs {
     pub sample: Vec<usize>,
     /// Instead of --sample: the N samples where the two runs' JPE at the last horizon differ
     /// most (either way).
-    #[arg(long, conflicts_with = "sample")]
+    #[arg(long, conflicts_with = "sample", requires = "baseline")]
     pub most_different: Option<usize>,
     /// Split the samples come from.
     #[arg(long, default_value = "test")]
@@ -1234,147 +1112,6 @@ pub struct VizArgs {
     /// Output PNG.
     #[arg(long)]
     pub out: PathBuf,
-}
-
-fn tracks(values: &[f32], persons: usize, frames: usize) -> Vec<vehpose_viz::PoseTrack> {
-    values
-        .chunks_exact(frames * 45)
-        .take(persons)
-        .map(|t| {
-            t.chunks_exact(45)
-                .map(|pose| {
-                    std::array::from_fn(|j| std::array::from_fn(|a| pose[3 * j + a] as f64))
-                })
-                .collect()
-        })
-        .collect()
-}
-
-/// Which samples of a split to draw.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Pick {
-    /// These split indices.
-    Samples(Vec<usize>),
-    /// The N samples where ours and the baseline differ most in JPE at the last horizon.
-    MostDifferent(usize),
-    /// The first N samples of the split (all when there are fewer).
-    First(usize),
-}
-
-/// The scenes of Figure 5 for samples of a run's split: ours, and the baseline if given;
-/// with the split index of each.
-pub fn forecast_scenes(
-    run: &Path,
-    baseline: Option<&Path>,
-    split: Split,
-    pick: &Pick,
-) -> Result<(Vec<usize>, Vec<vehpose_viz::ForecastScene>)> {
-    let spec = RunSpec::load(run)?;
-    let device = eval_device();
-    let ours = load_run_model(run, false, &device)?;
-    let base = baseline
-        .map(|b| load_run_model(b, false, &device))
-        .transpose()?;
-    let set = SampleSet::open(&spec.samples, spec.condition, split)?;
-    if set.is_empty() {
-        bail!("{}: no {split} samples to draw", set.dir().display());
-    }
-    let (t_in, t_out) = (spec.model.t_in, spec.model.t_out);
-    let indices: Vec<usize> = match pick {
-        &Pick::MostDifferent(n) => {
-            let Some(base) = &base else {
-                bail!("--most-different needs --baseline");
-            };
-            let all: Vec<usize> = (0..set.len()).collect();
-            let po = vehpose_model::eval::forecast_samples(&ours, &set, &all, 64, &device)?;
-            let pb = vehpose_model::eval::forecast_samples(base, &set, &all, 64, &device)?;
-            let mut gain: Vec<(f64, usize)> = Vec::with_capacity(all.len());
-            for chunk in all.chunks(256) {
-                let w =
-                    vehpose_model::train::SplitWindows::from_batch(&set.batch(chunk)?, t_in, t_out);
-                let per = w.future.len() / chunk.len();
-                for (s, &i) in chunk.iter().enumerate() {
-                    let truth = &w.future[s * per..(s + 1) * per];
-                    gain.push((
-                        (vehpose_data::metrics::jpe_at(&pb[i], truth, t_out, t_out)
-                            - vehpose_data::metrics::jpe_at(&po[i], truth, t_out, t_out))
-                        .abs(),
-                        i,
-                    ));
-                }
-            }
-            gain.sort_by(|a, b| b.0.total_cmp(&a.0));
-            gain.iter().take(n.max(1)).map(|g| g.1).collect()
-        }
-        &Pick::First(n) => (0..n.clamp(1, set.len())).collect(),
-        Pick::Samples(list) if list.is_empty() => vec![0],
-        Pick::Samples(list) => list.clone(),
-    };
-    if let Some(&bad) = indices.iter().find(|&&i| i >= set.len()) {
-        bail!(
-            "sample {bad} is out of range: {} has {} {split} samples",
-            set.dir().display(),
-            set.len()
-        );
-    }
-    let po = vehpose_model::eval::forecast_samples(&ours, &set, &indices, 64, &device)?;
-    let pb = base
-        .as_ref()
-        .map(|b| vehpose_model::eval::forecast_samples(b, &set, &indices, 64, &device))
-        .transpose()?;
-    let horizons = spec.protocol.horizons.clone();
-    let mut scenes = Vec::new();
-    for (n, &i) in indices.iter().enumerate() {
-        let data = set.get(i)?;
-        let key = set.key(i)?;
-        let p = spec.condition.np;
-        let t = t_in + t_out;
-        let observed: Vec<f32> = data
-            .poses
-            .chunks_exact(t * 45)
-            .flat_map(|tr| tr[..t_in * 45].to_vec())
-            .collect();
-        let future: Vec<f32> = data
-            .poses
-            .chunks_exact(t * 45)
-            .flat_map(|tr| tr[t_in * 45..].to_vec())
-            .collect();
-        let mut forecasts = Vec::new();
-        if let (Some(pb), Some(b)) = (&pb, baseline) {
-            let name = RunSpec::load(b)?.model.variant.name().to_string();
-            forecasts.push((name, vehpose_viz::BASELINE_COLOUR, tracks(&pb[n], p, t_out)));
-        }
-        forecasts.push((
-            format!("{} (ours)", spec.model.variant.name()),
-            vehpose_viz::OURS_COLOUR,
-            tracks(&po[n], p, t_out),
-        ));
-        let vehicles = data
-            .corners
-            .chunks_exact(t * 24)
-            .map(|tr| {
-                tr.chunks_exact(24)
-                    .map(|c| std::array::from_fn(|k| std::array::from_fn(|a| c[3 * k + a] as f64)))
-                    .collect()
-            })
-            .collect();
-        scenes.push(vehpose_viz::ForecastScene {
-            title: format!(
-                "{split} sample {i}: scene {}, frames {}–{}, {}",
-                key.scene,
-                key.start,
-                key.start + t - 1,
-                spec.condition
-            ),
-            observed: tracks(&observed, p, t_in),
-            truth: tracks(&future, p, t_out),
-            forecasts,
-            vehicles,
-            fps: spec.protocol.fps,
-            horizons: horizons.clone(),
-        });
-    }
-    Ok((indices, scenes))
 }
 
 /// `vehpose viz`: the paper's Figure 5 for one sample, or a grid of several.

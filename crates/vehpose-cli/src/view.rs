@@ -8,7 +8,7 @@ use vehpose_data::scene::Split;
 use vehpose_model::run::RunSpec;
 use vehpose_viewer::{SetInfo, ViewerServer, ViewerSet, browser};
 
-use crate::training::{Pick, forecast_scenes};
+use vehpose_model::scene_forecast::{Pick, forecast_scenes};
 
 #[derive(Args, Debug)]
 pub struct ViewArgs {
@@ -26,7 +26,7 @@ pub struct ViewArgs {
     pub sample: Vec<usize>,
     /// Instead of --sample: the N samples where the two runs' JPE at the last horizon differ
     /// most (needs --baseline).
-    #[arg(long)]
+    #[arg(long, requires = "baseline")]
     pub most_different: Option<usize>,
     /// Without --sample or --most-different: this many samples from the start of the split.
     #[arg(long, default_value_t = 100)]
@@ -60,7 +60,7 @@ pub fn viewer_set(
     baseline: Option<&Path>,
     split: Split,
     indices: &[usize],
-    scenes: &[vehpose_viz::ForecastScene],
+    scenes: &[vehpose_data::forecast::ForecastScene],
 ) -> Result<ViewerSet> {
     let spec = RunSpec::load(run)?;
     let mut title = format!("{} — {}", spec.model.variant.name(), run.display());
@@ -87,7 +87,7 @@ pub fn write_viewer(
     baseline: Option<&Path>,
     split: Split,
     indices: &[usize],
-    scenes: &[vehpose_viz::ForecastScene],
+    scenes: &[vehpose_data::forecast::ForecastScene],
     out: &Path,
 ) -> Result<()> {
     let set = viewer_set(run, baseline, split, indices, scenes)?;

@@ -39,6 +39,9 @@ pub struct VehicleBox {
 
 /// Number of box corners.
 pub const NUM_CORNERS: usize = 8;
+/// Coordinate values of one box's corners in a flat buffer (corner-major, x y z):
+/// `NUM_CORNERS × 3`.
+pub const CORNER_VALUES: usize = NUM_CORNERS * 3;
 
 /// The 12 edges of a box as corner index pairs: bottom face, top face, vertical edges.
 pub const BOX_EDGES: [(usize, usize); 12] = [

@@ -3,6 +3,8 @@
 
 /// Number of joints of every pose in vehpose.
 pub const NUM_JOINTS: usize = 15;
+/// Coordinate values of one pose in a flat buffer (joint-major, x y z): `NUM_JOINTS × 3`.
+pub const POSE_VALUES: usize = NUM_JOINTS * 3;
 
 /// Index of the root joint (pelvis); trajectories, groups and FDE use it.
 pub const ROOT: usize = 0;

@@ -27,6 +27,7 @@ pub mod inputs;
 pub mod model;
 pub mod reliance;
 pub mod run;
+pub mod scene_forecast;
 pub mod summary;
 pub mod train;
 pub mod trpe;

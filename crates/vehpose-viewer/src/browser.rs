@@ -5,6 +5,7 @@
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use vehpose_data::forecast;
 
 /// Chromium's location: `$VEHPOSE_CHROMIUM`, else the first of `chromium`,
 /// `chromium-browser`, `google-chrome` and `google-chrome-stable` on `PATH`.
@@ -118,15 +119,11 @@ fn tail(s: &str) -> String {
 /// The colours the viewer draws its layers in, those of the paper's Figure 5: ground truth,
 /// the baseline, ours, and the vehicles' edges. What a check of a screenshot looks for.
 pub const LAYER_COLOURS: [(&str, [u8; 3]); 4] = [
-    ("ground truth", rgb(vehpose_viz::TRUTH_COLOUR)),
-    ("baseline", rgb(vehpose_viz::BASELINE_COLOUR)),
-    ("ours", rgb(vehpose_viz::OURS_COLOUR)),
+    ("ground truth", forecast::TRUTH_COLOUR),
+    ("baseline", forecast::BASELINE_COLOUR),
+    ("ours", forecast::OURS_COLOUR),
     ("vehicle edges", [0, 0, 0]),
 ];
-
-const fn rgb(c: vehpose_viz::RGBColor) -> [u8; 3] {
-    [c.0, c.1, c.2]
-}
 
 /// How many pixels of a picture are near each of some colours.
 #[derive(Debug, Clone, PartialEq)]

@@ -15,8 +15,8 @@ pub use server::{ServerStopper, ViewerServer};
 
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use vehpose_data::forecast::{ForecastScene, PoseTrack, Rgb, TRUTH_COLOUR};
 use vehpose_data::metrics::MetricAccumulator;
-use vehpose_viz::{ForecastScene, PoseTrack};
 
 /// The bundled viewer script (three.js, OrbitControls and `web/src/main.js`), made by
 /// `build.rs` with esbuild.
@@ -277,7 +277,7 @@ impl ViewerSet {
             box_faces: BOX_FACES.to_vec(),
             truth: Layer {
                 name: "ground truth".into(),
-                color: hex(&vehpose_viz::TRUTH_COLOUR),
+                color: hex(&TRUTH_COLOUR),
             },
             models,
             samples: summaries,
@@ -390,6 +390,6 @@ fn round_track(t: &PoseTrack) -> Track {
         .collect()
 }
 
-fn hex(c: &vehpose_viz::RGBColor) -> String {
-    format!("#{:02x}{:02x}{:02x}", c.0, c.1, c.2)
+fn hex(c: &Rgb) -> String {
+    format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2])
 }

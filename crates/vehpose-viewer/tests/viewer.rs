@@ -2,8 +2,8 @@
 
 use std::io::{Read, Write};
 use std::net::TcpStream;
+use vehpose_data::forecast::{BASELINE_COLOUR, ForecastScene, OURS_COLOUR, PoseTrack};
 use vehpose_viewer::{SetInfo, ViewerServer, ViewerSet, browser};
-use vehpose_viz::{BASELINE_COLOUR, ForecastScene, OURS_COLOUR, PoseTrack};
 
 /// A standing body with its pelvis at (x, y).
 fn body(x: f64, y: f64) -> [[f64; 3]; 15] {

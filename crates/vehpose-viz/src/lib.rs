@@ -9,6 +9,10 @@ use std::sync::Once;
 use vehpose_data::scene::Split;
 use vehpose_data::segment::{FIGURE3_THRESHOLDS, SegmentationReport};
 
+pub use vehpose_data::forecast::{
+    BASELINE_COLOUR, ForecastScene, OURS_COLOUR, PoseTrack, Rgb, TRUTH_COLOUR,
+};
+
 /// Errors of the figure crate.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
@@ -328,50 +332,22 @@ fn draw_loss_curves(curves: &[LossCurve], title: &str, path: &Path) -> Result<()
     Ok(())
 }
 
-/// One pose per frame of a pedestrian: `[T][15][3]`, metres, z up.
-pub type PoseTrack = Vec<[[f64; 3]; 15]>;
-
-/// Ground truth in the paper's Figure 5 (green).
-pub const TRUTH_COLOUR: RGBColor = RGBColor(0, 158, 60);
-/// The pedestrian-only baseline, TBIFormer (blue).
-pub const BASELINE_COLOUR: RGBColor = RGBColor(31, 90, 220);
-/// Ours, the vehicle-conditioned network (red).
-pub const OURS_COLOUR: RGBColor = RGBColor(220, 30, 30);
-
-/// One sample for the paper's Figure 5: the observed and true future poses of its
-/// pedestrians, the vehicles' box corners over the whole window, and the forecasts to compare.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ForecastScene {
-    /// Panel title (e.g. scene id and window).
-    pub title: String,
-    /// `[P]` observed tracks of `T_in` frames.
-    pub observed: Vec<PoseTrack>,
-    /// `[P]` true futures of `T_out` frames.
-    pub truth: Vec<PoseTrack>,
-    /// (label, colour, `[P]` forecasts of `T_out` frames).
-    pub forecasts: Vec<(String, RGBColor, Vec<PoseTrack>)>,
-    /// `[K]` vehicles: 8 corners (Waymo order) per frame of the window (`T_in + T_out`).
-    pub vehicles: Vec<Vec<[[f64; 3]; 8]>>,
-    /// Frame rate of the tracks.
-    pub fps: f64,
-    /// 1-based future frames to show (the paper: 0.2 / 0.6 / 1.0 s).
-    pub horizons: Vec<usize>,
+/// The plotters colour of a forecast layer.
+fn rgb(c: Rgb) -> RGBColor {
+    RGBColor(c[0], c[1], c[2])
 }
 
-impl ForecastScene {
-    fn t_in(&self) -> usize {
-        self.observed.first().map_or(0, |t| t.len())
-    }
-
-    /// Vehicle corners at window frame `f` (clamped to the known frames).
-    fn vehicle_at(&self, k: usize, f: usize) -> &[[f64; 3]; 8] {
-        let track = &self.vehicles[k];
-        &track[f.min(track.len() - 1)]
-    }
-
+/// What the figures draw of a [`ForecastScene`] beyond its data: the views' extents.
+trait SceneExtent {
     /// A cube around the pedestrians for the perspective view: (x, y) ranges of one span S
     /// (at least 4 m) centred on their poses, so that the view keeps true proportions with
     /// heights drawn over 0..S.
+    fn pedestrian_cube(&self) -> ((f64, f64), (f64, f64), f64);
+    /// Horizontal extent (x, y) of everything drawn, with a margin, as a square.
+    fn extent(&self) -> ((f64, f64), (f64, f64));
+}
+
+impl SceneExtent for ForecastScene {
     fn pedestrian_cube(&self) -> ((f64, f64), (f64, f64), f64) {
         let pts: Vec<&[f64; 3]> = self
             .observed
@@ -400,7 +376,6 @@ impl ForecastScene {
         )
     }
 
-    /// Horizontal extent (x, y) of everything drawn, with a margin, as a square.
     fn extent(&self) -> ((f64, f64), (f64, f64)) {
         let mut pts: Vec<[f64; 3]> = Vec::new();
         for t in self.observed.iter().chain(&self.truth) {
@@ -560,13 +535,13 @@ fn draw_perspective(s: &ForecastScene, h: usize, area: &Area<'_>, path: &Path) -
     }
     for track in &s.truth {
         chart
-            .draw_series(bones(&track[h - 1], TRUTH_COLOUR.stroke_width(2)))
+            .draw_series(bones(&track[h - 1], rgb(TRUTH_COLOUR).stroke_width(2)))
             .map_err(|e| draw_err(path, e))?;
     }
     for (_, colour, tracks) in &s.forecasts {
         for track in tracks {
             chart
-                .draw_series(bones(&track[h - 1], colour.stroke_width(2)))
+                .draw_series(bones(&track[h - 1], rgb(*colour).stroke_width(2)))
                 .map_err(|e| draw_err(path, e))?;
         }
     }
@@ -660,6 +635,7 @@ fn draw_top(s: &ForecastScene, h: usize, area: &Area<'_>, path: &Path) -> Result
             .map(|(_, colour, tracks)| (colour, tracks)),
     );
     for (colour, tracks) in futures {
+        let colour = rgb(*colour);
         for (obs, track) in s.observed.iter().zip(tracks) {
             let mut fut = vec![xy(&obs[t_in - 1][root])];
             fut.extend(track[..h].iter().map(|p| xy(&p[root])));
@@ -681,11 +657,11 @@ fn draw_top(s: &ForecastScene, h: usize, area: &Area<'_>, path: &Path) -> Result
 
 fn draw_legend(s: &ForecastScene, area: &Area<'_>, path: &Path) -> Result<()> {
     let mut items: Vec<(String, RGBColor)> = vec![
-        ("ground truth".into(), TRUTH_COLOUR),
+        ("ground truth".into(), rgb(TRUTH_COLOUR)),
         ("observed history".into(), RGBColor(150, 150, 150)),
         ("vehicles".into(), BLACK),
     ];
-    items.extend(s.forecasts.iter().map(|(l, c, _)| (l.clone(), *c)));
+    items.extend(s.forecasts.iter().map(|(l, c, _)| (l.clone(), rgb(*c))));
     let mut x = 20;
     for (label, colour) in items {
         area.draw(&PathElement::new(

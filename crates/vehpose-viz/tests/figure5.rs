@@ -52,8 +52,8 @@ fn scene() -> ForecastScene {
     }
 }
 
-fn count(img: &image::RgbImage, c: plotters::style::RGBColor) -> usize {
-    img.pixels().filter(|p| p.0 == [c.0, c.1, c.2]).count()
+fn count(img: &image::RgbImage, c: vehpose_viz::Rgb) -> usize {
+    img.pixels().filter(|p| p.0 == c).count()
 }
 
 #[test]
@@ -73,10 +73,7 @@ fn figure5_draws_truth_both_models_and_the_vehicles() {
     ] {
         assert!(count(&img, c) > 300, "{name}: {}", count(&img, c));
     }
-    assert!(
-        count(&img, plotters::style::BLACK) > 500,
-        "vehicles drawn in black"
-    );
+    assert!(count(&img, [0, 0, 0]) > 500, "vehicles drawn in black");
 }
 
 #[test]

@@ -20,7 +20,7 @@ pub const CATEGORY: &str = "category";
 /// Alternative pedestrian layout: one list column of 45 values (joint-major, x y z).
 pub const JOINTS_LIST: &str = "joints";
 /// Number of coordinate values of a pose.
-pub const POSE_VALUES: usize = NUM_JOINTS * 3;
+pub use crate::skeleton::POSE_VALUES;
 /// The vehicle box columns, in [`VehicleBox`](crate::VehicleBox) field order.
 pub const BOX_COLUMNS: [&str; 7] = [
     "center_x", "center_y", "center_z", "length", "width", "height", "heading",
