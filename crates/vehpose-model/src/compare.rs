@@ -32,10 +32,10 @@ use vehpose_data::subsets::Subset;
 
 use crate::config::Variant;
 use crate::error::{Error, Result};
+use crate::experiments::create_or_check_run;
 use crate::reliance::{Counterfactual, SampleRecord, SampleRecords, evaluate_reliance};
 use crate::run::{
-    RUN_FILE, RunSpec, SessionOptions, SpecOverrides, TrainObserver, create_run, load_run_model,
-    train_run,
+    RunSpec, SessionOptions, SpecOverrides, TrainObserver, load_run_model, train_run,
 };
 
 /// File of a run's per-sample test records.
@@ -218,31 +218,11 @@ fn ensure_run(
             ..spec.overrides.clone()
         },
     )?;
-    if run.join(RUN_FILE).is_file() {
-        // A kept run must be the one this arm asks for: a changed configuration file would
-        // otherwise be compared under its old results.
-        let kept = RunSpec::load(&run)?;
-        if kept.model != wanted.model
-            || kept.train != wanted.train
-            || kept.condition != wanted.condition
-        {
-            return Err(Error::config(
-                &run.join(RUN_FILE),
-                format!(
-                    "was made with another configuration than arm {:?} asks for now; remove the \
-                     folder (or write the comparison to another --out) to train it anew",
-                    arm.label
-                ),
-            ));
-        }
-        if records.is_file() {
-            let text = std::fs::read_to_string(&records).map_err(|e| Error::io(&records, e))?;
-            return serde_json::from_str(&text).map_err(|e| Error::config(&records, e.to_string()));
-        }
-    } else {
-        std::fs::create_dir_all(run.parent().expect("runs/label"))
-            .map_err(|e| Error::io(&run, e))?;
-        create_run(&run, &wanted, false)?;
+    create_or_check_run(&run, &wanted, &format!("arm {:?}", arm.label))?;
+    if records.is_file() {
+        observer.kept(&run);
+        let text = std::fs::read_to_string(&records).map_err(|e| Error::io(&records, e))?;
+        return serde_json::from_str(&text).map_err(|e| Error::config(&records, e.to_string()));
     }
     train_run(&run, device, &SessionOptions::default(), observer)?;
     let rs = RunSpec::load(&run)?;

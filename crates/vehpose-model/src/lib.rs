@@ -23,6 +23,7 @@ pub mod dct;
 pub mod encoding;
 pub mod error;
 pub mod eval;
+pub mod experiments;
 pub mod inputs;
 pub mod model;
 pub mod reliance;

@@ -327,6 +327,9 @@ pub trait TrainObserver {
     fn validating(&mut self, _epoch: usize) {}
     /// An epoch and its checkpoint are done; `history` holds every epoch so far.
     fn epoch_done(&mut self, _record: &EpochRecord, _history: &[EpochRecord]) {}
+    /// A table or comparison kept the run at `run`, trained and evaluated earlier, instead of
+    /// training it.
+    fn kept(&mut self, _run: &Path) {}
 }
 
 /// An observer that ignores everything.
