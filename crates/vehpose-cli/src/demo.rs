@@ -12,8 +12,9 @@ use vehpose_data::staging::write_file_atomic;
 use vehpose_model::Variant;
 use vehpose_model::run::{RunSpec, SessionOptions, SpecOverrides, create_run, train_run};
 
-use crate::training::{EvalFile, Progress, eval_run, history, loss_curve};
+use crate::training::{Progress, history, loss_curve};
 use crate::{DemoArgs, OutputArgs, SegmentArgs, StatsArgs, SynthArgs};
+use vehpose_model::experiments::{EvalFile, EvalOptions, eval_run};
 
 /// The demo's settings (quick: what the tests run).
 struct Plan {
@@ -198,7 +199,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     crate::segment(&SegmentArgs {
         scenes: scenes_dir,
         out: samples_dir.clone(),
-        protocol: "native10hz".into(),
+        protocol: crate::options::ProtocolArg::Native10Hz,
         stride: Some(5),
         group_radius: 18.0,
         vehicle_radius: 15.0,
@@ -256,7 +257,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         )?;
         train_seconds.push((variant.name(), t0.elapsed().as_secs_f64()));
         println!("\n== eval {} on the test split", variant.name());
-        let file = eval_run(&run, Split::Test, false, None, 64, true)?;
+        let file = eval_run(&run, &EvalOptions::default())?;
         println!("{}", file.markdown());
         curves.push(loss_curve(variant.name(), &history(&run)?));
         evals.push(file);
@@ -275,15 +276,17 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     vehpose_viz::figure5(&scenes[0], &figure)?;
     let grid = a.out.join("figure5_grid.png");
     vehpose_viz::figure5_grid(&scenes[..scenes.len().min(4)], &grid)?;
-    let viewer = a.out.join("viewer.html");
+    #[cfg(feature = "viewer")]
     crate::view::write_viewer(
         &full_run,
         Some(&tbi_run),
         Split::Test,
         &indices,
         &scenes,
-        &viewer,
+        &a.out.join("viewer.html"),
     )?;
+    #[cfg(not(feature = "viewer"))]
+    let _ = indices;
     let curves_path = a.out.join("loss_curves.png");
     vehpose_viz::loss_curves(&curves, "demo: tbiformer vs full", &curves_path)?;
     let report = report(
@@ -404,9 +407,16 @@ fn report(
         "## Forecasts (Figure 5)\n\nThe test sample where full and tbiformer differ most at 1.0 s \
          (ground truth green, tbiformer blue, full red, vehicles black; `vehpose viz`), then the \
          four such samples:\n\n![figure 5](figure5.png)\n\n![figure 5 grid](figure5_grid.png)\n\n\
-         [viewer.html](viewer.html) plays the {VIEWER_SAMPLES} samples where they differ most in 3D \
-         in a browser (`vehpose view`; the file works offline).\n\n\
+         {}\n\n\
          ## Learning curves\n\n![loss curves](loss_curves.png)\n\n## Samples per condition (Table 1, Figure 3)\n\n![figure 3]({})\n",
+        if cfg!(feature = "viewer") {
+            format!(
+                "[viewer.html](viewer.html) plays the {VIEWER_SAMPLES} samples where they differ \
+                 most in 3D in a browser (`vehpose view`; the file works offline)."
+            )
+        } else {
+            "(This vehpose was built without the `viewer` feature: no viewer.html.)".to_string()
+        },
         rel(&a.out.join("samples").join("figure3.png"), &a.out)
     )?;
     let table1 =

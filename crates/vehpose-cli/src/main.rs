@@ -15,7 +15,9 @@ use vehpose_data::synth::{SynthConfig, generate_set};
 
 mod demo;
 mod import;
+mod options;
 mod training;
+#[cfg(feature = "viewer")]
 mod view;
 
 // Scenes are read into many short-lived buffers of a few hundred KiB, and training makes
@@ -76,6 +78,7 @@ enum Command {
     Viz(training::VizArgs),
     /// The interactive 3D viewer of a run's forecasts (three.js in the browser): served on
     /// localhost, written as one HTML file (--out), or as a screenshot (--screenshot).
+    #[cfg(feature = "viewer")]
     View(view::ViewArgs),
     /// The main job on built-in synthetic data: synth → segment → stats → train tbiformer and
     /// full → evaluate beside the baselines → report.md.
@@ -177,12 +180,12 @@ struct ResampleArgs {
 
 #[derive(Args, Debug)]
 struct ModelArgs {
-    /// Variant: tbiformer, vehicle-center, no-trpe, full, or all.
-    #[arg(long, default_value = "all")]
-    variant: String,
-    /// Protocol lengths: `paper` (50 → 25 frames) or `native10hz` (20 → 10).
-    #[arg(long, default_value = "paper")]
-    protocol: String,
+    /// The network (default: every variant, one after the other).
+    #[arg(long, value_enum)]
+    variant: Option<options::VariantArg>,
+    /// Protocol lengths.
+    #[arg(long, value_enum, default_value = "paper")]
+    protocol: options::ProtocolArg,
     /// Vehicle corner groups B_V: 1, 2, 4, 6, 8 or 12 (vehicle branch only).
     #[arg(long, default_value_t = 12)]
     groups: usize,
@@ -211,7 +214,12 @@ struct DemoArgs {
 fn main() {
     keep_freed_memory();
     let cli = Cli::parse();
-    if !matches!(cli.command, Command::View(_)) {
+    // The viewer's server writes to sockets: a closed connection must not end it.
+    #[cfg(feature = "viewer")]
+    let serves = matches!(cli.command, Command::View(_));
+    #[cfg(not(feature = "viewer"))]
+    let serves = false;
+    if !serves {
         die_quietly_on_closed_stdout();
     }
     init_logging(cli.verbose);
@@ -279,6 +287,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Compare(a) => training::compare(&a),
         Command::Predict(a) => training::predict(&a),
         Command::Viz(a) => training::viz(&a),
+        #[cfg(feature = "viewer")]
         Command::View(a) => view::view(&a),
         Command::Demo(a) => demo::demo(&a),
     }
@@ -368,9 +377,9 @@ struct SegmentArgs {
     /// Output folder for the sample sets.
     #[arg(long)]
     out: PathBuf,
-    /// Protocol: `paper` (25 fps, 50 → 25 frames) or `native10hz` (10 Hz, 20 → 10).
-    #[arg(long, default_value = "paper")]
-    protocol: String,
+    /// Protocol: frame rate and window lengths.
+    #[arg(long, value_enum, default_value = "paper")]
+    protocol: options::ProtocolArg,
     /// Frames between window starts (default: the window length, non-overlapping).
     #[arg(long)]
     stride: Option<usize>,
@@ -418,12 +427,7 @@ struct StatsArgs {
 }
 
 fn segment(a: &SegmentArgs) -> Result<()> {
-    let Some(protocol) = Protocol::by_name(&a.protocol) else {
-        bail!(
-            "unknown protocol {:?}: use `paper` or `native10hz`",
-            a.protocol
-        );
-    };
+    let protocol = Protocol::from(a.protocol);
     if a.split.len() != 2 {
         bail!(
             "--split takes two fractions (train, validation), got {:?}",
@@ -497,17 +501,9 @@ fn model(a: &ModelArgs) -> Result<()> {
         let cfg = ModelConfig::load(path).with_context(|| format!("reading {}", path.display()))?;
         vec![cfg]
     } else {
-        let variants: Vec<Variant> = if a.variant == "all" {
-            Variant::ALL.to_vec()
-        } else {
-            match Variant::from_name(&a.variant) {
-                Some(v) => vec![v],
-                None => bail!(
-                    "unknown variant {:?}: use one of {}, or all",
-                    a.variant,
-                    Variant::ALL.map(Variant::name).join(", ")
-                ),
-            }
+        let variants: Vec<Variant> = match a.variant {
+            None => Variant::ALL.to_vec(),
+            Some(v) => vec![v.into()],
         };
         let Some(grouping) = vehpose_data::CornerGrouping::from_count(a.groups) else {
             bail!("--groups must be 1, 2, 4, 6, 8 or 12, got {}", a.groups);
@@ -515,16 +511,13 @@ fn model(a: &ModelArgs) -> Result<()> {
         variants
             .into_iter()
             .map(|v| {
-                let base = match a.protocol.as_str() {
-                    "paper" => Ok(ModelConfig::paper(v)),
-                    "native10hz" => Ok(ModelConfig::native(v)),
-                    other => Err(anyhow::anyhow!(
-                        "unknown protocol {other:?}: use `paper` or `native10hz`"
-                    )),
-                }?;
-                Ok(ModelConfig { grouping, ..base })
+                let base = match a.protocol {
+                    options::ProtocolArg::Paper => ModelConfig::paper(v),
+                    options::ProtocolArg::Native10Hz => ModelConfig::native(v),
+                };
+                ModelConfig { grouping, ..base }
             })
-            .collect::<Result<_>>()?
+            .collect()
     };
     for (i, cfg) in configs.iter().enumerate() {
         if let Err(e) = cfg.validate() {

@@ -1,5 +1,6 @@
-//! `vehpose train`, `eval`, `grid`, `ablate` and `predict`: thin commands over
-//! `vehpose_model::{run, eval}` — argument parsing, progress display, reports on disk.
+//! `vehpose train`, `eval`, `compare`, `grid`, `ablate`, `predict` and `viz`: thin commands
+//! over `vehpose_model::{run, experiments, compare, scene_forecast}` — argument parsing,
+//! progress display and printing.
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -7,41 +8,20 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use vehpose_data::metrics::MetricReport;
-use vehpose_data::samples::{Condition, SampleSet};
+use vehpose_data::samples::Condition;
 use vehpose_data::scene::Split;
 use vehpose_data::staging::write_file_atomic;
-use vehpose_model::reliance::{RelianceReport, evaluate_reliance};
+use vehpose_model::Variant;
+
+use crate::options::{self, PresetArg, SplitArg, VariantArg};
+use vehpose_model::experiments::{self, AblateSpec, EvalOptions, GridSpec, TableConfig, eval_run};
 use vehpose_model::run::{
     BatchProgress, EpochRecord, Preset, RunSpec, RunState, SessionOptions, SpecOverrides,
     TrainObserver, create_run, load_run_model, read_metrics, train_run,
 };
 use vehpose_model::scene_forecast::{Pick, WindowSource, forecast_scenes, scene_windows};
-use vehpose_model::{Evaluation, Variant, evaluate};
 
 use vehpose_model::{inference_device as eval_device, training_device as train_device};
-
-pub fn parse_condition(s: &str) -> Result<Condition> {
-    Condition::parse(s).with_context(|| format!("--condition takes N_p,K (e.g. 2,3), got {s:?}"))
-}
-
-pub fn parse_variant(s: &str) -> Result<Variant> {
-    Variant::from_name(s).with_context(|| {
-        format!(
-            "unknown variant {s:?}: use one of {}",
-            Variant::ALL.map(Variant::name).join(", ")
-        )
-    })
-}
-
-pub fn parse_preset(s: &str) -> Result<Preset> {
-    match s {
-        "paper" => Ok(Preset::Paper),
-        "small" => Ok(Preset::Small),
-        "tiny" => Ok(Preset::Tiny),
-        _ => bail!("unknown preset {s:?}: use paper, small or tiny"),
-    }
-}
 
 fn parse_groups(g: usize) -> Result<vehpose_data::CornerGrouping> {
     vehpose_data::CornerGrouping::from_count(g)
@@ -55,9 +35,9 @@ pub struct RunConfigArgs {
     /// table with any field to change (see the README).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Network preset (overrides the file's): paper, small or tiny.
-    #[arg(long)]
-    pub preset: Option<String>,
+    /// Network preset (overrides the file's).
+    #[arg(long, value_enum)]
+    pub preset: Option<PresetArg>,
     /// Epochs (overrides the file's).
     #[arg(long)]
     pub epochs: Option<usize>,
@@ -69,10 +49,18 @@ pub struct RunConfigArgs {
 impl RunConfigArgs {
     pub fn overrides(&self, groups: Option<usize>) -> Result<SpecOverrides> {
         Ok(SpecOverrides {
-            preset: self.preset.as_deref().map(parse_preset).transpose()?,
+            preset: self.preset.map(Preset::from),
             epochs: self.epochs,
             seed: self.seed,
             grouping: groups.map(parse_groups).transpose()?,
+        })
+    }
+
+    /// The configuration of every run of a table.
+    pub fn table_config(&self, groups: Option<usize>) -> Result<TableConfig> {
+        Ok(TableConfig {
+            config: self.config.clone(),
+            overrides: self.overrides(groups)?,
         })
     }
 }
@@ -83,11 +71,11 @@ pub struct TrainArgs {
     #[arg(long, required_unless_present = "resume")]
     pub samples: Option<PathBuf>,
     /// Condition N_p,K, e.g. 2,3.
-    #[arg(long, required_unless_present = "resume")]
-    pub condition: Option<String>,
-    /// Variant: tbiformer, vehicle-center, no-trpe or full.
-    #[arg(long, default_value = "full")]
-    pub variant: String,
+    #[arg(long, required_unless_present = "resume", value_parser = options::condition)]
+    pub condition: Option<Condition>,
+    /// The network.
+    #[arg(long, value_enum, default_value = "full")]
+    pub variant: VariantArg,
     /// Vehicle corner groups B_V: 1, 2, 4, 6, 8 or 12 (default 12).
     #[arg(long)]
     pub groups: Option<usize>,
@@ -205,6 +193,12 @@ impl TrainObserver for Progress {
             tracing::warn!("loss curve not drawn: {e:#}");
         }
     }
+
+    fn kept(&mut self, run: &Path) {
+        if !self.quiet {
+            println!("{}: finished earlier, kept", run.display());
+        }
+    }
 }
 
 /// The learning curves of a run's history.
@@ -252,8 +246,8 @@ pub fn train(a: &TrainArgs) -> Result<()> {
         }
     } else {
         let samples = a.samples.as_ref().expect("required by clap");
-        let condition = parse_condition(a.condition.as_deref().expect("required by clap"))?;
-        let variant = parse_variant(&a.variant)?;
+        let condition = a.condition.expect("required by clap");
+        let variant = Variant::from(a.variant);
         let spec = RunSpec::resolve(
             samples,
             condition,
@@ -346,8 +340,8 @@ pub struct EvalArgs {
     #[arg(long)]
     pub run: PathBuf,
     /// Split to evaluate: test, validation or train.
-    #[arg(long, default_value = "test")]
-    pub split: String,
+    #[arg(long, value_enum, default_value = "test")]
+    pub split: SplitArg,
     /// Evaluate the last checkpoint instead of the best one on validation.
     #[arg(long)]
     pub last: bool,
@@ -362,127 +356,25 @@ pub struct EvalArgs {
     pub no_reliance: bool,
 }
 
-/// The report of `vehpose eval`, written as `RUN/eval-{split}.json`.
-#[derive(Debug, Clone, Serialize, serde::Deserialize)]
-pub struct EvalFile {
-    pub run: PathBuf,
-    pub variant: String,
-    pub condition: Condition,
-    pub split: Split,
-    pub protocol: String,
-    pub checkpoint: String,
-    pub evaluation: Evaluation,
-    /// Vehicle reliance: metrics per subset and under counterfactual vehicles.
-    #[serde(default)]
-    pub reliance: Option<RelianceReport>,
-}
-
-impl EvalFile {
-    /// Rows for the Markdown table: the model and the two baselines.
-    pub fn rows(&self) -> Vec<(&str, &MetricReport)> {
-        vec![
-            (self.variant.as_str(), &self.evaluation.model),
-            ("zero velocity", &self.evaluation.zero_velocity),
-            ("constant velocity", &self.evaluation.constant_velocity),
-        ]
-    }
-
-    pub fn markdown(&self) -> String {
-        let mut out = self.metrics_markdown();
-        if let Some(r) = &self.reliance {
-            out.push('\n');
-            out.push_str(&r.markdown(&format!(
-                "Vehicle reliance of {} ({} split): JPE in mm per subset, and under changed vehicles",
-                self.variant, self.split
-            )));
-        }
-        out
-    }
-
-    /// The metrics table alone.
-    pub fn metrics_markdown(&self) -> String {
-        vehpose_model::eval::evaluation_markdown(
-            &format!(
-                "{} on {} {} ({} samples, {} protocol, {} checkpoint), errors in mm",
-                self.variant,
-                self.condition,
-                self.split,
-                self.evaluation.samples,
-                self.protocol,
-                self.checkpoint
-            ),
-            &self.rows(),
-        )
-    }
-}
-
-/// Evaluates a run (with the vehicle-reliance counterfactuals when `reliance`) and writes
-/// `eval-{split}.json` and `.md` into it.
-pub fn eval_run(
-    run: &Path,
-    split: Split,
-    last: bool,
-    horizons: Option<&[usize]>,
-    batch_size: usize,
-    reliance: bool,
-) -> Result<EvalFile> {
-    let spec = RunSpec::load(run)?;
-    let device = eval_device();
-    let model = load_run_model(run, last, &device)?;
-    let set = SampleSet::open(&spec.samples, spec.condition, split)?;
-    if set.is_empty() {
-        bail!(
-            "{}: no {split} samples of {} to evaluate",
-            set.dir().display(),
-            spec.condition
-        );
-    }
-    let idx: Vec<usize> = (0..set.len()).collect();
-    let horizons = horizons.unwrap_or(&spec.protocol.horizons);
-    let evaluation = evaluate(&model, &set, &idx, horizons, batch_size, &device)?;
-    let reliance = if reliance {
-        Some(evaluate_reliance(&model, &set, &idx, horizons, batch_size, &device)?.report())
-    } else {
-        None
-    };
-    let file = EvalFile {
-        run: run.to_path_buf(),
-        variant: spec.model.variant.name().to_string(),
-        condition: spec.condition,
-        split,
-        protocol: spec.protocol.name.clone(),
-        checkpoint: if last { "last" } else { "best" }.into(),
-        evaluation,
-        reliance,
-    };
-    let stem = format!("eval-{split}");
-    write_file_atomic(
-        &run.join(format!("{stem}.json")),
-        serde_json::to_string_pretty(&file)?.as_bytes(),
-    )?;
-    write_file_atomic(&run.join(format!("{stem}.md")), file.markdown().as_bytes())?;
-    Ok(file)
-}
-
 /// `vehpose eval`.
 pub fn eval(a: &EvalArgs) -> Result<()> {
-    let split = Split::parse(&a.split)
-        .with_context(|| format!("unknown split {:?}: use test, validation or train", a.split))?;
+    let split = Split::from(a.split);
     let t0 = Instant::now();
-    let file = eval_run(
-        &a.run,
+    let opts = EvalOptions {
         split,
-        a.last,
-        a.horizons.as_deref(),
-        a.batch_size,
-        !a.no_reliance,
-    )?;
+        last: a.last,
+        horizons: a.horizons.clone(),
+        batch_size: a.batch_size,
+        reliance: !a.no_reliance,
+        tag: String::new(),
+    };
+    let file = eval_run(&a.run, &opts)?;
     println!("{}", file.markdown());
     println!(
         "evaluated {} samples in {:.1} s; wrote {}",
         file.evaluation.samples,
         t0.elapsed().as_secs_f64(),
-        a.run.join(format!("eval-{split}.json")).display()
+        opts.report_path(&a.run).display()
     );
     Ok(())
 }
@@ -492,96 +384,14 @@ pub fn history(run: &Path) -> Result<Vec<EpochRecord>> {
     Ok(read_metrics(run)?)
 }
 
-/// One run of a table: trained (or resumed) if it has no evaluation yet, then evaluated.
-/// Finished runs are kept as they are, so a table command can be stopped and run again.
-#[allow(clippy::too_many_arguments)]
-fn ensure_cell(
-    run: &Path,
-    samples: &Path,
-    condition: Condition,
-    variant: Variant,
-    groups: Option<usize>,
-    cfg: &RunConfigArgs,
-    horizons: Option<&[usize]>,
-    tag: &str,
-) -> Result<Option<EvalFile>> {
-    let eval_path = run.join(format!("eval-test{tag}.json"));
-    if eval_path.is_file() {
-        let text = std::fs::read_to_string(&eval_path)
-            .with_context(|| format!("reading {}", eval_path.display()))?;
-        let file: EvalFile = serde_json::from_str(&text)
-            .with_context(|| format!("{}: not an evaluation report", eval_path.display()))?;
-        println!("{}: finished earlier, kept", run.display());
-        return Ok(Some(file));
-    }
-    let test = SampleSet::open(samples, condition, Split::Test)?;
-    let train = SampleSet::open(samples, condition, Split::Train)?;
-    if test.is_empty() || train.is_empty() {
-        println!(
-            "{}: skipped, {condition} has {} training and {} test samples",
-            run.display(),
-            train.len(),
-            test.len()
-        );
-        return Ok(None);
-    }
-    if !run.join(vehpose_model::run::RUN_FILE).is_file() {
-        let spec = RunSpec::resolve(
-            samples,
-            condition,
-            variant,
-            cfg.config.as_deref(),
-            &cfg.overrides(groups)?,
-        )?;
-        create_run(run, &spec, false)?;
-    }
-    let label = format!("{} {}", condition.dir_name(), run_label(variant, groups));
-    train_run(
-        run,
-        &train_device(),
-        &SessionOptions::default(),
-        &mut Progress::new(run, &label, false),
-    )?;
-    let file = eval_run_tagged(run, Split::Test, false, horizons, 64, tag)?;
-    Ok(Some(file))
-}
-
-fn run_label(variant: Variant, groups: Option<usize>) -> String {
-    match groups {
-        Some(g) => format!("{} ({g} groups)", variant.name()),
-        None => variant.name().to_string(),
-    }
-}
-
-/// [`eval_run`] writing `eval-{split}{tag}.json`.
-fn eval_run_tagged(
-    run: &Path,
-    split: Split,
-    last: bool,
-    horizons: Option<&[usize]>,
-    batch_size: usize,
-    tag: &str,
-) -> Result<EvalFile> {
-    let file = eval_run(run, split, last, horizons, batch_size, true)?;
-    if !tag.is_empty() {
-        for ext in ["json", "md"] {
-            let from = run.join(format!("eval-{split}.{ext}"));
-            let to = run.join(format!("eval-{split}{tag}.{ext}"));
-            std::fs::rename(&from, &to)
-                .with_context(|| format!("renaming {} to {}", from.display(), to.display()))?;
-        }
-    }
-    Ok(file)
-}
-
 #[derive(Args, Debug)]
 pub struct CompareArgs {
     /// Sample folder written by `vehpose segment`.
     #[arg(long)]
     pub samples: PathBuf,
     /// The condition N_p,K.
-    #[arg(long, default_value = "1,2")]
-    pub condition: String,
+    #[arg(long, default_value = "1,2", value_parser = options::condition)]
+    pub condition: Condition,
     /// A configuration to train, `LABEL=VARIANT[:CONFIG.toml]` (repeat; the first is the
     /// baseline of the paired comparisons), e.g. `--arm tbiformer=tbiformer:demo.toml
     /// --arm full=full:demo.toml`.
@@ -594,8 +404,8 @@ pub struct CompareArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Network preset for every arm (overrides the files').
-    #[arg(long)]
-    pub preset: Option<String>,
+    #[arg(long, value_enum)]
+    pub preset: Option<PresetArg>,
     /// Epochs for every arm (overrides the files').
     #[arg(long)]
     pub epochs: Option<usize>,
@@ -613,11 +423,11 @@ pub fn compare(a: &CompareArgs) -> Result<()> {
         .collect::<Result<Vec<_>>>()?;
     let spec = vehpose_model::compare::CompareSpec {
         samples: a.samples.clone(),
-        condition: parse_condition(&a.condition)?,
+        condition: a.condition,
         seeds: a.seeds.clone(),
         arms,
         overrides: SpecOverrides {
-            preset: a.preset.as_deref().map(parse_preset).transpose()?,
+            preset: a.preset.map(Preset::from),
             epochs: a.epochs,
             ..SpecOverrides::default()
         },
@@ -655,185 +465,23 @@ pub struct GridArgs {
     pub k: Vec<usize>,
 }
 
-/// One cell of Table 2: both models on one condition.
-#[derive(Debug, Clone, Serialize, serde::Deserialize)]
-pub struct GridCell {
-    pub condition: Condition,
-    pub samples: usize,
-    pub tbiformer: MetricReport,
-    pub ours: MetricReport,
-    pub zero_velocity: MetricReport,
-    pub constant_velocity: MetricReport,
-}
-
 /// `vehpose grid`: the paper's Table 2.
 pub fn grid(a: &GridArgs) -> Result<()> {
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let mut cells = Vec::new();
-    for &np in &a.np {
-        for &k in &a.k {
-            let condition = Condition { np, k };
-            let base = a.out.join(condition.dir_name());
-            let tbi = ensure_cell(
-                &base.join("tbiformer"),
-                &a.samples,
-                condition,
-                Variant::Tbiformer,
-                None,
-                &a.cfg,
-                None,
-                "",
-            )?;
-            let ours = ensure_cell(
-                &base.join("full"),
-                &a.samples,
-                condition,
-                Variant::Full,
-                None,
-                &a.cfg,
-                None,
-                "",
-            )?;
-            if let (Some(t), Some(o)) = (tbi, ours) {
-                cells.push(GridCell {
-                    condition,
-                    samples: o.evaluation.samples,
-                    tbiformer: t.evaluation.model,
-                    ours: o.evaluation.model,
-                    zero_velocity: o.evaluation.zero_velocity,
-                    constant_velocity: o.evaluation.constant_velocity,
-                });
-            }
-        }
-    }
-    if cells.is_empty() {
-        bail!("no condition of the grid has training and test samples");
-    }
-    let md = table2_markdown(&cells);
-    println!("{md}");
-    write_file_atomic(&a.out.join("table2.md"), md.as_bytes())?;
-    write_file_atomic(
-        &a.out.join("table2.json"),
-        serde_json::to_string_pretty(&cells)?.as_bytes(),
-    )?;
-    write_file_atomic(&a.out.join("table2.csv"), table2_csv(&cells).as_bytes())?;
+    let spec = GridSpec {
+        samples: a.samples.clone(),
+        np: a.np.clone(),
+        k: a.k.clone(),
+        config: a.cfg.table_config(None)?,
+    };
+    let cells = experiments::grid(&spec, &a.out, &train_device(), &mut table_progress)?;
+    println!("{}", experiments::table2_markdown(&cells));
     println!("wrote {}/table2.md, .json and .csv", a.out.display());
     Ok(())
 }
 
-const METRICS: [&str; 3] = ["MPJPE", "APE", "FDE"];
-
-fn metric(r: &MetricReport, h: usize, m: usize) -> f64 {
-    let x = &r.horizons[h];
-    [x.jpe, x.ape, x.fde][m]
-}
-
-/// Table 2 in the paper's layout: a row per (K, metric), for each N_p the TBIFormer
-/// (pedestrians only) and our columns at each horizon, the better value in bold; then the
-/// relative change of ours against TBIFormer per cell (negative is better).
-pub fn table2_markdown(cells: &[GridCell]) -> String {
-    let mut nps: Vec<usize> = cells.iter().map(|c| c.condition.np).collect();
-    nps.sort_unstable();
-    nps.dedup();
-    let mut ks: Vec<usize> = cells.iter().map(|c| c.condition.k).collect();
-    ks.sort_unstable();
-    ks.dedup();
-    let horizons: Vec<String> = cells[0]
-        .ours
-        .horizons
-        .iter()
-        .map(|h| format!("{:.1}s", h.seconds))
-        .collect();
-    let find = |np: usize, k: usize| cells.iter().find(|c| c.condition == Condition { np, k });
-    let mut head = vec!["K".to_string(), "metric".to_string()];
-    for &np in &nps {
-        for who in ["TBIFormer", "ours"] {
-            for h in &horizons {
-                head.push(format!("{np}P {who} {h}"));
-            }
-        }
-    }
-    let mut out = String::from(
-        "### Table 2: errors (mm) at the horizons, TBIFormer (pedestrians only) vs ours\n\n",
-    );
-    out.push_str(&format!(
-        "| {} |\n|{}\n",
-        head.join(" | "),
-        " --- |".repeat(head.len())
-    ));
-    let mut rel =
-        String::from("\n### Relative change of ours against TBIFormer (%, negative is better)\n\n");
-    let mut rel_head = vec!["K".to_string(), "metric".to_string()];
-    for &np in &nps {
-        for h in &horizons {
-            rel_head.push(format!("{np}P {h}"));
-        }
-    }
-    rel.push_str(&format!(
-        "| {} |\n|{}\n",
-        rel_head.join(" | "),
-        " --- |".repeat(rel_head.len())
-    ));
-    for &k in &ks {
-        for (m, name) in METRICS.iter().enumerate() {
-            out.push_str(&format!("| {k} | {name} |"));
-            rel.push_str(&format!("| {k} | {name} |"));
-            for &np in &nps {
-                match find(np, k) {
-                    Some(c) => {
-                        let n = c.ours.horizons.len();
-                        let (t, o): (Vec<f64>, Vec<f64>) = (0..n)
-                            .map(|h| (metric(&c.tbiformer, h, m), metric(&c.ours, h, m)))
-                            .unzip();
-                        for (i, v) in t.iter().enumerate() {
-                            out.push_str(&bold_if(*v, v <= &o[i]));
-                        }
-                        for (i, v) in o.iter().enumerate() {
-                            out.push_str(&bold_if(*v, v <= &t[i]));
-                        }
-                        for i in 0..n {
-                            rel.push_str(&format!(" {:+.1} |", 100.0 * (o[i] - t[i]) / t[i]));
-                        }
-                    }
-                    None => {
-                        out.push_str(&" – |".repeat(2 * horizons.len()));
-                        rel.push_str(&" – |".repeat(horizons.len()));
-                    }
-                }
-            }
-            out.push('\n');
-            rel.push('\n');
-        }
-    }
-    out + &rel
-}
-
-fn bold_if(v: f64, bold: bool) -> String {
-    if bold {
-        format!(" **{v:.0}** |")
-    } else {
-        format!(" {v:.0} |")
-    }
-}
-
-fn table2_csv(cells: &[GridCell]) -> String {
-    let mut s = String::from("np,k,method,horizon_s,jpe_mm,ape_mm,fde_mm\n");
-    for c in cells {
-        for (name, r) in [
-            ("tbiformer", &c.tbiformer),
-            ("ours", &c.ours),
-            ("zero_velocity", &c.zero_velocity),
-            ("constant_velocity", &c.constant_velocity),
-        ] {
-            for h in &r.horizons {
-                s.push_str(&format!(
-                    "{},{},{name},{},{:.3},{:.3},{:.3}\n",
-                    c.condition.np, c.condition.k, h.seconds, h.jpe, h.ape, h.fde
-                ));
-            }
-        }
-    }
-    s
+/// The progress output of one training of a table.
+fn table_progress(label: &str, run: &Path) -> Box<dyn TrainObserver> {
+    Box::new(Progress::new(run, label, false))
 }
 
 #[derive(Args, Debug)]
@@ -842,8 +490,8 @@ pub struct AblateArgs {
     #[arg(long)]
     pub samples: PathBuf,
     /// Condition N_p,K (the paper: 2,3).
-    #[arg(long, default_value = "2,3")]
-    pub condition: String,
+    #[arg(long, default_value = "2,3", value_parser = options::condition)]
+    pub condition: Condition,
     /// Output folder: one run per row, table3.md / .json.
     #[arg(long)]
     pub out: PathBuf,
@@ -854,130 +502,22 @@ pub struct AblateArgs {
     pub groups: Vec<usize>,
 }
 
-/// One row of Table 3.
-#[derive(Debug, Clone, Serialize, serde::Deserialize)]
-pub struct AblationRow {
-    pub method: String,
-    pub run: PathBuf,
-    /// Means over the horizons every 0.2 s up to 1.0 s, mm.
-    pub jpe: f64,
-    pub ape: f64,
-    pub fde: f64,
-}
-
 /// `vehpose ablate`: the paper's Table 3.
 pub fn ablate(a: &AblateArgs) -> Result<()> {
-    let condition = parse_condition(&a.condition)?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let train = SampleSet::open(&a.samples, condition, Split::Train)?;
-    let p = &train.index().protocol;
-    let horizons = vehpose_model::eval::every_fifth_of_a_second(p.fps, p.t_out);
-    let mut plan: Vec<(String, String, Variant, Option<usize>)> = vec![
-        (
-            "TBIFormer".into(),
-            "tbiformer".into(),
-            Variant::Tbiformer,
-            None,
-        ),
-        (
-            "+ vehicle center".into(),
-            "vehicle-center".into(),
-            Variant::VehicleCenter,
-            None,
-        ),
-        (
-            "+ vehicle branch w/o TRPE".into(),
-            "no-trpe".into(),
-            Variant::NoTrpe,
-            None,
-        ),
-    ];
-    for &g in &a.groups {
-        parse_groups(g)?;
-        plan.push((
-            format!(
-                "+ vehicle branch w/ TRPE, {g} group{}",
-                if g == 1 { "" } else { "s" }
-            ),
-            format!("full-g{g}"),
-            Variant::Full,
-            Some(g),
-        ));
-    }
-    let mut rows = Vec::new();
-    for (method, dir, variant, groups) in plan {
-        let run = a.out.join(&dir);
-        let Some(file) = ensure_cell(
-            &run,
-            &a.samples,
-            condition,
-            variant,
-            groups,
-            &a.cfg,
-            Some(&horizons),
-            "-table3",
-        )?
-        else {
-            bail!(
-                "{condition} has no training or test samples in {}",
-                a.samples.display()
-            );
-        };
-        let o = file.evaluation.model.overall;
-        rows.push(AblationRow {
-            method,
-            run,
-            jpe: o.jpe,
-            ape: o.ape,
-            fde: o.fde,
-        });
-    }
-    let md = table3_markdown(condition, &horizons, p.fps, &rows);
+    let spec = AblateSpec {
+        samples: a.samples.clone(),
+        condition: a.condition,
+        groupings: a
+            .groups
+            .iter()
+            .map(|&g| parse_groups(g))
+            .collect::<Result<_>>()?,
+        config: a.cfg.table_config(None)?,
+    };
+    let (_, md) = experiments::ablate(&spec, &a.out, &train_device(), &mut table_progress)?;
     println!("{md}");
-    write_file_atomic(&a.out.join("table3.md"), md.as_bytes())?;
-    write_file_atomic(
-        &a.out.join("table3.json"),
-        serde_json::to_string_pretty(&rows)?.as_bytes(),
-    )?;
     println!("wrote {}/table3.md and .json", a.out.display());
     Ok(())
-}
-
-/// Table 3 in the paper's layout: one row per method, errors averaged over the horizons,
-/// the best of each column in bold.
-pub fn table3_markdown(
-    condition: Condition,
-    horizons: &[usize],
-    fps: f64,
-    rows: &[AblationRow],
-) -> String {
-    let secs: Vec<String> = horizons
-        .iter()
-        .map(|&h| format!("{:.1}s", h as f64 / fps))
-        .collect();
-    let mut out = format!(
-        "### Table 3: ablation on {condition} (mm, averaged over {})\n\n| method | MPJPE | APE | FDE |\n| --- | --- | --- | --- |\n",
-        secs.join(", ")
-    );
-    let best = |f: &dyn Fn(&AblationRow) -> f64| rows.iter().map(f).fold(f64::INFINITY, f64::min);
-    let (bj, ba, bf) = (best(&|r| r.jpe), best(&|r| r.ape), best(&|r| r.fde));
-    let cell = |v: f64, b: f64| {
-        if v == b {
-            format!("**{v:.1}**")
-        } else {
-            format!("{v:.1}")
-        }
-    };
-    for r in rows {
-        out.push_str(&format!(
-            "| {} | {} | {} | {} |\n",
-            r.method,
-            cell(r.jpe, bj),
-            cell(r.ape, ba),
-            cell(r.fde, bf)
-        ));
-    }
-    out
 }
 
 #[derive(Args, Debug)]
@@ -1107,8 +647,8 @@ pub struct VizArgs {
     #[arg(long, conflicts_with = "sample", requires = "baseline")]
     pub most_different: Option<usize>,
     /// Split the samples come from.
-    #[arg(long, default_value = "test")]
-    pub split: String,
+    #[arg(long, value_enum, default_value = "test")]
+    pub split: SplitArg,
     /// Output PNG.
     #[arg(long)]
     pub out: PathBuf,
@@ -1116,8 +656,7 @@ pub struct VizArgs {
 
 /// `vehpose viz`: the paper's Figure 5 for one sample, or a grid of several.
 pub fn viz(a: &VizArgs) -> Result<()> {
-    let split = Split::parse(&a.split)
-        .with_context(|| format!("unknown split {:?}: use test, validation or train", a.split))?;
+    let split = Split::from(a.split);
     let pick = match a.most_different {
         Some(n) => Pick::MostDifferent(n),
         None => Pick::Samples(a.sample.clone()),

@@ -10,6 +10,8 @@ use vehpose_viewer::{SetInfo, ViewerServer, ViewerSet, browser};
 
 use vehpose_model::scene_forecast::{Pick, forecast_scenes};
 
+use crate::options::SplitArg;
+
 #[derive(Args, Debug)]
 pub struct ViewArgs {
     /// The run whose forecasts are shown as "ours" (red).
@@ -19,8 +21,8 @@ pub struct ViewArgs {
     #[arg(long)]
     pub baseline: Option<PathBuf>,
     /// Split the samples come from.
-    #[arg(long, default_value = "test")]
-    pub split: String,
+    #[arg(long, value_enum, default_value = "test")]
+    pub split: SplitArg,
     /// Sample indices (in the split) to show, comma-separated.
     #[arg(long, value_delimiter = ',', conflicts_with = "most_different")]
     pub sample: Vec<usize>,
@@ -105,8 +107,7 @@ fn parse_size(s: &str) -> Result<(u32, u32)> {
 
 /// `vehpose view`.
 pub fn view(a: &ViewArgs) -> Result<()> {
-    let split = Split::parse(&a.split)
-        .with_context(|| format!("unknown split {:?}: use test, validation or train", a.split))?;
+    let split = Split::from(a.split);
     let size = parse_size(&a.size)?;
     let chromium = match &a.screenshot {
         Some(_) => Some(browser::find_chromium().context(

@@ -150,5 +150,9 @@ fn model_prints_each_variant_and_its_parameter_count() {
     assert!(text(&o).contains("--groups"), "{}", text(&o));
     let o = vehpose(&["model", "--variant", "transformer"]);
     assert!(!o.status.success());
-    assert!(text(&o).contains("unknown variant"), "{}", text(&o));
+    let t = text(&o);
+    assert!(
+        t.contains("invalid value 'transformer'") && t.contains("vehicle-center"),
+        "{t}"
+    );
 }

@@ -398,6 +398,15 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
     assert!(table.contains("Relative change"), "{table}");
     let o = vehpose(&args);
     assert!(text(&o).contains("finished earlier, kept"), "{}", text(&o));
+    // A kept cell made with another configuration is refused, not reported as the new one.
+    let mut longer = args.to_vec();
+    longer.extend(["--epochs", "2"]);
+    let o = vehpose(&longer);
+    assert!(
+        !o.status.success() && text(&o).contains("another configuration"),
+        "{}",
+        text(&o)
+    );
 
     // ablate with two groupings.
     let abl = tmp.path().join("ablate");
@@ -472,7 +481,11 @@ fn training_errors_name_what_is_wrong() {
         "--out",
         s(&run),
     ]);
-    assert!(text(&o).contains("unknown variant"), "{}", text(&o));
+    let t = text(&o);
+    assert!(
+        t.contains("invalid value 'big'") && t.contains("no-trpe"),
+        "{t}"
+    );
     // Evaluating a folder that is not a run.
     let o = vehpose(&["eval", "--run", s(tmp.path())]);
     assert!(!o.status.success());

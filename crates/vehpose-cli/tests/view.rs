@@ -3,6 +3,7 @@
 //! server, waits for the scene, and the screenshot shows the three colours and the
 //! vehicles); then the errors.
 
+#![cfg(feature = "viewer")]
 mod common;
 use common::{s, text, vehpose};
 use std::io::{BufRead, BufReader, Read, Write};
