@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 use vehpose_data::geometry::CornerGrouping;
 use vehpose_data::skeleton::NUM_BODY_PARTS;
 
+use crate::error::ConfigError;
 use crate::inputs::{InputFrame, InputScale, VehicleInput};
 use crate::trpe::TrpeConfig;
 
@@ -222,51 +223,86 @@ impl ModelConfig {
     }
 
     /// Checks the invariants; called by `init`.
-    pub fn validate(&self) -> Result<(), String> {
-        if self.t_in < 2 || self.t_out < 1 {
-            return Err("need t_in >= 2 and t_out >= 1".into());
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |field, message: String| Err(ConfigError::new(field, message));
+        if self.t_in < 2 {
+            return bad("t_in", format!("must be at least 2, not {}", self.t_in));
         }
-        if !(1..=self.t_disp()).contains(&self.n_in()) || !(1..=self.t_out).contains(&self.n_out())
-        {
-            return Err("dct_in must be in 1..=t_in-1 and dct_out in 1..=t_out".into());
+        if self.t_out < 1 {
+            return bad("t_out", "must be at least 1".into());
+        }
+        if !(1..=self.t_disp()).contains(&self.n_in()) {
+            return bad(
+                "dct_in",
+                format!(
+                    "must be in 1..={} (t_in − 1), not {}",
+                    self.t_disp(),
+                    self.n_in()
+                ),
+            );
+        }
+        if !(1..=self.t_out).contains(&self.n_out()) {
+            return bad(
+                "dct_out",
+                format!(
+                    "must be in 1..={} (t_out), not {}",
+                    self.t_out,
+                    self.n_out()
+                ),
+            );
         }
         if self.kernel == 0 || self.kernel > self.n_in() || self.kernel > self.t_disp() {
-            return Err(format!(
-                "kernel {} exceeds the kept input coefficients {}",
-                self.kernel,
-                self.n_in()
-            ));
+            return bad(
+                "kernel",
+                format!(
+                    "must be in 1..={} (the kept input coefficients), not {}",
+                    self.n_in(),
+                    self.kernel
+                ),
+            );
         }
-        if self.d_model == 0 || self.d_ff == 0 {
-            return Err(format!(
-                "d_model ({}) and d_ff ({}) must be at least 1",
-                self.d_model, self.d_ff
-            ));
+        if self.d_model == 0 {
+            return bad("d_model", "must be at least 1".into());
+        }
+        if self.d_ff == 0 {
+            return bad("d_ff", "must be at least 1".into());
         }
         if self.heads == 0 || !self.d_model.is_multiple_of(self.heads) {
-            return Err("d_model must be a multiple of heads".into());
+            return bad(
+                "heads",
+                format!("must divide d_model ({}), not {}", self.d_model, self.heads),
+            );
         }
         let t = &self.trpe;
         if !(1..=256).contains(&t.num_buckets) {
-            return Err(format!(
-                "trpe.num_buckets must be in 1..=256, not {}",
-                t.num_buckets
-            ));
+            return bad(
+                "trpe.num_buckets",
+                format!("must be in 1..=256, not {}", t.num_buckets),
+            );
         }
         if !(t.theta.is_finite() && t.theta > 1.0) {
-            return Err(format!(
-                "trpe.theta must be a finite number above 1, not {}",
-                t.theta
-            ));
+            return bad(
+                "trpe.theta",
+                format!("must be a finite number above 1, not {}", t.theta),
+            );
         }
-        if !(t.gamma.is_finite() && t.gamma > 0.0 && t.scale.is_finite() && t.scale > 0.0) {
-            return Err(format!(
-                "trpe.gamma ({}) and trpe.scale ({}) must be finite and positive",
-                t.gamma, t.scale
-            ));
+        if !(t.gamma.is_finite() && t.gamma > 0.0) {
+            return bad(
+                "trpe.gamma",
+                format!("must be finite and positive, not {}", t.gamma),
+            );
+        }
+        if !(t.scale.is_finite() && t.scale > 0.0) {
+            return bad(
+                "trpe.scale",
+                format!("must be finite and positive, not {}", t.scale),
+            );
         }
         if !(0.0..1.0).contains(&self.dropout) {
-            return Err("dropout must be in [0, 1)".into());
+            return bad(
+                "dropout",
+                format!("must be in [0, 1), not {}", self.dropout),
+            );
         }
         if let Some(scale) = &self.input_scale {
             scale.validate(self.n_in(), self.vehicle_input)?;
@@ -344,7 +380,7 @@ mod tests {
         ];
         for (cfg, field) in cases {
             let e = cfg.validate().unwrap_err();
-            assert!(e.contains(field), "{field}: {e}");
+            assert_eq!(e.field, field, "{e}");
         }
     }
 }

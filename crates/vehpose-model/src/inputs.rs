@@ -19,6 +19,8 @@
 use serde::{Deserialize, Serialize};
 use vehpose_data::skeleton::{Joint, NUM_JOINTS, ROOT};
 
+use crate::error::ConfigError;
+
 /// The frame in which the network sees a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -143,13 +145,16 @@ impl InputScale {
     }
 
     /// Checks the shape against a network with `n_in` kept coefficients and `input`.
-    pub fn validate(&self, n_in: usize, input: VehicleInput) -> Result<(), String> {
+    pub fn validate(&self, n_in: usize, input: VehicleInput) -> Result<(), ConfigError> {
         let rows = input.scale_rows(n_in);
         if self.pedestrian.len() != n_in || self.vehicle.len() != rows {
-            return Err(format!(
-                "input_scale has {} pedestrian and {} vehicle rows, the network needs {n_in} and {rows}",
-                self.pedestrian.len(),
-                self.vehicle.len()
+            return Err(ConfigError::new(
+                "input_scale",
+                format!(
+                    "has {} pedestrian and {} vehicle rows, the network needs {n_in} and {rows}",
+                    self.pedestrian.len(),
+                    self.vehicle.len()
+                ),
             ));
         }
         let all = self
@@ -159,8 +164,9 @@ impl InputScale {
             .chain(std::iter::once(&self.query))
             .flatten();
         if let Some(v) = all.into_iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
-            return Err(format!(
-                "input_scale holds {v}: scales are finite and not negative"
+            return Err(ConfigError::new(
+                "input_scale",
+                format!("holds {v}: scales are finite and not negative"),
             ));
         }
         Ok(())

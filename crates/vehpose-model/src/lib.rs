@@ -61,6 +61,9 @@ pub enum ModelIoError {
     /// Reading or writing the weights.
     #[error("weights: {0}")]
     Weights(String),
+    /// The configuration read is not a valid network.
+    #[error("config: {0}")]
+    Invalid(#[from] error::ConfigError),
 }
 
 /// Saves `config.json` and `model.safetensors` into `dir` (created if missing).
@@ -84,7 +87,7 @@ pub fn save_model(model: &VehPoseModel, dir: impl AsRef<Path>) -> Result<(), Mod
 pub fn load_model(dir: impl AsRef<Path>, device: &Device) -> Result<VehPoseModel, ModelIoError> {
     let dir = dir.as_ref();
     let config = ModelConfig::load(dir.join(CONFIG_FILE))?;
-    let mut model = config.init(device);
+    let mut model = config.try_init(device)?;
     let mut store = SafetensorsStore::from_file(dir.join(WEIGHTS_FILE));
     let result = model
         .load_from(&mut store)

@@ -14,6 +14,7 @@ use vehpose_data::skeleton::NUM_JOINTS;
 use crate::batch::{Batch, RelIndex};
 use crate::config::{ModelConfig, Variant};
 use crate::dct::dct_matrix;
+use crate::error::ConfigError;
 use crate::inputs::VEHICLE_CONTEXT_FEATURES;
 
 const J3: usize = NUM_JOINTS * 3;
@@ -400,9 +401,22 @@ impl Prediction {
 }
 
 impl ModelConfig {
-    /// Builds the network for this configuration.
+    /// Builds the network for this configuration, or says which field is invalid.
+    pub fn try_init(&self, device: &Device) -> Result<VehPoseModel, ConfigError> {
+        self.validate()?;
+        Ok(self.init(device))
+    }
+
+    /// Builds the network for this configuration (burn's convention, for configurations
+    /// made in code).
+    ///
+    /// # Panics
+    /// If the configuration is invalid ([`ModelConfig::validate`]); configurations read
+    /// from files go through [`ModelConfig::try_init`].
     pub fn init(&self, device: &Device) -> VehPoseModel {
-        self.validate().expect("invalid model config");
+        if let Err(e) = self.validate() {
+            panic!("invalid model configuration: {e}");
+        }
         let (d, k) = (self.d_model, self.kernel);
         let nb = self.trpe.num_buckets;
         let blk = BlockConfig {

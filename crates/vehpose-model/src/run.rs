@@ -218,8 +218,12 @@ impl RunSpec {
         if let Some(g) = overrides.grouping {
             model.grouping = g;
         }
-        model.validate().map_err(|m| Error::config(cfg_path, m))?;
-        train.validate().map_err(|m| Error::config(cfg_path, m))?;
+        model
+            .validate()
+            .map_err(|e| Error::config(cfg_path, e.to_string()))?;
+        train
+            .validate()
+            .map_err(|e| Error::config(cfg_path, e.to_string()))?;
         if model.needs_scale() {
             model.input_scale = Some(fit_input_scale(&model, &set)?);
         }
@@ -237,7 +241,16 @@ impl RunSpec {
     pub fn load(run: &Path) -> Result<Self> {
         let path = run.join(RUN_FILE);
         let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-        toml::from_str(&text).map_err(|e| Error::config(&path, e.to_string()))
+        let spec: RunSpec =
+            toml::from_str(&text).map_err(|e| Error::config(&path, e.to_string()))?;
+        // An edited run file must not reach the network's constructor with a bad value.
+        spec.model
+            .validate()
+            .map_err(|e| Error::config(&path, format!("[model] {e}")))?;
+        spec.train
+            .validate()
+            .map_err(|e| Error::config(&path, format!("[train] {e}")))?;
+        Ok(spec)
     }
 
     /// The TOML text of the spec.

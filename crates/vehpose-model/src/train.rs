@@ -9,7 +9,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::batch::Batch;
-use crate::error::{Error, Result};
+use crate::error::{ConfigError, Error, Result};
 use crate::model::{VehPoseModel, mean_squared_joint_distance, mpjpe_displacement_loss};
 
 /// Training hyper-parameters; every field has the paper's default and can be set in the
@@ -111,21 +111,24 @@ impl Default for TrainConfig {
 
 impl TrainConfig {
     /// Checks the invariants (positive sizes, a finite positive learning rate).
-    pub fn validate(&self) -> std::result::Result<(), String> {
+    pub fn validate(&self) -> std::result::Result<(), ConfigError> {
+        let bad = |field, message: String| Err(ConfigError::new(field, message));
         if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
-            return Err(format!(
-                "learning_rate must be positive, not {}",
-                self.learning_rate
-            ));
+            return bad(
+                "learning_rate",
+                format!("must be positive, not {}", self.learning_rate),
+            );
         }
-        if self.batch_size == 0 || self.eval_batch_size == 0 {
-            return Err("batch sizes must be at least 1".into());
-        }
-        if self.epochs == 0 {
-            return Err("epochs must be at least 1".into());
-        }
-        if self.max_batches == Some(0) || self.max_validation == Some(0) {
-            return Err("max_batches and max_validation must be at least 1 when set".into());
+        for (field, v) in [
+            ("batch_size", Some(self.batch_size)),
+            ("eval_batch_size", Some(self.eval_batch_size)),
+            ("epochs", Some(self.epochs)),
+            ("max_batches", self.max_batches),
+            ("max_validation", self.max_validation),
+        ] {
+            if v == Some(0) {
+                return bad(field, "must be at least 1".into());
+            }
         }
         Ok(())
     }

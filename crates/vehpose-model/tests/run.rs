@@ -254,6 +254,33 @@ fn a_nan_loss_stops_the_run_and_keeps_the_last_checkpoint() {
 }
 
 #[test]
+fn an_edited_run_file_with_a_bad_value_is_refused_naming_the_field() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let mut s = spec(Variant::Full, 1, 2);
+    create_run(&dir, &s, false).unwrap();
+    s.model.heads = s.model.d_model + 1;
+    std::fs::write(dir.join("run.toml"), s.to_toml().unwrap()).unwrap();
+    let err = train_run(
+        &dir,
+        &training_device(),
+        &SessionOptions::default(),
+        &mut Silent,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("run.toml") && err.contains("[model] heads"),
+        "{err}"
+    );
+    s.model.heads = 1;
+    s.train.batch_size = 0;
+    std::fs::write(dir.join("run.toml"), s.to_toml().unwrap()).unwrap();
+    let err = RunSpec::load(&dir).unwrap_err().to_string();
+    assert!(err.contains("[train] batch_size"), "{err}");
+}
+
+#[test]
 fn evaluation_reports_model_and_baselines_on_the_same_samples() {
     let _turn = backend_lock();
     let set = SampleSet::open(samples(), COND, Split::Test).unwrap();
