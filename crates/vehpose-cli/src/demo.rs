@@ -6,14 +6,18 @@ use anyhow::{Context, Result, bail};
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
+use vehpose_data::format::{OpenOptions, WriteOptions};
+use vehpose_data::protocol::{Protocol, SegmentConfig};
 use vehpose_data::samples::Condition;
 use vehpose_data::scene::Split;
+use vehpose_data::segment::SegmentSetOptions;
 use vehpose_data::staging::write_file_atomic;
+use vehpose_data::synth::SynthConfig;
 use vehpose_model::Variant;
 use vehpose_model::run::{RunSpec, SessionOptions, SpecOverrides, create_run, train_run};
 
 use crate::training::{Progress, history, loss_curve};
-use crate::{DemoArgs, OutputArgs, SegmentArgs, StatsArgs, SynthArgs};
+use crate::{DemoArgs, StatsArgs};
 use vehpose_model::experiments::{EvalFile, EvalOptions, eval_run};
 
 /// The demo's settings (quick: what the tests run).
@@ -171,24 +175,20 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         "== vehpose demo: synthetic scenes → {}",
         scenes_dir.display()
     );
-    crate::synth(&SynthArgs {
+    let synth = SynthConfig {
         scenes: plan.scenes,
         seed: a.seed,
         fps: 10.0,
-        duration: plan.duration,
-        pedestrians: 27.0,
-        noise: None,
-        dropout: None,
-        crossers: Some(plan.crossers),
-        traffic: Some(plan.traffic),
-        courteous: None,
-        rolling: None,
-        output: OutputArgs {
-            out: scenes_dir.clone(),
-            overwrite: true,
-            scenes_per_shard: 16,
-        },
-    })?;
+        duration_s: plan.duration,
+        crosser_fraction: plan.crossers,
+        vehicles_per_lane_per_s: plan.traffic,
+        ..SynthConfig::default()
+    };
+    let write = WriteOptions {
+        scenes_per_shard: 16,
+        overwrite: true,
+    };
+    crate::run_synth(&synth, &scenes_dir, write)?;
     println!("\n== inspect {}", scenes_dir.display());
     crate::inspect(&scenes_dir, false)?;
     let samples_dir = a.out.join("samples");
@@ -196,22 +196,19 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         "\n== segment (native 10 Hz protocol: 2 s observed, 1 s forecast) → {}",
         samples_dir.display()
     );
-    crate::segment(&SegmentArgs {
-        scenes: scenes_dir,
-        out: samples_dir.clone(),
-        protocol: crate::options::ProtocolArg::Native10Hz,
-        stride: Some(5),
-        group_radius: 18.0,
-        vehicle_radius: 15.0,
-        max_peds: 4,
-        max_vehicles: 4,
-        split_seed: 0,
-        split: vec![0.7, 0.15],
+    let mut segment = SegmentConfig::new(Protocol::native10hz());
+    segment.stride = 5;
+    let opts = SegmentSetOptions {
         overwrite: true,
-        counts_only: false,
-        no_verify: false,
-        verify: false,
-    })?;
+        ..SegmentSetOptions::default()
+    };
+    crate::run_segment(
+        &scenes_dir,
+        &OpenOptions::default(),
+        &segment,
+        &opts,
+        &samples_dir,
+    )?;
     println!("== stats");
     crate::stats(&StatsArgs {
         samples: samples_dir.clone(),

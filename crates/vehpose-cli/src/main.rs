@@ -11,6 +11,7 @@ use vehpose_data::segment::{
     Protocol, SegmentConfig, SegmentSetOptions, read_report, segment_set, table1_csv,
     table1_markdown,
 };
+use vehpose_data::staging::write_file_atomic;
 use vehpose_data::synth::{SynthConfig, generate_set};
 
 mod demo;
@@ -320,20 +321,21 @@ fn synth(a: &SynthArgs) -> Result<()> {
     if let Some(r) = a.rolling {
         cfg.rolling_prob = r;
     }
+    run_synth(&cfg, &a.output.out, a.output.write_options())
+}
+
+/// Generates the synthetic scene set `cfg` into `out` and prints its interaction statistics.
+fn run_synth(cfg: &SynthConfig, out: &Path, opts: WriteOptions) -> Result<()> {
     let t0 = Instant::now();
-    let stats = generate_set(&cfg, &a.output.out, a.output.write_options()).with_context(|| {
-        format!(
-            "generating synthetic scenes into {}",
-            a.output.out.display()
-        )
-    })?;
+    let stats = generate_set(cfg, out, opts)
+        .with_context(|| format!("generating synthetic scenes into {}", out.display()))?;
     println!(
         "wrote {} synthetic scenes ({} s each at {} fps, seed {}) to {} in {:.1} s",
         cfg.scenes,
         cfg.duration_s,
         cfg.fps,
         cfg.seed,
-        a.output.out.display(),
+        out.display(),
         t0.elapsed().as_secs_f64()
     );
     println!("{stats}");
@@ -452,13 +454,25 @@ fn segment(a: &SegmentArgs) -> Result<()> {
     let open = OpenOptions {
         verify_hash: !a.no_verify,
     };
-    let set = SceneSet::open_with(&a.scenes, &open)?;
+    run_segment(&a.scenes, &open, &cfg, &opts, &a.out)
+}
+
+/// Segments the scene set `scenes` (paper §2.2) into the sample sets at `out` and prints
+/// Table 1.
+fn run_segment(
+    scenes: &Path,
+    open: &OpenOptions,
+    cfg: &SegmentConfig,
+    opts: &SegmentSetOptions,
+    out: &Path,
+) -> Result<()> {
+    let set = SceneSet::open_with(scenes, open)?;
     let t0 = Instant::now();
-    let report = segment_set(&set, &cfg, &a.out, &opts)?;
+    let report = segment_set(&set, cfg, out, opts)?;
     println!(
         "segmented {} scenes into {} in {:.2} s",
         set.len(),
-        a.out.display(),
+        out.display(),
         t0.elapsed().as_secs_f64()
     );
     for note in &report.notes {
@@ -474,8 +488,8 @@ fn stats(a: &StatsArgs) -> Result<()> {
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let md = table1_markdown(&report);
     println!("{md}");
-    write_file(&out.join("table1.md"), md.as_bytes())?;
-    write_file(&out.join("table1.csv"), table1_csv(&report).as_bytes())?;
+    write_file_atomic(&out.join("table1.md"), md.as_bytes())?;
+    write_file_atomic(&out.join("table1.csv"), table1_csv(&report).as_bytes())?;
     let fig = out.join("figure3.png");
     vehpose_viz::figure3(&report, &fig)?;
     println!(
@@ -484,14 +498,6 @@ fn stats(a: &StatsArgs) -> Result<()> {
         out.join("table1.csv").display(),
         fig.display()
     );
-    Ok(())
-}
-
-/// Writes a file through a temporary name so a failure never leaves half a file.
-fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("partial");
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 
