@@ -13,7 +13,7 @@ use vehpose_data::segment::{Protocol, SegmentConfig, SegmentSetOptions, segment_
 use vehpose_data::synth::{SynthConfig, generate_set};
 use vehpose_model::inputs::VehicleInput;
 use vehpose_model::run::{
-    EpochRecord, Preset, RunSpec, SessionOptions, Silent, SpecOverrides, create_run,
+    EpochRecord, Preset, RunSpec, SessionOptions, Silent, SpecOverrides, TrainOutcome, create_run,
     load_run_model, train_run,
 };
 use vehpose_model::train::{LossTarget, LrSchedule};
@@ -78,6 +78,16 @@ fn spec(variant: Variant, epochs: usize, seed: u64) -> RunSpec {
 
 /// Creates and trains a run to its end, stopping after each of `stops` epochs first (the
 /// caller holds [`backend_lock`]).
+/// One training session of the run at `dir` to its end, without output.
+fn train_silently(dir: &Path) -> Result<TrainOutcome, Error> {
+    train_run(
+        dir,
+        &training_device(),
+        &SessionOptions::default(),
+        &mut Silent,
+    )
+}
+
 fn run_to_end(dir: &Path, spec: &RunSpec, stops: &[usize]) -> Vec<EpochRecord> {
     create_run(dir, spec, false).unwrap();
     for &s in stops {
@@ -92,13 +102,7 @@ fn run_to_end(dir: &Path, spec: &RunSpec, stops: &[usize]) -> Vec<EpochRecord> {
         .unwrap();
         assert!(!out.finished);
     }
-    let out = train_run(
-        dir,
-        &training_device(),
-        &SessionOptions::default(),
-        &mut Silent,
-    )
-    .unwrap();
+    let out = train_silently(dir).unwrap();
     assert!(out.finished);
     out.history
 }
@@ -200,13 +204,7 @@ fn a_run_folder_holds_config_checkpoint_best_and_log() {
     // A second run into the same folder is refused.
     assert!(create_run(&dir, &spec(Variant::Tbiformer, 2, 1), false).is_err());
     // Training a finished run again does nothing.
-    let again = train_run(
-        &dir,
-        &training_device(),
-        &SessionOptions::default(),
-        &mut Silent,
-    )
-    .unwrap();
+    let again = train_silently(&dir).unwrap();
     assert!(again.finished);
     assert_eq!(numbers(&again.history), numbers(&h));
 }
@@ -231,13 +229,7 @@ fn a_nan_loss_stops_the_run_and_keeps_the_last_checkpoint() {
     // An absurd learning rate makes the weights, then the loss, overflow.
     s.train.learning_rate = 1e30;
     std::fs::write(dir.join("run.toml"), s.to_toml().unwrap()).unwrap();
-    let err = train_run(
-        &dir,
-        &training_device(),
-        &SessionOptions::default(),
-        &mut Silent,
-    )
-    .unwrap_err();
+    let err = train_silently(&dir).unwrap_err();
     assert!(
         matches!(err, Error::NonFiniteLoss { epoch: 2, .. }),
         "{err}"
@@ -261,14 +253,7 @@ fn an_edited_run_file_with_a_bad_value_is_refused_naming_the_field() {
     create_run(&dir, &s, false).unwrap();
     s.model.heads = s.model.d_model + 1;
     std::fs::write(dir.join("run.toml"), s.to_toml().unwrap()).unwrap();
-    let err = train_run(
-        &dir,
-        &training_device(),
-        &SessionOptions::default(),
-        &mut Silent,
-    )
-    .unwrap_err()
-    .to_string();
+    let err = train_silently(&dir).unwrap_err().to_string();
     assert!(
         err.contains("run.toml") && err.contains("[model] heads"),
         "{err}"
@@ -412,13 +397,7 @@ fn input_standardisation_is_fitted_saved_with_the_run_and_restored() {
     assert_eq!(spec_from(text, Variant::Full, tmp.path()).model, s.model);
     let dir = tmp.path().join("run");
     create_run(&dir, &s, false).unwrap();
-    train_run(
-        &dir,
-        &training_device(),
-        &SessionOptions::default(),
-        &mut Silent,
-    )
-    .unwrap();
+    train_silently(&dir).unwrap();
     assert_eq!(
         RunSpec::load(&dir).unwrap().model.input_scale,
         Some(scale.clone())
