@@ -63,12 +63,13 @@ impl std::fmt::Display for Condition {
     }
 }
 
+use crate::geometry::CORNER_VALUES;
+use crate::skeleton::POSE_VALUES;
+
 /// Folder of the window stores inside a sample folder.
 pub const WINDOWS_DIR: &str = "windows";
 /// Values stored per vehicle box and frame: center xyz, length, width, height, heading.
 const BOX_VALUES: usize = 7;
-const POSE_VALUES: usize = 45;
-const CORNER_VALUES: usize = 24;
 
 /// One window of a scene as stored: the poses and boxes its samples use, relative to
 /// `origin` so that `f32` keeps millimetres whatever the world coordinates.

@@ -278,7 +278,7 @@ pub fn build_sample(
     let frames = group.start..group.start + w;
     let last_obs = group.start + protocol.t_in - 1;
     let offset = scene.mean_root(&group.pedestrians, last_obs);
-    let mut poses = Vec::with_capacity(group.pedestrians.len() * w * 45);
+    let mut poses = Vec::with_capacity(group.pedestrians.len() * w * crate::skeleton::POSE_VALUES);
     for &p in &group.pedestrians {
         for f in frames.clone() {
             let pose = scene.pedestrians[p].poses[f].expect("present in window");

@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use vehpose_data::metrics::{MetricAccumulator, MetricReport, constant_velocity, zero_velocity};
 use vehpose_data::samples::SampleSet;
-use vehpose_data::skeleton::{NUM_JOINTS, ROOT};
+use vehpose_data::skeleton::{NUM_JOINTS, POSE_VALUES, ROOT};
 
 use crate::batch::Batch;
 use crate::encoding::IdentityRule;
@@ -321,7 +321,7 @@ pub fn forecast(
             .collect::<Vec<_>>()
     });
     for ((p, k), members) in batches {
-        let mut observed = Vec::with_capacity(members.len() * p * t_in * 45);
+        let mut observed = Vec::with_capacity(members.len() * p * t_in * POSE_VALUES);
         let mut corners = Vec::with_capacity(members.len() * k * t_in * 24);
         let mut offsets = Vec::with_capacity(members.len());
         for &i in &members {
@@ -358,7 +358,7 @@ pub fn forecast(
             .into_data()
             .try_into_vec::<f32>()
             .map_err(|e| Error::weights(source, format!("prediction: {e:?}")))?;
-        let per_window = p * t_out * 45;
+        let per_window = p * t_out * POSE_VALUES;
         for (s, &i) in members.iter().enumerate() {
             let o = offsets[s];
             let v = &positions[s * per_window..(s + 1) * per_window];

@@ -19,8 +19,10 @@ use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use vehpose_data::geometry::CORNER_VALUES;
 use vehpose_data::metrics::{MetricAccumulator, MetricReport, constant_velocity, sample_errors};
 use vehpose_data::samples::SampleSet;
+use vehpose_data::skeleton::POSE_VALUES;
 use vehpose_data::subsets::{SampleFlags, Subset, sample_flags};
 
 use crate::error::{Error, Result};
@@ -164,7 +166,7 @@ pub fn counterfactual(
     partners: Option<&SplitWindows>,
 ) -> SplitWindows {
     let mut cf = w.clone();
-    let t_in = w.observed.len() / (w.batch * w.persons * 45).max(1);
+    let t_in = w.observed.len() / (w.batch * w.persons * POSE_VALUES).max(1);
     match kind {
         Counterfactual::Swapped => {
             let p = partners.expect("swapping needs the partner windows");
@@ -244,8 +246,8 @@ pub fn evaluate_reliance(
             let cf = counterfactual(kind, &w, swapped_with.as_ref());
             changed.push(forecast_windows(model, &cf, device, set.dir())?);
         }
-        let per_track = t_out * 45;
-        let (po, pc) = (p * t_in * 45, w.vehicles * t_in * 24);
+        let per_track = t_out * POSE_VALUES;
+        let (po, pc) = (p * t_in * POSE_VALUES, w.vehicles * t_in * CORNER_VALUES);
         for (s, &index) in chunk.iter().enumerate() {
             let truth = &w.future[s * p * per_track..(s + 1) * p * per_track];
             let observed = &w.observed[s * po..(s + 1) * po];

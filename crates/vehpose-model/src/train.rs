@@ -7,6 +7,8 @@ use std::path::Path;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
+use vehpose_data::geometry::CORNER_VALUES;
+use vehpose_data::skeleton::POSE_VALUES;
 
 use crate::batch::Batch;
 use crate::error::{ConfigError, Error, Result};
@@ -239,7 +241,7 @@ impl SplitWindows {
     pub fn from_batch(b: &vehpose_data::samples::Batch, t_in: usize, t_out: usize) -> Self {
         let (n, p, k, t) = (b.size, b.condition.np, b.condition.k, b.frames);
         assert_eq!(t, t_in + t_out, "window length");
-        let (pose, corner) = (45, 24);
+        let (pose, corner) = (POSE_VALUES, CORNER_VALUES);
         let mut observed = Vec::with_capacity(n * p * t_in * pose);
         let mut future = Vec::with_capacity(n * p * t_out * pose);
         for track in b.poses.chunks_exact(t * pose) {

@@ -13,7 +13,7 @@
 use super::{Import, ImportReport, y_up_to_z_up};
 use crate::error::{Error, Result};
 use crate::scene::{PedestrianTrack, Scene, US_PER_S};
-use crate::skeleton::{JOINT_NAMES, NUM_JOINTS, Pose};
+use crate::skeleton::{JOINT_NAMES, NUM_JOINTS, POSE_VALUES, Pose};
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
@@ -79,7 +79,7 @@ pub fn read_array(path: &Path) -> Result<([usize; 4], Vec<f64>)> {
     let npy = npyz::NpyFile::new(BufReader::new(file))
         .map_err(|e| fmt(format!("not a readable .npy file: {e}")))?;
     let shape = npy.shape().to_vec();
-    if shape.len() != 4 || shape[3] != 45 {
+    if shape.len() != 4 || shape[3] != POSE_VALUES as u64 {
         return Err(Error::schema(
             path,
             format!(
@@ -179,8 +179,8 @@ pub fn import(files: &[PathBuf], opts: &MrtOptions) -> Result<Import> {
             for p in 0..np {
                 let mut poses: Vec<Option<Pose>> = Vec::with_capacity(nf);
                 for f in 0..nf {
-                    let base = ((s * np + p) * nf + f) * 45;
-                    let row = &v[base..base + 45];
+                    let base = ((s * np + p) * nf + f) * POSE_VALUES;
+                    let row = &v[base..base + POSE_VALUES];
                     if let Some(k) = row.iter().position(|x| !x.is_finite()) {
                         return Err(Error::record(
                             path,
