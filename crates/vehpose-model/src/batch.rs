@@ -35,7 +35,7 @@ use rand::Rng;
 use vehpose_data::geometry::NUM_CORNERS;
 use vehpose_data::skeleton::{BodyPart, NUM_JOINTS};
 
-use crate::config::{ModelConfig, Variant};
+use crate::config::ModelConfig;
 use crate::dct::dct_matrix;
 use crate::encoding::{IdentityRule, assign, identity, temporal};
 use crate::inputs::{
@@ -312,15 +312,12 @@ fn approach_rows(traj: &[f64], reference: &[[f64; 3]], horizon: usize) -> Vec<f6
 
 /// Whether `cfg`'s network sees the vehicles (and how): `(K seen, vehicle branch, centers)`.
 fn vehicle_use(cfg: &ModelConfig, vehicles: usize) -> (usize, bool, bool) {
-    let k_n = if cfg.variant == Variant::Tbiformer {
-        0
-    } else {
-        vehicles
-    };
+    let caps = cfg.variant.capabilities();
+    let k_n = if caps.sees_vehicles { vehicles } else { 0 };
     (
         k_n,
-        cfg.variant.has_vehicle_branch() && k_n > 0,
-        cfg.variant == Variant::VehicleCenter && k_n > 0,
+        caps.vehicle_branch && k_n > 0,
+        caps.vehicle_centers_as_parts && k_n > 0,
     )
 }
 
@@ -561,7 +558,7 @@ impl Batch {
             for _ in 0..h {
                 self_idx.extend(rows.iter().map(|&v| v as i64));
             }
-            if cfg.variant == Variant::Full && k_n > 0 {
+            if cfg.variant.capabilities().pvi_ca_trpe && k_n > 0 {
                 let cb = cross_buckets(&inputs.roots, &inputs.centers, &starts, kernel, &cfg.trpe);
                 let rows = query_agent_buckets(&cb, &vec![5; p_n], k_n, l_n);
                 for _ in 0..h {
@@ -643,6 +640,7 @@ impl Batch {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::Variant;
     use rand_chacha::ChaCha8Rng;
 
     #[test]

@@ -47,10 +47,44 @@ impl Variant {
         Self::ALL.into_iter().find(|v| v.name() == s)
     }
 
+    /// What the variant's network is built from: the one table that says how the variants
+    /// differ. Batches, the network and its summary read these flags, never the variant's
+    /// name, so a new variant is a new row here (README, "Architecture").
+    pub fn capabilities(self) -> Capabilities {
+        let (sees_vehicles, vehicle_centers_as_parts, vehicle_branch, pvi_ca_trpe) = match self {
+            Variant::Tbiformer => (false, false, false, false),
+            Variant::VehicleCenter => (true, true, false, false),
+            Variant::NoTrpe => (true, false, true, false),
+            Variant::Full => (true, false, true, true),
+        };
+        Capabilities {
+            sees_vehicles,
+            vehicle_centers_as_parts,
+            vehicle_branch,
+            pvi_ca_trpe,
+        }
+    }
+
     /// Whether the network has the vehicle encoder and the cross-attention fusion.
     pub fn has_vehicle_branch(self) -> bool {
-        matches!(self, Variant::NoTrpe | Variant::Full)
+        self.capabilities().vehicle_branch
     }
+}
+
+/// The switches a [`Variant`] is made of (paper §3 and the ablations of Table 3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Capabilities {
+    /// The batches carry the sample's vehicles; without it the network sees pedestrians only
+    /// (TBIFormer) and any vehicles given to it are dropped.
+    pub sees_vehicles: bool,
+    /// Each vehicle's center joins the social self-attention as an extra pseudo body part
+    /// (one row of `L` tokens per vehicle; TRPE treats the center as an agent).
+    pub vehicle_centers_as_parts: bool,
+    /// The vehicle encoder (paper Eq. 6) and the pedestrian–vehicle cross-attention fusion.
+    pub vehicle_branch: bool,
+    /// The fusion's attention is PVI-CA: biased by the extended TRPE between pedestrians and
+    /// vehicles (paper Eq. 7); without it, plain cross-attention.
+    pub pvi_ca_trpe: bool,
 }
 
 /// Configuration of the whole network. Saved as JSON beside every checkpoint.
@@ -326,6 +360,24 @@ impl ModelConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every variant's switches are coherent: the vehicle branch and the center tokens need
+    /// vehicles in the batch, PVI-CA's TRPE needs the branch; and no two variants are alike.
+    #[test]
+    fn variant_capabilities_are_coherent_and_distinct() {
+        for v in Variant::ALL {
+            let c = v.capabilities();
+            assert!(!c.vehicle_branch || c.sees_vehicles, "{v:?}");
+            assert!(!c.vehicle_centers_as_parts || c.sees_vehicles, "{v:?}");
+            assert!(!c.pvi_ca_trpe || c.vehicle_branch, "{v:?}");
+            assert_eq!(Variant::from_name(v.name()), Some(v));
+        }
+        for (i, a) in Variant::ALL.iter().enumerate() {
+            for b in &Variant::ALL[i + 1..] {
+                assert_ne!(a.capabilities(), b.capabilities(), "{a:?} and {b:?}");
+            }
+        }
+    }
 
     /// Sizes that made the backend index out of bounds are refused with the field named.
     #[test]

@@ -12,7 +12,7 @@ use burn::tensor::activation::{relu, softmax};
 use vehpose_data::skeleton::NUM_JOINTS;
 
 use crate::batch::{Batch, RelIndex};
-use crate::config::{ModelConfig, Variant};
+use crate::config::ModelConfig;
 use crate::dct::dct_matrix;
 use crate::error::ConfigError;
 use crate::inputs::VEHICLE_CONTEXT_FEATURES;
@@ -354,7 +354,7 @@ impl VehicleContextEncoder {
 // ---------------------------------------------------------------------------------------------
 // The network.
 
-/// The forecasting network (any [`Variant`]).
+/// The forecasting network (any [`Variant`](crate::config::Variant)).
 #[derive(Module, Debug)]
 pub struct VehPoseModel {
     /// TBPM embedding.
@@ -426,12 +426,9 @@ impl ModelConfig {
             dropout: self.dropout,
             rel_buckets: Some(nb),
         };
-        let branch = self.variant.has_vehicle_branch();
-        let fusion_rel = if self.variant == Variant::Full {
-            Some(nb)
-        } else {
-            None
-        };
+        let caps = self.variant.capabilities();
+        let branch = caps.vehicle_branch;
+        let fusion_rel = caps.pvi_ca_trpe.then_some(nb);
         // Synthesis matrix: coefficients → displacements (IDCT) and → position offsets.
         let m = dct_matrix(self.t_out, self.n_out());
         let (t, n) = (self.t_out, self.n_out());
@@ -447,7 +444,8 @@ impl ModelConfig {
         }
         VehPoseModel {
             part_embedding: PartEmbedding::new(self.parts(), 9 * k, d, device),
-            center_embedding: (self.variant == Variant::VehicleCenter)
+            center_embedding: caps
+                .vehicle_centers_as_parts
                 .then(|| LinearConfig::new(self.vehicle_features(), d).init(device)),
             blocks: (0..self.encoder_blocks)
                 .map(|_| blk.init_sbi(device))
@@ -463,12 +461,12 @@ impl ModelConfig {
                 }
                 .init_fusion(device)
             }),
-            vehicle_context: (self.vehicle_context && self.variant != Variant::Tbiformer).then(
-                || VehicleContextEncoder {
+            vehicle_context: (self.vehicle_context && caps.sees_vehicles).then(|| {
+                VehicleContextEncoder {
                     fc1: LinearConfig::new(VEHICLE_CONTEXT_FEATURES, d).init(device),
                     fc2: LinearConfig::new(d, d).init(device),
-                },
-            ),
+                }
+            }),
             query_embedding: LinearConfig::new(J3 * k, d).init(device),
             decoder: (0..self.decoder_layers)
                 .map(|_| blk.init_decoder(device))

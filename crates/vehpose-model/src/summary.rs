@@ -61,22 +61,28 @@ pub fn summary_for(cfg: &ModelConfig) -> String {
         "D = {}, heads = {}, FFN = {}, blocks = {}, decoder layers = {}, dropout = {}\n",
         cfg.d_model, cfg.heads, cfg.d_ff, cfg.encoder_blocks, cfg.decoder_layers, cfg.dropout
     ));
-    let tokens = match cfg.variant {
-        Variant::Tbiformer => format!("tokens: P·5·{l} pedestrian tokens; vehicles ignored"),
-        Variant::VehicleCenter => format!(
-            "tokens: P·5·{l} pedestrian + K·{l} vehicle-center tokens in the self-attention"
-        ),
-        Variant::NoTrpe | Variant::Full => format!(
-            "tokens: P·5·{l} pedestrian, K·{}·{l} vehicle tokens ({:?} grouping), {}",
+    let caps = cfg.variant.capabilities();
+    let mut tokens = format!("tokens: P·5·{l} pedestrian");
+    if !caps.sees_vehicles {
+        tokens.push_str(" tokens; vehicles ignored");
+    }
+    if caps.vehicle_centers_as_parts {
+        tokens.push_str(&format!(
+            " + K·{l} vehicle-center tokens in the self-attention"
+        ));
+    }
+    if caps.vehicle_branch {
+        tokens.push_str(&format!(
+            ", K·{}·{l} vehicle tokens ({:?} grouping), {}",
             cfg.grouping.count(),
             cfg.grouping,
-            if cfg.variant == Variant::Full {
+            if caps.pvi_ca_trpe {
                 "PVI-CA with extended TRPE"
             } else {
                 "plain cross-attention"
             }
-        ),
-    };
+        ));
+    }
     s.push_str(&tokens);
     s.push('\n');
     for (name, n) in component_params(&model) {

@@ -357,7 +357,7 @@ fn vehicles_change_full_but_not_tbiformer() {
         );
         let diff: f32 = (a.clone() - b).abs().max().into_scalar();
         let diff0: f32 = (a - none).abs().max().into_scalar();
-        if variant == Variant::Tbiformer {
+        if !variant.capabilities().sees_vehicles {
             assert_eq!(diff, 0.0);
             assert_eq!(diff0, 0.0);
         } else {
