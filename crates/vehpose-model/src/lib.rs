@@ -20,6 +20,7 @@ pub mod batch;
 pub mod compare;
 pub mod config;
 pub mod dct;
+pub mod demo;
 pub mod encoding;
 pub mod error;
 pub mod eval;
