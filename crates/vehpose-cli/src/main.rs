@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use vehpose_data::format::{OpenOptions, SceneSet, WriteOptions};
 use vehpose_data::inspect::summarize;
+use vehpose_data::protocol;
 use vehpose_data::resample::{ResampleOptions, resample_set};
 use vehpose_data::segment::{
     Protocol, SegmentConfig, SegmentSetOptions, read_report, segment_set, table1_csv,
@@ -92,43 +93,43 @@ enum Command {
     Lift(import::LiftArgs),
 }
 
+/// Defaults come from the library ([`SynthConfig::default`]), shown by `--help`.
 #[derive(Args, Debug)]
 struct SynthArgs {
     /// Number of scenes.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = SynthConfig::default().scenes)]
     scenes: usize,
     /// Random seed: the same seed gives byte-identical output.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = SynthConfig::default().seed)]
     seed: u64,
     /// Output frame rate in Hz.
-    #[arg(long, default_value_t = 25.0)]
+    #[arg(long, default_value_t = SynthConfig::default().fps)]
     fps: f64,
     /// Scene duration in seconds.
-    #[arg(long, default_value_t = 17.0)]
+    #[arg(long, default_value_t = SynthConfig::default().duration_s)]
     duration: f64,
     /// Mean number of pedestrians per scene.
-    #[arg(long, default_value_t = 27.0)]
+    #[arg(long, default_value_t = SynthConfig::default().pedestrians_per_scene)]
     pedestrians: f64,
     /// Standard deviation of the joint measurement noise, metres.
-    #[arg(long)]
-    noise: Option<f64>,
-    /// Short detection gaps per pedestrian and second of track, 0 to 1 (default 0.02).
-    #[arg(long)]
-    dropout: Option<f64>,
-    /// Fraction of pedestrians who cross the road (default 0.45; at most 0.88).
-    #[arg(long)]
-    crossers: Option<f64>,
-    /// Mean vehicle arrivals per lane and second (default 0.2; each scene scales it by
-    /// 0.5–1.5).
-    #[arg(long)]
-    traffic: Option<f64>,
-    /// Probability that a driver yields to pedestrians waiting at the curb (default 0.5).
-    #[arg(long)]
-    courteous: Option<f64>,
+    #[arg(long, default_value_t = SynthConfig::default().noise_m)]
+    noise: f64,
+    /// Short detection gaps per pedestrian and second of track, 0 to 1.
+    #[arg(long, default_value_t = SynthConfig::default().dropout_prob)]
+    dropout: f64,
+    /// Fraction of pedestrians who cross the road (at most 0.88).
+    #[arg(long, default_value_t = SynthConfig::default().crosser_fraction)]
+    crossers: f64,
+    /// Mean vehicle arrivals per lane and second (each scene scales it by 0.5–1.5).
+    #[arg(long, default_value_t = SynthConfig::default().vehicles_per_lane_per_s)]
+    traffic: f64,
+    /// Probability that a driver yields to pedestrians waiting at the curb.
+    #[arg(long, default_value_t = SynthConfig::default().courteous_prob)]
+    courteous: f64,
     /// Fraction of crossers who walk on without stopping at the curb when the road looks
-    /// clear (default 0.6); the others always stop to look.
-    #[arg(long)]
-    rolling: Option<f64>,
+    /// clear; the others always stop to look.
+    #[arg(long, default_value_t = SynthConfig::default().rolling_prob)]
+    rolling: f64,
     #[command(flatten)]
     output: OutputArgs,
 }
@@ -142,7 +143,7 @@ struct OutputArgs {
     #[arg(long)]
     overwrite: bool,
     /// Scenes per Parquet shard.
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = WriteOptions::default().scenes_per_shard)]
     scenes_per_shard: usize,
 }
 
@@ -173,7 +174,7 @@ struct ResampleArgs {
     #[arg(long)]
     fps: f64,
     /// Longest gap between present samples to interpolate across, seconds.
-    #[arg(long, default_value_t = 0.25)]
+    #[arg(long, default_value_t = vehpose_data::resample::MAX_GAP_S)]
     max_gap: f64,
     #[command(flatten)]
     output: OutputArgs,
@@ -295,32 +296,20 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn synth(a: &SynthArgs) -> Result<()> {
-    let mut cfg = SynthConfig {
+    let cfg = SynthConfig {
         scenes: a.scenes,
         seed: a.seed,
         fps: a.fps,
         duration_s: a.duration,
         pedestrians_per_scene: a.pedestrians,
+        noise_m: a.noise,
+        dropout_prob: a.dropout,
+        crosser_fraction: a.crossers,
+        vehicles_per_lane_per_s: a.traffic,
+        courteous_prob: a.courteous,
+        rolling_prob: a.rolling,
         ..SynthConfig::default()
     };
-    if let Some(n) = a.noise {
-        cfg.noise_m = n;
-    }
-    if let Some(d) = a.dropout {
-        cfg.dropout_prob = d;
-    }
-    if let Some(c) = a.crossers {
-        cfg.crosser_fraction = c;
-    }
-    if let Some(t) = a.traffic {
-        cfg.vehicles_per_lane_per_s = t;
-    }
-    if let Some(c) = a.courteous {
-        cfg.courteous_prob = c;
-    }
-    if let Some(r) = a.rolling {
-        cfg.rolling_prob = r;
-    }
     run_synth(&cfg, &a.output.out, a.output.write_options())
 }
 
@@ -386,22 +375,22 @@ struct SegmentArgs {
     #[arg(long)]
     stride: Option<usize>,
     /// Keep a pedestrian group when R (paper Eq. 1) is below this, metres.
-    #[arg(long, default_value_t = 18.0)]
+    #[arg(long, default_value_t = protocol::GROUP_RADIUS_M)]
     group_radius: f64,
     /// Vehicle selection threshold th, metres.
-    #[arg(long, default_value_t = 15.0)]
+    #[arg(long, default_value_t = protocol::VEHICLE_RADIUS_M)]
     vehicle_radius: f64,
     /// Largest group size N_p.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = protocol::MAX_PEDS)]
     max_peds: usize,
     /// Largest vehicle count K.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = protocol::MAX_VEHICLES)]
     max_vehicles: usize,
     /// Seed of the split by scene.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = SegmentSetOptions::default().split_seed)]
     split_seed: u64,
     /// Fractions of scenes in train and validation (the rest is test).
-    #[arg(long, value_delimiter = ',', default_values_t = [0.7, 0.15])]
+    #[arg(long, value_delimiter = ',', default_values_t = SegmentSetOptions::default().split_fractions)]
     split: Vec<f64>,
     /// Replace an existing output folder.
     #[arg(long)]

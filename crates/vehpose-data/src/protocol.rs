@@ -74,6 +74,15 @@ pub struct SegmentConfig {
     pub max_vehicles: usize,
 }
 
+/// The paper's group radius: a group is kept when R (Eq. 1) is below it (m).
+pub const GROUP_RADIUS_M: f64 = 18.0;
+/// The paper's vehicle selection threshold th (m).
+pub const VEHICLE_RADIUS_M: f64 = 15.0;
+/// The largest group size N_p of the paper's conditions.
+pub const MAX_PEDS: usize = 4;
+/// The largest vehicle count K of the paper's conditions.
+pub const MAX_VEHICLES: usize = 4;
+
 impl SegmentConfig {
     /// The paper's settings for `protocol`.
     pub fn new(protocol: Protocol) -> Self {
@@ -81,10 +90,10 @@ impl SegmentConfig {
         Self {
             protocol,
             stride,
-            group_radius: 18.0,
-            vehicle_radius: 15.0,
-            max_peds: 4,
-            max_vehicles: 4,
+            group_radius: GROUP_RADIUS_M,
+            vehicle_radius: VEHICLE_RADIUS_M,
+            max_peds: MAX_PEDS,
+            max_vehicles: MAX_VEHICLES,
         }
     }
 

@@ -23,6 +23,9 @@ pub struct ResampleOptions {
     pub max_gap_s: f64,
 }
 
+/// The default longest gap between present samples that resampling bridges (s).
+pub const MAX_GAP_S: f64 = 0.25;
+
 /// The highest frame rate resampling writes (motion capture's rates are 100–240 Hz).
 pub const MAX_FPS: f64 = 1000.0;
 
@@ -31,7 +34,7 @@ impl ResampleOptions {
     pub fn new(fps: f64) -> Self {
         Self {
             fps,
-            max_gap_s: 0.25,
+            max_gap_s: MAX_GAP_S,
         }
     }
 
