@@ -182,7 +182,7 @@ fn train_and_evaluate(
         run,
         &vehpose_model::training_device(),
         &SessionOptions::default(),
-        &mut Progress::new(run, variant.name(), false),
+        &mut Progress::new(variant.name(), false),
     )?;
     println!("\n== eval {} on the test split", variant.name());
     let file = eval_run(run, &EvalOptions::default())?;

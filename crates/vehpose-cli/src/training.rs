@@ -5,7 +5,6 @@
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use vehpose_data::samples::Condition;
@@ -17,9 +16,9 @@ use crate::options::{self, PresetArg, SplitArg, VariantArg};
 use vehpose_model::experiments::{self, AblateSpec, EvalOptions, GridSpec, TableConfig, eval_run};
 use vehpose_model::run::{
     BatchProgress, EpochRecord, Preset, RunSpec, RunState, SessionOptions, SpecOverrides,
-    TrainObserver, create_run, load_run_model, read_metrics, train_run,
+    TrainObserver, read_metrics, set_run_epochs, train_new_run, train_run,
 };
-use vehpose_model::scene_forecast::{Pick, WindowSource, forecast_scenes, scene_windows};
+use vehpose_model::scene_forecast::{Pick, forecast_scenes};
 
 use vehpose_model::{inference_device as eval_device, training_device as train_device};
 
@@ -96,7 +95,7 @@ pub struct TrainArgs {
 }
 
 /// Progress bar per epoch (epoch, batch, loss, samples/s, ETA), one summary line per epoch,
-/// and the loss curve redrawn after each epoch.
+/// and the loss curve redrawn after each epoch in the folder being trained.
 pub struct Progress {
     run: PathBuf,
     label: String,
@@ -105,9 +104,9 @@ pub struct Progress {
 }
 
 impl Progress {
-    pub fn new(run: &Path, label: &str, quiet: bool) -> Self {
+    pub fn new(label: &str, quiet: bool) -> Self {
         Self {
-            run: run.to_path_buf(),
+            run: PathBuf::new(),
             label: label.to_string(),
             bar: None,
             quiet,
@@ -116,7 +115,8 @@ impl Progress {
 }
 
 impl TrainObserver for Progress {
-    fn started(&mut self, spec: &RunSpec, state: &RunState, train: usize, val: usize) {
+    fn started(&mut self, run: &Path, spec: &RunSpec, state: &RunState, train: usize, val: usize) {
+        self.run = run.to_path_buf();
         if self.quiet {
             return;
         }
@@ -226,7 +226,11 @@ fn draw_loss_curve(run: &Path, label: &str, history: &[EpochRecord]) -> Result<(
 /// `vehpose train`.
 pub fn train(a: &TrainArgs) -> Result<()> {
     let run = &a.out;
-    if a.resume {
+    let opts = SessionOptions {
+        stop_after: a.stop_after,
+    };
+    let t0 = Instant::now();
+    let outcome = if a.resume {
         if !run.join(vehpose_model::run::RUN_FILE).is_file() {
             bail!(
                 "{}: no run to resume (no {}); start it without --resume",
@@ -235,77 +239,34 @@ pub fn train(a: &TrainArgs) -> Result<()> {
             );
         }
         if let Some(e) = a.cfg.epochs {
-            let mut spec = RunSpec::load(run)?;
-            if spec.train.epochs != e {
-                spec.train.epochs = e;
-                write_file_atomic(
-                    &run.join(vehpose_model::run::RUN_FILE),
-                    spec.to_toml()?.as_bytes(),
-                )?;
-            }
+            set_run_epochs(run, e)?;
         }
+        let label = RunSpec::load(run)?.model.variant.name().to_string();
+        train_run(
+            run,
+            &train_device(),
+            &opts,
+            &mut Progress::new(&label, false),
+        )?
     } else {
-        let samples = a.samples.as_ref().expect("required by clap");
-        let condition = a.condition.expect("required by clap");
-        let variant = Variant::from(a.variant);
         let spec = RunSpec::resolve(
-            samples,
-            condition,
-            variant,
+            a.samples.as_ref().expect("required by clap"),
+            a.condition.expect("required by clap"),
+            Variant::from(a.variant),
             a.cfg.config.as_deref(),
             &a.cfg.overrides(a.groups)?,
         )?;
-        // An earlier run at `run` is replaced only by a new one whose session ended
-        // without error: the new run trains in a staging folder beside it, published at
-        // the end (a failed `--overwrite` left only the new run.toml, the old run gone).
-        let replacing = a.overwrite && std::fs::read_dir(run).is_ok_and(|mut d| d.next().is_some());
-        if replacing {
-            let staged =
-                vehpose_data::staging::StagedDir::create(run, true, &vehpose_model::run::RUN)?;
-            create_run(staged.path(), &spec, false)?;
-            let outcome = train_session(a, staged.path()).with_context(|| {
-                format!(
-                    "the new run failed; the earlier run at {} is unchanged",
-                    run.display()
-                )
-            })?;
-            staged.publish()?;
-            return report_session(&outcome, run);
-        }
-        create_run(run, &spec, a.overwrite)?;
-        // A new run that fails before its first checkpoint leaves nothing behind, so the
-        // same command can be run again (a later failure keeps the run for --resume).
-        return match train_session(a, run) {
-            Ok(outcome) => report_session(&outcome, run),
-            Err(e) if !run.join(vehpose_model::run::CHECKPOINT_DIR).exists() => {
-                let _ = std::fs::remove_dir_all(run);
-                Err(e.context(format!(
-                    "no epoch finished, so {} was not kept: fix the cause and run the same \
-                     command again",
-                    run.display()
-                )))
-            }
-            Err(e) => Err(e),
-        };
-    }
-    let outcome = train_session(a, run)?;
-    report_session(&outcome, run)
-}
-
-/// Trains the run at `run` for one session (until finished, or `--stop-after`).
-fn train_session(a: &TrainArgs, run: &Path) -> Result<(vehpose_model::run::TrainOutcome, f64)> {
-    let spec = RunSpec::load(run)?;
-    let label = spec.model.variant.name().to_string();
-    let t0 = Instant::now();
-    let outcome = train_run(
-        run,
-        &train_device(),
-        &SessionOptions {
-            stop_after: a.stop_after,
-        },
-        &mut Progress::new(run, &label, false),
-    )?;
-    Ok((outcome, t0.elapsed().as_secs_f64()))
+        let mut progress = Progress::new(spec.model.variant.name(), false);
+        train_new_run(
+            run,
+            &spec,
+            a.overwrite,
+            &train_device(),
+            &opts,
+            &mut progress,
+        )?
+    };
+    report_session(&(outcome, t0.elapsed().as_secs_f64()), run)
 }
 
 /// Prints how a training session of `seconds` ended.
@@ -366,7 +327,7 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
         horizons: a.horizons.clone(),
         batch_size: a.batch_size,
         reliance: !a.no_reliance,
-        tag: String::new(),
+        ..EvalOptions::default()
     };
     let file = eval_run(&a.run, &opts)?;
     println!("{}", file.markdown());
@@ -438,9 +399,7 @@ pub fn compare(a: &CompareArgs) -> Result<()> {
         &spec,
         &a.out,
         &train_device(),
-        &mut |label, seed, run| {
-            Box::new(Progress::new(run, &format!("{label} seed {seed}"), false))
-        },
+        &mut |label, seed, _run| Box::new(Progress::new(&format!("{label} seed {seed}"), false)),
     )?;
     println!("{}", report.markdown());
     println!("wrote {}", a.out.join("compare.md").display());
@@ -480,8 +439,8 @@ pub fn grid(a: &GridArgs) -> Result<()> {
 }
 
 /// The progress output of one training of a table.
-fn table_progress(label: &str, run: &Path) -> Box<dyn TrainObserver> {
-    Box::new(Progress::new(run, label, false))
+fn table_progress(label: &str, _run: &Path) -> Box<dyn TrainObserver> {
+    Box::new(Progress::new(label, false))
 }
 
 #[derive(Args, Debug)]
@@ -543,88 +502,18 @@ pub struct PredictArgs {
     pub last: bool,
 }
 
-#[derive(serde::Deserialize)]
-#[serde(untagged)]
-enum PredictInput {
-    Wrapped {
-        windows: Vec<vehpose_model::ObservedWindow>,
-    },
-    Bare(Vec<vehpose_model::ObservedWindow>),
-}
-
-/// The output of `vehpose predict`.
-#[derive(Debug, Serialize, serde::Deserialize)]
-pub struct PredictOutput {
-    pub run: PathBuf,
-    pub variant: String,
-    pub fps: f64,
-    /// Forecast frames after the last observed one.
-    pub frames: usize,
-    /// One forecast per input window: `[P][T_out][15][3]`, world coordinates.
-    pub forecasts: Vec<vehpose_model::eval::Forecast>,
-    /// With a scene set as input: where each window came from (same order).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub sources: Vec<WindowSource>,
-}
-
 /// `vehpose predict`.
 pub fn predict(a: &PredictArgs) -> Result<()> {
-    let spec = RunSpec::load(&a.run)?;
-    let (windows, sources) = if a.input.is_dir() {
-        let cut = scene_windows(&a.input, &spec, a.frame)?;
-        for line in &cut.skipped {
-            println!("{line}");
-        }
-        (cut.windows, cut.sources)
-    } else {
-        let text = std::fs::read_to_string(&a.input)
-            .with_context(|| format!("reading {}", a.input.display()))?;
-        match serde_json::from_str::<PredictInput>(&text) {
-            Ok(PredictInput::Wrapped { windows }) | Ok(PredictInput::Bare(windows)) => {
-                (windows, Vec::new())
-            }
-            Err(e) => bail!(
-                "{}: not a list of observed windows ({e}); each window needs \"pedestrians\" \
-                 [P][T_in][15][3] and optional \"vehicles\" [K][T_in][8][3]",
-                a.input.display()
-            ),
-        }
-    };
-    // The network was trained on groups of N_p pedestrians with K vehicles: other shapes
-    // would be forecast without a word, and a window of 1 000 pedestrians filled the memory.
-    let c = spec.condition;
-    if let Some((i, w)) = windows
-        .iter()
-        .enumerate()
-        .find(|(_, w)| w.pedestrians.len() != c.np || w.vehicles.len() != c.k)
-    {
-        bail!(
-            "{}: window {i} has {} pedestrian(s) and {} vehicle(s); the run {} was trained on \
-             N_p = {}, K = {} (use a run of that condition, or give windows of its shape)",
-            a.input.display(),
-            w.pedestrians.len(),
-            w.vehicles.len(),
-            a.run.display(),
-            c.np,
-            c.k
-        );
-    }
-    let device = eval_device();
-    let model = load_run_model(&a.run, a.last, &device)?;
     let t0 = Instant::now();
-    let forecasts = vehpose_model::forecast(&model, &windows, &a.input, &device)?;
-    let out = PredictOutput {
-        run: a.run.clone(),
-        variant: spec.model.variant.name().into(),
-        fps: spec.protocol.fps,
-        frames: spec.model.t_out,
-        forecasts,
-        sources,
-    };
+    let (out, skipped) =
+        vehpose_model::predict::predict(&a.run, &a.input, a.frame, a.last, &eval_device())?;
+    for line in &skipped {
+        println!("{line}");
+    }
     write_file_atomic(&a.out, serde_json::to_string(&out)?.as_bytes())?;
     println!(
         "forecast {} windows in {:.2} s; wrote {}",
-        windows.len(),
+        out.forecasts.len(),
         t0.elapsed().as_secs_f64(),
         a.out.display()
     );

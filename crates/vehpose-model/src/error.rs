@@ -34,6 +34,14 @@ pub enum Error {
         value: f32,
         last_good: String,
     },
+    /// A training session of a new run failed; the message says what became of the run
+    /// folder (kept for `--resume`, removed, or the earlier run left unchanged).
+    #[error("{message}")]
+    Session {
+        message: String,
+        #[source]
+        source: Box<Error>,
+    },
     /// An input (JSON observation, sample) does not have the shape the model needs.
     #[error("{path}: {record}: {message}")]
     Input {

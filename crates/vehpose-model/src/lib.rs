@@ -27,6 +27,7 @@ pub mod eval;
 pub mod experiments;
 pub mod inputs;
 pub mod model;
+pub mod predict;
 pub mod reliance;
 pub mod run;
 pub mod scene_forecast;

@@ -330,8 +330,17 @@ pub struct BatchProgress {
 
 /// Receives the events of a training run (the CLI draws its progress bar and loss curve).
 pub trait TrainObserver {
-    /// Before the first epoch of this session: the spec and the state resumed from.
-    fn started(&mut self, _spec: &RunSpec, _state: &RunState, _train: usize, _val: usize) {}
+    /// Before the first epoch of this session: the folder being trained (a staging folder
+    /// when a run is replaced), the spec and the state resumed from.
+    fn started(
+        &mut self,
+        _run: &Path,
+        _spec: &RunSpec,
+        _state: &RunState,
+        _train: usize,
+        _val: usize,
+    ) {
+    }
     /// An epoch starts with this many batches.
     fn epoch_started(&mut self, _epoch: usize, _epochs: usize, _batches: usize) {}
     /// A training batch is done.
@@ -372,6 +381,62 @@ pub fn create_run(run: &Path, spec: &RunSpec, overwrite: bool) -> Result<()> {
     let path = staged.path().join(RUN_FILE);
     std::fs::write(&path, spec.to_toml()?).map_err(|e| Error::io(&path, e))?;
     staged.publish()?;
+    Ok(())
+}
+
+/// Creates the run `spec` at `run` and trains it for one session. An earlier run at `run`
+/// (with `overwrite`) is replaced only when the new session ends without error: the new
+/// run trains in a staging folder beside it and is published at the end. A new run that
+/// fails before its first checkpoint leaves nothing behind, so the same command can be run
+/// again; a later failure keeps it for resuming.
+pub fn train_new_run(
+    run: &Path,
+    spec: &RunSpec,
+    overwrite: bool,
+    device: &Device,
+    opts: &SessionOptions,
+    observer: &mut dyn TrainObserver,
+) -> Result<TrainOutcome> {
+    let replacing = overwrite && std::fs::read_dir(run).is_ok_and(|mut d| d.next().is_some());
+    if replacing {
+        let staged = StagedDir::create(run, true, &RUN)?;
+        create_run(staged.path(), spec, false)?;
+        let outcome =
+            train_run(staged.path(), device, opts, observer).map_err(|e| Error::Session {
+                message: format!(
+                    "the new run failed; the earlier run at {} is unchanged",
+                    run.display()
+                ),
+                source: Box::new(e),
+            })?;
+        staged.publish()?;
+        return Ok(outcome);
+    }
+    create_run(run, spec, overwrite)?;
+    match train_run(run, device, opts, observer) {
+        Err(e) if !run.join(CHECKPOINT_DIR).exists() => {
+            let _ = std::fs::remove_dir_all(run);
+            Err(Error::Session {
+                message: format!(
+                    "no epoch finished, so {} was not kept: fix the cause and run the same \
+                     command again",
+                    run.display()
+                ),
+                source: Box::new(e),
+            })
+        }
+        other => other,
+    }
+}
+
+/// Sets the number of epochs of the run at `run` (to extend a finished run before
+/// resuming it); the run file is rewritten only when it changes.
+pub fn set_run_epochs(run: &Path, epochs: usize) -> Result<()> {
+    let mut spec = RunSpec::load(run)?;
+    if spec.train.epochs != epochs {
+        spec.train.epochs = epochs;
+        write_file_atomic(&run.join(RUN_FILE), spec.to_toml()?.as_bytes())?;
+    }
     Ok(())
 }
 
@@ -567,7 +632,7 @@ pub fn train_run(
         .filter(|r| r.epoch <= state.epoch)
         .collect();
     let val_idx = validation_indices(val_set.len(), tc);
-    observer.started(&spec, &state, train_set.len(), val_idx.len());
+    observer.started(run, &spec, &state, train_set.len(), val_idx.len());
     let (t_in, t_out) = (spec.model.t_in, spec.model.t_out);
     let eval_device = device.clone().inner();
     let mut session_epochs = 0;
