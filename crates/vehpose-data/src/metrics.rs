@@ -13,6 +13,8 @@
 //! sample (never per batch, so a short last batch does not count more); "overall" is the
 //! mean over the horizon frames. Accumulators start at zero.
 
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 
 const J: usize = crate::skeleton::NUM_JOINTS;
@@ -45,6 +47,55 @@ pub struct MetricReport {
     pub horizons: Vec<HorizonMetrics>,
     /// Mean over the horizon frames.
     pub overall: OverallMetrics,
+    /// The metrics registered beside JPE/APE/FDE ([`MetricAccumulator::with_metric`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub extra: Vec<ExtraMetricReport>,
+}
+
+/// One registered metric's means, millimetres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExtraMetricReport {
+    /// [`PoseMetric::name`].
+    pub name: String,
+    /// One value per horizon frame, in the order of [`MetricReport::horizons`].
+    pub horizons: Vec<f64>,
+    /// Mean over the horizon frames.
+    pub overall: f64,
+}
+
+/// A forecast metric beyond JPE, APE and FDE: its error for one person's predicted pose
+/// against the true one at a horizon frame (metres). Registered with
+/// [`MetricAccumulator::with_metric`] (and `vehpose_model::experiments::EvalOptions::metrics`),
+/// it is averaged like the built-in ones (over persons, then samples with equal weight) and
+/// reported in millimetres beside them.
+pub trait PoseMetric: Send + Sync {
+    /// Short name, as reports and JSON show it (e.g. `head-error`).
+    fn name(&self) -> &str;
+    /// The error of one pose `[15][3]` (metres) against the truth `[15][3]`, in metres.
+    fn pose_error(&self, pred: &[f32], truth: &[f32]) -> f64;
+}
+
+/// A registered [`PoseMetric`], shared by the accumulators of an evaluation.
+#[derive(Clone)]
+pub struct RegisteredMetric(pub Arc<dyn PoseMetric>);
+
+impl RegisteredMetric {
+    /// Registers `metric`.
+    pub fn new(metric: impl PoseMetric + 'static) -> Self {
+        RegisteredMetric(Arc::new(metric))
+    }
+}
+
+impl std::fmt::Debug for RegisteredMetric {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "RegisteredMetric({})", self.0.name())
+    }
+}
+
+impl PartialEq for RegisteredMetric {
+    fn eq(&self, other: &Self) -> bool {
+        self.0.name() == other.0.name()
+    }
 }
 
 /// Sums of the metrics over samples, at the horizon frames of a protocol.
@@ -55,6 +106,8 @@ pub struct MetricAccumulator {
     t_out: usize,
     /// [horizon][jpe, ape, fde] sums in metres.
     sums: Vec<[f64; 3]>,
+    /// Registered metrics and their sums [metric][horizon] in metres.
+    extra: Vec<(RegisteredMetric, Vec<f64>)>,
     weight: f64,
     samples: usize,
 }
@@ -76,9 +129,23 @@ impl MetricAccumulator {
             fps,
             t_out,
             sums: vec![[0.0; 3]; horizons.len()],
+            extra: Vec::new(),
             weight: 0.0,
             samples: 0,
         })
+    }
+
+    /// The same accumulator scoring `metric` too (an error if one of that name is there).
+    pub fn with_metric(mut self, metric: RegisteredMetric) -> crate::Result<Self> {
+        if self.extra.iter().any(|(m, _)| *m == metric) {
+            return Err(crate::Error::Invalid(format!(
+                "the metric {} is registered twice",
+                metric.0.name()
+            )));
+        }
+        let n = self.horizons.len();
+        self.extra.push((metric, vec![0.0; n]));
+        Ok(self)
     }
 
     /// Adds one sample: `pred` and `truth` are `[P][t_out][15][3]` in metres.
@@ -99,7 +166,20 @@ impl MetricAccumulator {
                 i % n
             )));
         }
-        self.add_errors(&sample_errors(
+        for (metric, sums) in &mut self.extra {
+            for (sum, &h) in sums.iter_mut().zip(&self.horizons) {
+                let per_person: f64 = (0..persons)
+                    .map(|p| {
+                        let at = (p * self.t_out + h - 1) * POSE;
+                        metric
+                            .0
+                            .pose_error(&pred[at..at + POSE], &truth[at..at + POSE])
+                    })
+                    .sum();
+                *sum += per_person / persons as f64;
+            }
+        }
+        self.add_sums(&sample_errors(
             pred,
             truth,
             persons,
@@ -111,7 +191,16 @@ impl MetricAccumulator {
 
     /// Adds one sample given by its (JPE, APE, FDE) in metres at each horizon, as
     /// [`sample_errors`] computes them.
+    /// Registered metrics need the poses: an accumulator with any is fed with [`Self::add`].
     pub fn add_errors(&mut self, errors: &[[f64; 3]]) {
+        assert!(
+            self.extra.is_empty(),
+            "registered metrics need the poses: use add"
+        );
+        self.add_sums(errors);
+    }
+
+    fn add_sums(&mut self, errors: &[[f64; 3]]) {
         assert_eq!(errors.len(), self.horizons.len(), "one entry per horizon");
         for (sum, e) in self.sums.iter_mut().zip(errors) {
             for (a, b) in sum.iter_mut().zip(e) {
@@ -122,9 +211,16 @@ impl MetricAccumulator {
         self.samples += 1;
     }
 
-    /// Adds every sample of another accumulator of the same protocol.
+    /// Adds every sample of another accumulator of the same protocol and metrics.
     pub fn merge(&mut self, other: &Self) {
         assert_eq!(self.horizons, other.horizons, "same horizons");
+        assert_eq!(self.extra.len(), other.extra.len(), "same metrics");
+        for ((ma, a), (mb, b)) in self.extra.iter_mut().zip(&other.extra) {
+            assert!(ma == mb, "same metrics");
+            for (x, y) in a.iter_mut().zip(b) {
+                *x += y;
+            }
+        }
         for (a, b) in self.sums.iter_mut().zip(&other.sums) {
             for (x, y) in a.iter_mut().zip(b) {
                 *x += y;
@@ -160,10 +256,23 @@ impl MetricAccumulator {
             ape: horizons.iter().map(|h| h.ape).sum::<f64>() / m,
             fde: horizons.iter().map(|h| h.fde).sum::<f64>() / m,
         };
+        let extra = self
+            .extra
+            .iter()
+            .map(|(metric, sums)| {
+                let horizons: Vec<f64> = sums.iter().map(|s| 1000.0 * s / w).collect();
+                ExtraMetricReport {
+                    name: metric.0.name().to_string(),
+                    overall: horizons.iter().sum::<f64>() / m,
+                    horizons,
+                }
+            })
+            .collect();
         MetricReport {
             samples: self.samples,
             horizons,
             overall,
+            extra,
         }
     }
 }

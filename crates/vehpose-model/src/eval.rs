@@ -5,7 +5,9 @@
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use vehpose_data::metrics::{MetricAccumulator, MetricReport, constant_velocity, zero_velocity};
+use vehpose_data::metrics::{
+    MetricAccumulator, MetricReport, RegisteredMetric, constant_velocity, zero_velocity,
+};
 use vehpose_data::samples::SampleSet;
 use vehpose_data::skeleton::{NUM_JOINTS, POSE_VALUES, ROOT};
 
@@ -41,6 +43,20 @@ pub fn evaluate(
     batch_size: usize,
     device: &Device,
 ) -> Result<Evaluation> {
+    evaluate_with(model, set, indices, horizons, batch_size, &[], device)
+}
+
+/// [`evaluate`] scoring the registered `metrics` too, for the network and both baselines
+/// (their means land in each [`MetricReport`]'s `extra`).
+pub fn evaluate_with(
+    model: &VehPoseModel,
+    set: &SampleSet,
+    indices: &[usize],
+    horizons: &[usize],
+    batch_size: usize,
+    metrics: &[RegisteredMetric],
+    device: &Device,
+) -> Result<Evaluation> {
     let cfg = model.config();
     let protocol = &set.index().protocol;
     let (t_in, t_out) = (cfg.t_in, cfg.t_out);
@@ -53,7 +69,12 @@ pub fn evaluate(
             ),
         ));
     }
-    let new_acc = || MetricAccumulator::new(horizons, t_out, protocol.fps);
+    let new_acc = || {
+        metrics.iter().try_fold(
+            MetricAccumulator::new(horizons, t_out, protocol.fps)?,
+            |acc, m| acc.with_metric(m.clone()),
+        )
+    };
     let (mut acc, mut zero, mut cv) = (new_acc()?, new_acc()?, new_acc()?);
     let mut loss_sum = 0.0;
     let per_track = t_out * NUM_JOINTS * 3;
@@ -185,6 +206,25 @@ pub fn evaluation_markdown(title: &str, rows: &[(&str, &MetricReport)]) -> Strin
                 .map(|(_, r)| [r.overall.jpe, r.overall.ape, r.overall.fde][m])
                 .collect(),
         );
+    }
+    for e in &first.extra {
+        let value =
+            |r: &MetricReport, at: &dyn Fn(&vehpose_data::metrics::ExtraMetricReport) -> f64| {
+                r.extra
+                    .iter()
+                    .find(|x| x.name == e.name)
+                    .map_or(f64::NAN, at)
+            };
+        for (i, h) in first.horizons.iter().enumerate() {
+            head.push(format!("{} {:.1}s", e.name, h.seconds));
+            cols.push(
+                rows.iter()
+                    .map(|(_, r)| value(r, &|x| x.horizons[i]))
+                    .collect(),
+            );
+        }
+        head.push(format!("{} overall", e.name));
+        cols.push(rows.iter().map(|(_, r)| value(r, &|x| x.overall)).collect());
     }
     let mut out = format!(
         "### {title}\n\n| {} |\n|{}\n",

@@ -10,13 +10,13 @@ use std::path::{Path, PathBuf};
 use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 use vehpose_data::CornerGrouping;
-use vehpose_data::metrics::MetricReport;
+use vehpose_data::metrics::{MetricReport, RegisteredMetric};
 use vehpose_data::samples::{Condition, SampleSet};
 use vehpose_data::scene::Split;
 use vehpose_data::staging::write_file_atomic;
 
 use crate::error::{Error, Result};
-use crate::eval::{Evaluation, evaluate, evaluation_markdown, every_fifth_of_a_second};
+use crate::eval::{Evaluation, evaluate_with, evaluation_markdown, every_fifth_of_a_second};
 use crate::reliance::{RelianceReport, evaluate_reliance};
 use crate::run::{
     RUN_FILE, RunSpec, SessionOptions, SpecOverrides, TrainObserver, create_run, load_run_model,
@@ -99,6 +99,8 @@ pub struct EvalOptions {
     pub reliance: bool,
     /// Appended to the report's file name: `eval-{split}{tag}.json`.
     pub tag: String,
+    /// Metrics scored beside JPE/APE/FDE ([`vehpose_data::metrics::PoseMetric`]).
+    pub metrics: Vec<RegisteredMetric>,
 }
 
 impl Default for EvalOptions {
@@ -110,6 +112,7 @@ impl Default for EvalOptions {
             batch_size: 64,
             reliance: true,
             tag: String::new(),
+            metrics: Vec::new(),
         }
     }
 }
@@ -137,7 +140,15 @@ pub fn eval_run(run: &Path, opts: &EvalOptions) -> Result<EvalFile> {
     }
     let idx: Vec<usize> = (0..set.len()).collect();
     let horizons = opts.horizons.as_deref().unwrap_or(&spec.protocol.horizons);
-    let evaluation = evaluate(&model, &set, &idx, horizons, opts.batch_size, &device)?;
+    let evaluation = evaluate_with(
+        &model,
+        &set,
+        &idx,
+        horizons,
+        opts.batch_size,
+        &opts.metrics,
+        &device,
+    )?;
     let reliance = if opts.reliance {
         let r = evaluate_reliance(&model, &set, &idx, horizons, opts.batch_size, &device)?;
         Some(r.report())

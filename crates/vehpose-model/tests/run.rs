@@ -289,6 +289,60 @@ fn evaluation_reports_model_and_baselines_on_the_same_samples() {
     assert!(z[0].jpe < z[1].jpe && z[1].jpe < z[2].jpe);
 }
 
+/// JPE written as a user's own metric: the mean joint distance of one pose.
+struct MyJpe;
+impl vehpose_data::metrics::PoseMetric for MyJpe {
+    fn name(&self) -> &str {
+        "my-jpe"
+    }
+    fn pose_error(&self, pred: &[f32], truth: &[f32]) -> f64 {
+        let d = |j: usize| {
+            (0..3)
+                .map(|a| (pred[j * 3 + a] as f64 - truth[j * 3 + a] as f64).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
+        (0..15).map(d).sum::<f64>() / 15.0
+    }
+}
+
+/// A new metric is a `PoseMetric` registered for an evaluation: it is scored for the network
+/// and both baselines, and (written as JPE) gives the built-in JPE.
+#[test]
+fn a_metric_registered_through_the_public_api_is_scored_beside_the_built_in_ones() {
+    use vehpose_data::metrics::RegisteredMetric;
+    let _turn = backend_lock();
+    let set = SampleSet::open(samples(), COND, Split::Test).unwrap();
+    let model = spec(Variant::Full, 1, 0).model.init(&inference_device());
+    let idx: Vec<usize> = (0..set.len()).collect();
+    let metrics = [RegisteredMetric::new(MyJpe)];
+    let ev = vehpose_model::eval::evaluate_with(
+        &model,
+        &set,
+        &idx,
+        &[2, 6, 10],
+        16,
+        &metrics,
+        &inference_device(),
+    )
+    .unwrap();
+    for r in [&ev.model, &ev.zero_velocity, &ev.constant_velocity] {
+        let [mine] = &r.extra[..] else {
+            panic!("one extra metric: {:?}", r.extra)
+        };
+        assert_eq!(mine.name, "my-jpe");
+        for (h, v) in r.horizons.iter().zip(&mine.horizons) {
+            assert!((h.jpe - v).abs() < 1e-6, "{} vs {v}", h.jpe);
+        }
+        assert!((r.overall.jpe - mine.overall).abs() < 1e-6);
+    }
+    let md = vehpose_model::eval::evaluation_markdown("t", &[("full", &ev.model)]);
+    assert!(
+        md.contains("my-jpe 1.0s") && md.contains("my-jpe overall"),
+        "{md}"
+    );
+}
+
 #[test]
 fn a_config_file_sets_model_and_training_fields_and_bad_ones_are_named() {
     let _turn = backend_lock();
