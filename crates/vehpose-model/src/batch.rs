@@ -375,8 +375,383 @@ pub fn accumulate_scale(cfg: &ModelConfig, raw: &RawBatch<'_>, fit: &mut InputSc
     }
 }
 
+/// The sizes and constants of one batch's preparation, derived once from the configuration
+/// and the raw batch's shape.
+struct Layout<'c> {
+    cfg: &'c ModelConfig,
+    b_n: usize,
+    p_n: usize,
+    k_n: usize,
+    /// The vehicle branch and the vehicle-center tokens are in use (see [`vehicle_use`]).
+    branch: bool,
+    centers: bool,
+    with_context: bool,
+    l_n: usize,
+    d: usize,
+    h: usize,
+    g_n: usize,
+    /// Pedestrian tokens per sample: `P · 5 · L`.
+    n_tok: usize,
+    /// Vehicle features per token.
+    vf: usize,
+    scale: Option<&'c crate::inputs::InputScale>,
+    /// TRPE window starts (frames).
+    starts: Vec<usize>,
+    /// Vehicle feature windows: `kernel` coefficients from coefficient `l` (paper), or the
+    /// `kernel + 1` frames of TRPE window `l` (relative).
+    veh_starts: Vec<usize>,
+    veh_width: usize,
+    veh_ch: usize,
+    coef_starts: Vec<usize>,
+    /// Temporal position encodings, one per sub-sequence.
+    tpe: Vec<Vec<f32>>,
+}
+
+impl<'c> Layout<'c> {
+    fn new(cfg: &'c ModelConfig, raw: &RawBatch<'_>) -> Self {
+        let (k_n, branch, centers) = vehicle_use(cfg, raw.vehicles);
+        let (kernel, l_n, d) = (cfg.kernel, cfg.tokens_per_part(), cfg.d_model);
+        let starts = window_starts(cfg.t_in, kernel, l_n);
+        let veh_starts: Vec<usize> = match cfg.vehicle_input {
+            VehicleInput::Paper => (0..l_n).collect(),
+            VehicleInput::Relative | VehicleInput::Approach => starts.clone(),
+        };
+        Layout {
+            cfg,
+            b_n: raw.batch,
+            p_n: raw.persons,
+            k_n,
+            branch,
+            centers,
+            with_context: cfg.vehicle_context && k_n > 0,
+            l_n,
+            d,
+            h: cfg.heads,
+            g_n: cfg.grouping.groups().len(),
+            n_tok: raw.persons * 5 * l_n,
+            vf: cfg.vehicle_input.features(kernel),
+            scale: cfg.input_scale.as_ref().filter(|_| cfg.standardize),
+            starts,
+            veh_starts,
+            veh_width: cfg.vehicle_input.window_rows(kernel),
+            veh_ch: cfg.vehicle_input.channels(),
+            coef_starts: (0..l_n).collect(),
+            tpe: (0..l_n).map(|l| temporal(l, d)).collect(),
+        }
+    }
+
+    /// The identity code of agent `id` (zeros without identity encoding).
+    fn identity_code(&self, id: usize) -> Vec<f32> {
+        if self.cfg.identity_encoding {
+            identity(id, self.d)
+        } else {
+            vec![0.0f32; self.d]
+        }
+    }
+
+    /// Vehicle feature rows, scaled in place by their channels' scales.
+    fn scale_vehicle_rows(&self, rows: &mut [f64]) {
+        if let Some(sc) = self.scale {
+            for (r, row) in rows.chunks_exact_mut(self.veh_ch).enumerate() {
+                for (c, v) in row.iter_mut().enumerate() {
+                    let (k, a) = self.cfg.vehicle_input.scale_slot(r, c);
+                    *v *= sc.vehicle_factor(k, a);
+                }
+            }
+        }
+    }
+
+    /// Self-attention queries per sample: pedestrian tokens (+ `K · L` center tokens).
+    fn self_queries(&self) -> usize {
+        self.n_tok + if self.centers { self.k_n * self.l_n } else { 0 }
+    }
+
+    /// Agents of the self-attention's TRPE: pedestrians (+ vehicle centers).
+    fn self_agents(&self) -> usize {
+        self.p_n + if self.centers { self.k_n } else { 0 }
+    }
+}
+
+/// The flat buffers a batch is built from, filled sample by sample.
+struct BatchBuffers {
+    part_windows: Vec<f32>,
+    ped_enc: Vec<f32>,
+    query_input: Vec<f32>,
+    query_enc: Vec<f32>,
+    last_pose: Vec<f32>,
+    center_windows: Vec<f32>,
+    center_enc: Vec<f32>,
+    veh_windows: Vec<f32>,
+    veh_enc: Vec<f32>,
+    self_idx: Vec<i64>,
+    cross_idx: Vec<i64>,
+    context: Vec<f32>,
+    tgt_disp: Vec<f32>,
+    tgt_pos: Vec<f32>,
+    rotation: Vec<f32>,
+}
+
+impl BatchBuffers {
+    fn new(lay: &Layout) -> Self {
+        let (b_n, p_n, k_n, d) = (lay.b_n, lay.p_n, lay.k_n, lay.d);
+        let kernel = lay.cfg.kernel;
+        let veh_tokens = b_n * k_n * lay.g_n * lay.l_n;
+        BatchBuffers {
+            part_windows: Vec::with_capacity(b_n * lay.n_tok * 9 * kernel),
+            ped_enc: vec![0f32; b_n * lay.n_tok * d],
+            query_input: Vec::with_capacity(b_n * p_n * J3 * kernel),
+            query_enc: vec![0f32; b_n * p_n * d],
+            last_pose: Vec::with_capacity(b_n * p_n * J3),
+            center_windows: Vec::new(),
+            center_enc: vec![
+                0f32;
+                if lay.centers {
+                    b_n * k_n * lay.l_n * d
+                } else {
+                    0
+                }
+            ],
+            veh_windows: Vec::with_capacity(if lay.branch { veh_tokens * lay.vf } else { 0 }),
+            veh_enc: vec![0f32; if lay.branch { veh_tokens * d } else { 0 }],
+            self_idx: Vec::with_capacity(b_n * lay.h * lay.self_queries() * lay.self_agents()),
+            cross_idx: Vec::new(),
+            context: Vec::with_capacity(if lay.with_context {
+                b_n * p_n * k_n * VEHICLE_CONTEXT_FEATURES
+            } else {
+                0
+            }),
+            tgt_disp: Vec::new(),
+            tgt_pos: Vec::new(),
+            rotation: Vec::with_capacity(if lay.cfg.frame == InputFrame::Facing {
+                b_n * 9
+            } else {
+                0
+            }),
+        }
+    }
+
+    /// Sample `s`'s pedestrians: their body-part windows of DCT coefficients (TBPM), token
+    /// encodings, decoder queries, last poses and (with a future) targets.
+    fn push_pedestrians(
+        &mut self,
+        lay: &Layout,
+        raw: &RawBatch<'_>,
+        s: usize,
+        inputs: &mut SampleInputs,
+        ped_ids: &[usize],
+    ) {
+        let cfg = lay.cfg;
+        let (p_n, l_n, d, kernel) = (lay.p_n, lay.l_n, lay.d, cfg.kernel);
+        let (t_in, t_out) = (cfg.t_in, cfg.t_out);
+        for (p, &ped_id) in ped_ids.iter().enumerate().take(p_n) {
+            let coef = &mut inputs.coef[p]; // [n_in, 45]
+            let query = &mut inputs.query[p]; // [kernel, 45]
+            if let Some(sc) = lay.scale {
+                for (i, v) in coef.iter_mut().enumerate() {
+                    *v *= sc.pedestrian_factor(i / J3, i % 3);
+                }
+                for (i, v) in query.iter_mut().enumerate() {
+                    *v *= sc.query_factor(i % 3);
+                }
+            }
+            for part in BodyPart::ALL {
+                let js = part.joints();
+                let seq: Vec<f64> = (0..cfg.n_in())
+                    .flat_map(|k| js.iter().flat_map(move |&j| (0..3).map(move |c| (k, j, c))))
+                    .map(|(k, j, c)| coef[k * J3 + j * 3 + c])
+                    .collect();
+                push_windows(&seq, 9, kernel, &lay.coef_starts, &mut self.part_windows);
+            }
+            let code = lay.identity_code(ped_id);
+            for part in 0..5 {
+                for (l, tp) in lay.tpe.iter().enumerate() {
+                    let tok = (s * p_n + p) * 5 * l_n + part * l_n + l;
+                    add_code(&mut self.ped_enc[tok * d..(tok + 1) * d], tp, Some(&code));
+                }
+            }
+            self.query_enc[(s * p_n + p) * d..(s * p_n + p + 1) * d].copy_from_slice(&code);
+            self.query_input.extend(query.iter().map(|&v| v as f32));
+            // The last pose and the targets stay in the sample frame.
+            let base = (s * p_n + p) * t_in * J3;
+            let last = &raw.pedestrians[base + (t_in - 1) * J3..base + t_in * J3];
+            self.last_pose.extend_from_slice(last);
+            if let Some(f) = raw.future {
+                let fb = (s * p_n + p) * t_out * J3;
+                let fut = &f[fb..fb + t_out * J3];
+                for tt in 0..t_out {
+                    for c in 0..J3 {
+                        let prev = if tt == 0 {
+                            last[c] as f64
+                        } else {
+                            fut[(tt - 1) * J3 + c] as f64
+                        };
+                        self.tgt_disp.push((fut[tt * J3 + c] as f64 - prev) as f32);
+                        self.tgt_pos.push(fut[tt * J3 + c]);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Sample `s`'s vehicles: the vehicle encoder's group windows and token encodings, the
+    /// vehicle-center tokens, and the vehicle context of each decoder query.
+    fn push_vehicles(
+        &mut self,
+        lay: &Layout,
+        s: usize,
+        inputs: &mut SampleInputs,
+        veh_ids: &[usize],
+    ) {
+        let (k_n, g_n, l_n, d) = (lay.k_n, lay.g_n, lay.l_n, lay.d);
+        for (k, &veh_id) in veh_ids.iter().enumerate().take(k_n) {
+            if lay.branch {
+                for rows in inputs.groups[k].iter_mut() {
+                    lay.scale_vehicle_rows(rows);
+                    push_windows(
+                        rows,
+                        lay.veh_ch,
+                        lay.veh_width,
+                        &lay.veh_starts,
+                        &mut self.veh_windows,
+                    );
+                }
+                let code = lay.identity_code(veh_id);
+                for g in 0..g_n {
+                    for (l, tp) in lay.tpe.iter().enumerate() {
+                        let tok = ((s * k_n + k) * g_n + g) * l_n + l;
+                        add_code(&mut self.veh_enc[tok * d..(tok + 1) * d], tp, Some(&code));
+                    }
+                }
+            }
+            if lay.centers {
+                let rows = &mut inputs.center_rows[k];
+                lay.scale_vehicle_rows(rows);
+                push_windows(
+                    rows,
+                    lay.veh_ch,
+                    lay.veh_width,
+                    &lay.veh_starts,
+                    &mut self.center_windows,
+                );
+                let code = lay.identity_code(veh_id);
+                for (l, tp) in lay.tpe.iter().enumerate() {
+                    let tok = (s * k_n + k) * l_n + l;
+                    add_code(
+                        &mut self.center_enc[tok * d..(tok + 1) * d],
+                        tp,
+                        Some(&code),
+                    );
+                }
+            }
+        }
+        if lay.with_context {
+            for ctx in &inputs.context {
+                self.context.extend(ctx.iter().flatten().map(|&v| v as f32));
+            }
+        }
+    }
+
+    /// Sample `s`'s TRPE bucket indices (paper Eq. 3–5, 7): the self-attention's between
+    /// pedestrians (+ vehicle centers), and PVI-CA's between pedestrians and vehicles.
+    fn push_trpe(&mut self, lay: &Layout, inputs: &SampleInputs) {
+        let cfg = lay.cfg;
+        let (p_n, k_n, l_n) = (lay.p_n, lay.k_n, lay.l_n);
+        let mut agents = inputs.roots.clone();
+        let mut qparts = vec![5usize; p_n];
+        if lay.centers {
+            agents.extend(inputs.centers.iter().cloned());
+            qparts.extend(std::iter::repeat_n(1, k_n));
+        }
+        let pb = pair_buckets(&agents, &lay.starts, cfg.kernel, &cfg.trpe);
+        let rows = query_agent_buckets(&pb, &qparts, agents.len(), l_n);
+        for _ in 0..lay.h {
+            self.self_idx.extend(rows.iter().map(|&v| v as i64));
+        }
+        if cfg.variant.capabilities().pvi_ca_trpe && k_n > 0 {
+            let cb = cross_buckets(
+                &inputs.roots,
+                &inputs.centers,
+                &lay.starts,
+                cfg.kernel,
+                &cfg.trpe,
+            );
+            let rows = query_agent_buckets(&cb, &vec![5; p_n], k_n, l_n);
+            for _ in 0..lay.h {
+                self.cross_idx.extend(rows.iter().map(|&v| v as i64));
+            }
+        }
+    }
+
+    /// The filled buffers as the batch's tensors on `device`.
+    fn into_batch(self, lay: &Layout, with_future: bool, device: &Device) -> Batch {
+        let cfg = lay.cfg;
+        let (b_n, p_n, k_n, g_n, l_n, d) = (lay.b_n, lay.p_n, lay.k_n, lay.g_n, lay.l_n, lay.d);
+        let (h, n_tok, vf, kernel, t_out) = (lay.h, lay.n_tok, lay.vf, cfg.kernel, cfg.t_out);
+        let f = |v: Vec<f32>, shape: Vec<usize>| {
+            Tensor::<3>::from_data(TensorData::new(v, shape), device)
+        };
+        let mut segments = vec![(p_n, 5 * l_n)];
+        if lay.centers {
+            segments.push((k_n, l_n));
+        }
+        let self_rel = RelIndex {
+            index: Tensor::<4, Int>::from_data(
+                TensorData::new(
+                    self.self_idx,
+                    [b_n, h, lay.self_queries(), lay.self_agents()],
+                ),
+                device,
+            ),
+            segments,
+        };
+        let cross_rel = (!self.cross_idx.is_empty()).then(|| RelIndex {
+            index: Tensor::<4, Int>::from_data(
+                TensorData::new(self.cross_idx, [b_n, h, n_tok, k_n]),
+                device,
+            ),
+            segments: vec![(k_n, g_n * l_n)],
+        });
+        let t4 =
+            |v: Vec<f32>| Tensor::<4>::from_data(TensorData::new(v, [b_n, p_n, t_out, J3]), device);
+        let (centers, branch) = (lay.centers, lay.branch);
+        let (center_windows, center_enc) = (self.center_windows, self.center_enc);
+        let (veh_windows, veh_enc, context) = (self.veh_windows, self.veh_enc, self.context);
+        let (tgt_disp, tgt_pos) = (self.tgt_disp, self.tgt_pos);
+        Batch {
+            batch: b_n,
+            persons: p_n,
+            vehicles: k_n,
+            part_windows: Tensor::<4>::from_data(
+                TensorData::new(self.part_windows, [b_n * p_n, 5, l_n, 9 * kernel]),
+                device,
+            ),
+            ped_encoding: f(self.ped_enc, vec![b_n, n_tok, d]),
+            center_windows: centers.then(|| f(center_windows, vec![b_n, k_n * l_n, vf])),
+            center_encoding: centers.then(|| f(center_enc, vec![b_n, k_n * l_n, d])),
+            vehicle_windows: branch.then(|| f(veh_windows, vec![b_n, k_n * g_n * l_n, vf])),
+            vehicle_encoding: branch.then(|| f(veh_enc, vec![b_n, k_n * g_n * l_n, d])),
+            vehicle_context: lay.with_context.then(|| {
+                Tensor::<4>::from_data(
+                    TensorData::new(context, [b_n, p_n, k_n, VEHICLE_CONTEXT_FEATURES]),
+                    device,
+                )
+            }),
+            self_rel,
+            cross_rel,
+            query_input: f(self.query_input, vec![b_n, p_n, J3 * kernel]),
+            query_encoding: f(self.query_enc, vec![b_n, p_n, d]),
+            last_pose: f(self.last_pose, vec![b_n, p_n, J3]),
+            frame_rotation: (cfg.frame == InputFrame::Facing)
+                .then(|| f(self.rotation, vec![b_n, 3, 3])),
+            target_displacements: with_future.then(|| t4(tgt_disp)),
+            target_positions: with_future.then(|| t4(tgt_pos)),
+        }
+    }
+}
+
 impl Batch {
-    /// Prepares a raw batch for `cfg`'s network on `device`.
+    /// Prepares a raw batch for `cfg`'s network on `device`: per sample, the identities
+    /// (`rule`), the input frame, the pedestrians' and vehicles' inputs and the TRPE buckets.
     pub fn prepare<R: Rng>(
         cfg: &ModelConfig,
         raw: &RawBatch<'_>,
@@ -384,256 +759,24 @@ impl Batch {
         device: &Device,
     ) -> Batch {
         check_shapes(cfg, raw);
-        let (b_n, p_n) = (raw.batch, raw.persons);
-        let (k_n, branch, centers) = vehicle_use(cfg, raw.vehicles);
-        let (t_in, t_out, kernel) = (cfg.t_in, cfg.t_out, cfg.kernel);
-        let (l_n, d, h) = (cfg.tokens_per_part(), cfg.d_model, cfg.heads);
-        let scale = cfg.input_scale.as_ref().filter(|_| cfg.standardize);
-        let groups = cfg.grouping.groups();
-        let g_n = groups.len();
-        let starts = window_starts(t_in, kernel, l_n);
-        // Vehicle feature windows: `kernel` coefficients from coefficient `l` (paper), or
-        // the `kernel + 1` frames of TRPE window `l` (relative).
-        let veh_starts: Vec<usize> = match cfg.vehicle_input {
-            VehicleInput::Paper => (0..l_n).collect(),
-            VehicleInput::Relative | VehicleInput::Approach => starts.clone(),
-        };
-        let (veh_width, veh_ch) = (
-            cfg.vehicle_input.window_rows(kernel),
-            cfg.vehicle_input.channels(),
-        );
-        let coef_starts: Vec<usize> = (0..l_n).collect();
-        let tpe: Vec<Vec<f32>> = (0..l_n).map(|l| temporal(l, d)).collect();
-        let zero = vec![0.0f32; d];
-        let ie = |id: usize| {
-            if cfg.identity_encoding {
-                identity(id, d)
-            } else {
-                zero.clone()
-            }
-        };
-        let n_tok = p_n * 5 * l_n;
-        let vf = cfg.vehicle_input.features(kernel);
-
-        let mut part_windows = Vec::with_capacity(b_n * n_tok * 9 * kernel);
-        let mut ped_enc = vec![0f32; b_n * n_tok * d];
-        let mut query_input = Vec::with_capacity(b_n * p_n * J3 * kernel);
-        let mut query_enc = vec![0f32; b_n * p_n * d];
-        let mut last_pose = Vec::with_capacity(b_n * p_n * J3);
-        let mut center_windows = Vec::new();
-        let mut center_enc = vec![0f32; if centers { b_n * k_n * l_n * d } else { 0 }];
-        let mut veh_windows = Vec::with_capacity(if branch {
-            b_n * k_n * g_n * l_n * vf
-        } else {
-            0
-        });
-        let mut veh_enc = vec![0f32; if branch { b_n * k_n * g_n * l_n * d } else { 0 }];
-        let self_agents = p_n + if centers { k_n } else { 0 };
-        let mut self_idx: Vec<i64> = Vec::with_capacity(
-            b_n * h * (n_tok + if centers { k_n * l_n } else { 0 }) * self_agents,
-        );
-        let mut cross_idx: Vec<i64> = Vec::new();
-        let with_context = cfg.vehicle_context && k_n > 0;
-        let mut context = Vec::with_capacity(if with_context {
-            b_n * p_n * k_n * VEHICLE_CONTEXT_FEATURES
-        } else {
-            0
-        });
-        let mut tgt_disp = Vec::new();
-        let mut tgt_pos = Vec::new();
-        let mut rotation = Vec::with_capacity(if cfg.frame == InputFrame::Facing {
-            b_n * 9
-        } else {
-            0
-        });
-        // Vehicle feature rows, scaled in place by their channels' scales.
-        let scale_vehicle_rows = |rows: &mut [f64]| {
-            if let Some(sc) = scale {
-                for (r, row) in rows.chunks_exact_mut(veh_ch).enumerate() {
-                    for (c, v) in row.iter_mut().enumerate() {
-                        let (k, a) = cfg.vehicle_input.scale_slot(r, c);
-                        *v *= sc.vehicle_factor(k, a);
-                    }
-                }
-            }
-        };
-
-        for s in 0..b_n {
-            let (ped_ids, veh_ids) = assign(rule, p_n, k_n);
+        let lay = Layout::new(cfg, raw);
+        let mut buf = BatchBuffers::new(&lay);
+        for s in 0..lay.b_n {
+            let (ped_ids, veh_ids) = assign(rule, lay.p_n, lay.k_n);
             let yaw = sample_yaw(cfg, raw, s);
             if cfg.frame == InputFrame::Facing {
                 // Row vectors of the facing frame back to the sample frame: x · R(yaw)ᵀ.
                 let (sn, cs) = yaw.sin_cos();
-                rotation.extend([cs, sn, 0.0, -sn, cs, 0.0, 0.0, 0.0, 1.0].map(|v| v as f32));
+                buf.rotation
+                    .extend([cs, sn, 0.0, -sn, cs, 0.0, 0.0, 0.0, 1.0].map(|v| v as f32));
             }
-            let mut inputs = SampleInputs::compute(cfg, raw, s, yaw, k_n, branch, centers);
-            for p in 0..p_n {
-                let coef = &mut inputs.coef[p]; // [n_in, 45]
-                let query = &mut inputs.query[p]; // [kernel, 45]
-                if let Some(sc) = scale {
-                    for (i, v) in coef.iter_mut().enumerate() {
-                        *v *= sc.pedestrian_factor(i / J3, i % 3);
-                    }
-                    for (i, v) in query.iter_mut().enumerate() {
-                        *v *= sc.query_factor(i % 3);
-                    }
-                }
-                for part in BodyPart::ALL {
-                    let js = part.joints();
-                    let seq: Vec<f64> = (0..cfg.n_in())
-                        .flat_map(|k| js.iter().flat_map(move |&j| (0..3).map(move |c| (k, j, c))))
-                        .map(|(k, j, c)| coef[k * J3 + j * 3 + c])
-                        .collect();
-                    push_windows(&seq, 9, kernel, &coef_starts, &mut part_windows);
-                }
-                let code = ie(ped_ids[p]);
-                for part in 0..5 {
-                    for (l, tp) in tpe.iter().enumerate() {
-                        let tok = (s * p_n + p) * 5 * l_n + part * l_n + l;
-                        add_code(&mut ped_enc[tok * d..(tok + 1) * d], tp, Some(&code));
-                    }
-                }
-                query_enc[(s * p_n + p) * d..(s * p_n + p + 1) * d].copy_from_slice(&code);
-                query_input.extend(query.iter().map(|&v| v as f32));
-                // The last pose and the targets stay in the sample frame.
-                let base = (s * p_n + p) * t_in * J3;
-                let last = &raw.pedestrians[base + (t_in - 1) * J3..base + t_in * J3];
-                last_pose.extend_from_slice(last);
-                if let Some(f) = raw.future {
-                    let fb = (s * p_n + p) * t_out * J3;
-                    let fut = &f[fb..fb + t_out * J3];
-                    for tt in 0..t_out {
-                        for c in 0..J3 {
-                            let prev = if tt == 0 {
-                                last[c] as f64
-                            } else {
-                                fut[(tt - 1) * J3 + c] as f64
-                            };
-                            tgt_disp.push((fut[tt * J3 + c] as f64 - prev) as f32);
-                            tgt_pos.push(fut[tt * J3 + c]);
-                        }
-                    }
-                }
-            }
-            // Vehicles.
-            for (k, &veh_id) in veh_ids.iter().enumerate().take(k_n) {
-                if branch {
-                    for rows in inputs.groups[k].iter_mut() {
-                        scale_vehicle_rows(rows);
-                        push_windows(rows, veh_ch, veh_width, &veh_starts, &mut veh_windows);
-                    }
-                    let code = ie(veh_id);
-                    for g in 0..g_n {
-                        for (l, tp) in tpe.iter().enumerate() {
-                            let tok = ((s * k_n + k) * g_n + g) * l_n + l;
-                            add_code(&mut veh_enc[tok * d..(tok + 1) * d], tp, Some(&code));
-                        }
-                    }
-                }
-                if centers {
-                    let rows = &mut inputs.center_rows[k];
-                    scale_vehicle_rows(rows);
-                    push_windows(rows, veh_ch, veh_width, &veh_starts, &mut center_windows);
-                    let code = ie(veh_id);
-                    for (l, tp) in tpe.iter().enumerate() {
-                        let tok = (s * k_n + k) * l_n + l;
-                        add_code(&mut center_enc[tok * d..(tok + 1) * d], tp, Some(&code));
-                    }
-                }
-            }
-            if with_context {
-                for ctx in &inputs.context {
-                    context.extend(ctx.iter().flatten().map(|&v| v as f32));
-                }
-            }
-            // TRPE, self-attention: agents = pedestrians (+ vehicle centers).
-            let mut agents = inputs.roots.clone();
-            let mut qparts = vec![5usize; p_n];
-            if centers {
-                agents.extend(inputs.centers.iter().cloned());
-                qparts.extend(std::iter::repeat_n(1, k_n));
-            }
-            let pb = pair_buckets(&agents, &starts, kernel, &cfg.trpe);
-            let rows = query_agent_buckets(&pb, &qparts, agents.len(), l_n);
-            for _ in 0..h {
-                self_idx.extend(rows.iter().map(|&v| v as i64));
-            }
-            if cfg.variant.capabilities().pvi_ca_trpe && k_n > 0 {
-                let cb = cross_buckets(&inputs.roots, &inputs.centers, &starts, kernel, &cfg.trpe);
-                let rows = query_agent_buckets(&cb, &vec![5; p_n], k_n, l_n);
-                for _ in 0..h {
-                    cross_idx.extend(rows.iter().map(|&v| v as i64));
-                }
-            }
+            let mut inputs =
+                SampleInputs::compute(cfg, raw, s, yaw, lay.k_n, lay.branch, lay.centers);
+            buf.push_pedestrians(&lay, raw, s, &mut inputs, &ped_ids);
+            buf.push_vehicles(&lay, s, &mut inputs, &veh_ids);
+            buf.push_trpe(&lay, &inputs);
         }
-
-        let f = |v: Vec<f32>, shape: Vec<usize>| {
-            Tensor::<3>::from_data(TensorData::new(v, shape), device)
-        };
-        let nq_self = n_tok + if centers { k_n * l_n } else { 0 };
-        let mut segments = vec![(p_n, 5 * l_n)];
-        if centers {
-            segments.push((k_n, l_n));
-        }
-        let self_rel = RelIndex {
-            index: Tensor::<4, Int>::from_data(
-                TensorData::new(self_idx, [b_n, h, nq_self, self_agents]),
-                device,
-            ),
-            segments,
-        };
-        let cross_rel = (!cross_idx.is_empty()).then(|| RelIndex {
-            index: Tensor::<4, Int>::from_data(
-                TensorData::new(cross_idx, [b_n, h, n_tok, k_n]),
-                device,
-            ),
-            segments: vec![(k_n, g_n * l_n)],
-        });
-        let t4 =
-            |v: Vec<f32>| Tensor::<4>::from_data(TensorData::new(v, [b_n, p_n, t_out, J3]), device);
-        Batch {
-            batch: b_n,
-            persons: p_n,
-            vehicles: k_n,
-            part_windows: Tensor::<4>::from_data(
-                TensorData::new(part_windows, [b_n * p_n, 5, l_n, 9 * kernel]),
-                device,
-            ),
-            ped_encoding: f(ped_enc, vec![b_n, n_tok, d]),
-            center_windows: centers.then(|| {
-                f(
-                    std::mem::take(&mut center_windows),
-                    vec![b_n, k_n * l_n, vf],
-                )
-            }),
-            center_encoding: centers
-                .then(|| f(std::mem::take(&mut center_enc), vec![b_n, k_n * l_n, d])),
-            vehicle_windows: branch.then(|| {
-                f(
-                    std::mem::take(&mut veh_windows),
-                    vec![b_n, k_n * g_n * l_n, vf],
-                )
-            }),
-            vehicle_encoding: branch
-                .then(|| f(std::mem::take(&mut veh_enc), vec![b_n, k_n * g_n * l_n, d])),
-            vehicle_context: with_context.then(|| {
-                Tensor::<4>::from_data(
-                    TensorData::new(
-                        std::mem::take(&mut context),
-                        [b_n, p_n, k_n, VEHICLE_CONTEXT_FEATURES],
-                    ),
-                    device,
-                )
-            }),
-            self_rel,
-            cross_rel,
-            query_input: f(query_input, vec![b_n, p_n, J3 * kernel]),
-            query_encoding: f(query_enc, vec![b_n, p_n, d]),
-            last_pose: f(last_pose, vec![b_n, p_n, J3]),
-            frame_rotation: (cfg.frame == InputFrame::Facing).then(|| f(rotation, vec![b_n, 3, 3])),
-            target_displacements: raw.future.map(|_| t4(std::mem::take(&mut tgt_disp))),
-            target_positions: raw.future.map(|_| t4(std::mem::take(&mut tgt_pos))),
-        }
+        buf.into_batch(&lay, raw.future.is_some(), device)
     }
 }
 
