@@ -586,16 +586,9 @@ fn validation_indices(n: usize, train: &TrainConfig) -> Vec<usize> {
     idx
 }
 
-/// Trains (or resumes) the run in `run` on `device` (an autodiff device) until its last
-/// epoch, early stopping, or `options.stop_after` epochs of this session.
-pub fn train_run(
-    run: &Path,
-    device: &Device,
-    options: &SessionOptions,
-    observer: &mut dyn TrainObserver,
-) -> Result<TrainOutcome> {
-    let spec = RunSpec::load(run)?;
-    let tc = &spec.train;
+/// The training and validation splits of a run's condition; an error naming the folder
+/// when either is empty (model selection needs validation samples).
+fn open_training_sets(spec: &RunSpec) -> Result<(SampleSet, SampleSet)> {
     let cond = spec.condition;
     let train_set = SampleSet::open(&spec.samples, cond, Split::Train)?;
     let val_set = SampleSet::open(&spec.samples, cond, Split::Validation)?;
@@ -614,7 +607,18 @@ pub fn train_run(
             ),
         ));
     }
-    let (model, mut trainer, mut state) = match load_checkpoint(run, &spec, device)? {
+    Ok((train_set, val_set))
+}
+
+/// The run's last checkpoint, or a new network (seeded from the run seed), optimizer and
+/// state.
+fn start_or_resume(
+    run: &Path,
+    spec: &RunSpec,
+    device: &Device,
+) -> Result<(VehPoseModel, Trainer, RunState)> {
+    let tc = &spec.train;
+    let (model, mut trainer, state) = match load_checkpoint(run, spec, device)? {
         Some(c) => c,
         None => {
             device.seed(derive_seed(tc.seed, 0, STREAM_INIT));
@@ -626,14 +630,195 @@ pub fn train_run(
         }
     };
     trainer.lr = tc.learning_rate;
-    let mut model = model;
+    Ok((model, trainer, state))
+}
+
+/// What one epoch's training steps gave.
+struct EpochSteps {
+    model: VehPoseModel,
+    loss_sum: f64,
+    seen: usize,
+    seconds: f64,
+}
+
+/// One epoch's training steps over the shuffled training split (paper §4.2), the batches
+/// prepared (read, DCT, body partition, TRPE) on a second thread up to PREFETCH_BATCHES
+/// ahead of the step, in order, each from its own seeded generator so that it is the same
+/// whichever thread makes it. A non-finite loss stops with the last good checkpoint named.
+#[allow(clippy::too_many_arguments)]
+fn train_epoch(
+    run: &Path,
+    spec: &RunSpec,
+    train_set: &SampleSet,
+    device: &Device,
+    mut model: VehPoseModel,
+    trainer: &mut Trainer,
+    (epoch, last_good_epoch): (usize, usize),
+    started: Instant,
+    observer: &mut dyn TrainObserver,
+) -> Result<EpochSteps> {
+    let tc = &spec.train;
+    let (t_in, t_out) = (spec.model.t_in, spec.model.t_out);
+    device.seed(derive_seed(tc.seed, epoch, STREAM_DROPOUT));
+    let mut order: Vec<usize> = (0..train_set.len()).collect();
+    order.shuffle(&mut ChaCha8Rng::seed_from_u64(derive_seed(
+        tc.seed,
+        epoch,
+        STREAM_SHUFFLE,
+    )));
+    let mut batches: Vec<&[usize]> = order.chunks(tc.batch_size).collect();
+    if let Some(m) = tc.max_batches {
+        batches.truncate(m);
+    }
+    observer.epoch_started(epoch, tc.epochs, batches.len());
+    let (mut loss_sum, mut seen) = (0.0f64, 0usize);
+    let prepare = |b: usize, chunk: &[usize]| -> Result<Batch> {
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(derive_seed(tc.seed, epoch, STREAM_BATCH) ^ b as u64);
+        let mut windows = SplitWindows::from_batch(&train_set.batch(chunk)?, t_in, t_out);
+        if tc.rotate {
+            windows.rotate_random(&mut rng);
+        }
+        Ok(Batch::prepare(
+            &spec.model,
+            &windows.raw(true),
+            &mut IdentityRule::Random(&mut rng),
+            device,
+        ))
+    };
+    model = std::thread::scope(|scope| -> Result<VehPoseModel> {
+        let (ready, next) = std::sync::mpsc::sync_channel(PREFETCH_BATCHES);
+        let prepare = &prepare;
+        let batches = &batches;
+        scope.spawn(move || {
+            for (b, chunk) in batches.iter().enumerate() {
+                // A closed channel: the training step stopped on an error.
+                if ready.send(prepare(b, chunk)).is_err() {
+                    break;
+                }
+            }
+        });
+        for (b, chunk) in batches.iter().enumerate() {
+            let batch = next
+                .recv()
+                .expect("the preparing thread sends every batch or panics")?;
+            trainer.lr = tc.lr_schedule.rate(
+                tc.learning_rate,
+                ((epoch - 1) * batches.len() + b) as f64
+                    / (tc.epochs * batches.len()).saturating_sub(1).max(1) as f64,
+            );
+            let (m, loss) = trainer.step_on(model, &batch, tc.loss);
+            model = m;
+            if !loss.is_finite() {
+                let last_good = if last_good_epoch == 0 {
+                    "none: the first epoch failed".to_string()
+                } else {
+                    format!(
+                        "epoch {last_good_epoch} in {}",
+                        run.join(CHECKPOINT_DIR).display()
+                    )
+                };
+                return Err(Error::NonFiniteLoss {
+                    epoch,
+                    batch: b + 1,
+                    value: loss,
+                    last_good,
+                });
+            }
+            loss_sum += loss as f64 * chunk.len() as f64;
+            seen += chunk.len();
+            observer.batch_done(&BatchProgress {
+                epoch,
+                epochs: tc.epochs,
+                batch: b + 1,
+                batches: batches.len(),
+                loss,
+                samples_per_second: seen as f64 / started.elapsed().as_secs_f64(),
+            });
+        }
+        Ok(model)
+    })?;
+    Ok(EpochSteps {
+        model,
+        loss_sum,
+        seen,
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// Scores the epoch's network on the validation samples, keeps it as the best when its
+/// JPE is the lowest so far, and updates the early-stopping state. Returns the epoch's
+/// record.
+#[allow(clippy::too_many_arguments)]
+fn validate_epoch(
+    run: &Path,
+    spec: &RunSpec,
+    (val_set, val_idx): (&SampleSet, &[usize]),
+    eval_device: &Device,
+    steps: &EpochSteps,
+    epoch: usize,
+    started: Instant,
+    state: &mut RunState,
+) -> Result<EpochRecord> {
+    let tc = &spec.train;
+    let valid = steps.model.valid();
+    let ev: Evaluation = evaluate(
+        &valid,
+        val_set,
+        val_idx,
+        &spec.protocol.horizons,
+        tc.eval_batch_size,
+        eval_device,
+    )?;
+    let jpe = ev.model.overall.jpe;
+    let best = state.best_validation_jpe.is_none_or(|b| jpe < b);
+    let record = EpochRecord {
+        epoch,
+        train_loss: steps.loss_sum / steps.seen.max(1) as f64,
+        validation_loss: ev.loss,
+        validation_jpe: jpe,
+        validation: ev.model,
+        samples: steps.seen,
+        seconds: started.elapsed().as_secs_f64(),
+        samples_per_second: steps.seen as f64 / steps.seconds.max(1e-9),
+        best,
+    };
+    if best {
+        save_best(run, &valid, &record)?;
+        state.best_epoch = Some(epoch);
+        state.best_validation_jpe = Some(jpe);
+        state.epochs_without_improvement = 0;
+    } else {
+        state.epochs_without_improvement += 1;
+    }
+    state.epoch = epoch;
+    if tc
+        .patience
+        .is_some_and(|p| state.epochs_without_improvement >= p)
+    {
+        state.stopped_early = true;
+    }
+    Ok(record)
+}
+
+/// Trains (or resumes) the run in `run` on `device` (an autodiff device) until its last
+/// epoch, early stopping, or `options.stop_after` epochs of this session.
+pub fn train_run(
+    run: &Path,
+    device: &Device,
+    options: &SessionOptions,
+    observer: &mut dyn TrainObserver,
+) -> Result<TrainOutcome> {
+    let spec = RunSpec::load(run)?;
+    let tc = &spec.train;
+    let (train_set, val_set) = open_training_sets(&spec)?;
+    let (mut model, mut trainer, mut state) = start_or_resume(run, &spec, device)?;
     let mut history: Vec<EpochRecord> = read_metrics(run)?
         .into_iter()
         .filter(|r| r.epoch <= state.epoch)
         .collect();
     let val_idx = validation_indices(val_set.len(), tc);
     observer.started(run, &spec, &state, train_set.len(), val_idx.len());
-    let (t_in, t_out) = (spec.model.t_in, spec.model.t_out);
     let eval_device = device.clone().inner();
     let mut session_epochs = 0;
     while state.epoch < tc.epochs && !state.stopped_early {
@@ -642,128 +827,29 @@ pub fn train_run(
         }
         let epoch = state.epoch + 1;
         let started = Instant::now();
-        device.seed(derive_seed(tc.seed, epoch, STREAM_DROPOUT));
-        let mut order: Vec<usize> = (0..train_set.len()).collect();
-        order.shuffle(&mut ChaCha8Rng::seed_from_u64(derive_seed(
-            tc.seed,
-            epoch,
-            STREAM_SHUFFLE,
-        )));
-        let mut batches: Vec<&[usize]> = order.chunks(tc.batch_size).collect();
-        if let Some(m) = tc.max_batches {
-            batches.truncate(m);
-        }
-        observer.epoch_started(epoch, tc.epochs, batches.len());
-        let (mut loss_sum, mut seen) = (0.0f64, 0usize);
-        // Batch `b`, from its own seeded generator: the same whichever thread makes it.
-        let prepare = |b: usize, chunk: &[usize]| -> Result<Batch> {
-            let mut rng =
-                ChaCha8Rng::seed_from_u64(derive_seed(tc.seed, epoch, STREAM_BATCH) ^ b as u64);
-            let mut windows = SplitWindows::from_batch(&train_set.batch(chunk)?, t_in, t_out);
-            if tc.rotate {
-                windows.rotate_random(&mut rng);
-            }
-            Ok(Batch::prepare(
-                &spec.model,
-                &windows.raw(true),
-                &mut IdentityRule::Random(&mut rng),
-                device,
-            ))
-        };
-        // The batches are prepared (read, DCT, body partition, TRPE) on a second thread, up
-        // to PREFETCH_BATCHES ahead of the training step, in order.
-        model = std::thread::scope(|scope| -> Result<VehPoseModel> {
-            let (ready, next) = std::sync::mpsc::sync_channel(PREFETCH_BATCHES);
-            let prepare = &prepare;
-            let batches = &batches;
-            scope.spawn(move || {
-                for (b, chunk) in batches.iter().enumerate() {
-                    // A closed channel: the training step stopped on an error.
-                    if ready.send(prepare(b, chunk)).is_err() {
-                        break;
-                    }
-                }
-            });
-            for (b, chunk) in batches.iter().enumerate() {
-                let batch = next
-                    .recv()
-                    .expect("the preparing thread sends every batch or panics")?;
-                trainer.lr = tc.lr_schedule.rate(
-                    tc.learning_rate,
-                    ((epoch - 1) * batches.len() + b) as f64
-                        / (tc.epochs * batches.len()).saturating_sub(1).max(1) as f64,
-                );
-                let (m, loss) = trainer.step_on(model, &batch, tc.loss);
-                model = m;
-                if !loss.is_finite() {
-                    let last_good = if state.epoch == 0 {
-                        "none: the first epoch failed".to_string()
-                    } else {
-                        format!(
-                            "epoch {} in {}",
-                            state.epoch,
-                            run.join(CHECKPOINT_DIR).display()
-                        )
-                    };
-                    return Err(Error::NonFiniteLoss {
-                        epoch,
-                        batch: b + 1,
-                        value: loss,
-                        last_good,
-                    });
-                }
-                loss_sum += loss as f64 * chunk.len() as f64;
-                seen += chunk.len();
-                observer.batch_done(&BatchProgress {
-                    epoch,
-                    epochs: tc.epochs,
-                    batch: b + 1,
-                    batches: batches.len(),
-                    loss,
-                    samples_per_second: seen as f64 / started.elapsed().as_secs_f64(),
-                });
-            }
-            Ok(model)
-        })?;
-        let train_seconds = started.elapsed().as_secs_f64();
-        observer.validating(epoch);
-        let valid = model.valid();
-        let ev: Evaluation = evaluate(
-            &valid,
-            &val_set,
-            &val_idx,
-            &spec.protocol.horizons,
-            tc.eval_batch_size,
-            &eval_device,
+        let steps = train_epoch(
+            run,
+            &spec,
+            &train_set,
+            device,
+            model,
+            &mut trainer,
+            (epoch, state.epoch),
+            started,
+            observer,
         )?;
-        let jpe = ev.model.overall.jpe;
-        let best = state.best_validation_jpe.is_none_or(|b| jpe < b);
-        let record = EpochRecord {
+        observer.validating(epoch);
+        let record = validate_epoch(
+            run,
+            &spec,
+            (&val_set, &val_idx),
+            &eval_device,
+            &steps,
             epoch,
-            train_loss: loss_sum / seen.max(1) as f64,
-            validation_loss: ev.loss,
-            validation_jpe: jpe,
-            validation: ev.model,
-            samples: seen,
-            seconds: started.elapsed().as_secs_f64(),
-            samples_per_second: seen as f64 / train_seconds.max(1e-9),
-            best,
-        };
-        if best {
-            save_best(run, &valid, &record)?;
-            state.best_epoch = Some(epoch);
-            state.best_validation_jpe = Some(jpe);
-            state.epochs_without_improvement = 0;
-        } else {
-            state.epochs_without_improvement += 1;
-        }
-        state.epoch = epoch;
-        if tc
-            .patience
-            .is_some_and(|p| state.epochs_without_improvement >= p)
-        {
-            state.stopped_early = true;
-        }
+            started,
+            &mut state,
+        )?;
+        model = steps.model;
         history.push(record);
         // The log first: a crash before the checkpoint leaves a line the resume drops.
         write_metrics(run, &history)?;
