@@ -294,137 +294,157 @@ pub fn forecast(
     device: &Device,
 ) -> Result<Vec<Forecast>> {
     let cfg = model.config();
-    let (t_in, t_out) = (cfg.t_in, cfg.t_out);
+    let t_in = cfg.t_in;
     let mut out = vec![Vec::new(); windows.len()];
     let mut by_shape: std::collections::BTreeMap<(usize, usize), Vec<usize>> = Default::default();
     for (i, w) in windows.iter().enumerate() {
-        let bad = |m: String| Err(Error::input(source, format!("window {i}"), m));
-        if w.pedestrians.is_empty() {
-            return bad("has no pedestrian".into());
-        }
-        if let Some(p) = w.pedestrians.iter().position(|p| p.len() != t_in) {
-            return bad(format!(
-                "pedestrian {p} has {} frames, the model observes {t_in}",
-                w.pedestrians[p].len()
-            ));
-        }
-        if let Some(k) = w.vehicles.iter().position(|v| v.len() != t_in) {
-            return bad(format!(
-                "vehicle {k} has {} frames, the model observes {t_in}",
-                w.vehicles[k].len()
-            ));
-        }
-        let finite = w
-            .pedestrians
-            .iter()
-            .flatten()
-            .flatten()
-            .chain(w.vehicles.iter().flatten().flatten())
-            .flatten()
-            .all(|v| v.is_finite());
-        if !finite {
-            return bad("holds a NaN or infinite coordinate".into());
-        }
-        // Coordinates a street can hold: the origin within MAX_COORDINATE_M, everything
-        // within MAX_SPREAD_M of the group (1e200 gave forecasts of `null` with exit 0).
-        let o = group_origin(w, t_in);
-        if let Some(v) = o.iter().find(|v| v.abs() > MAX_COORDINATE_M) {
-            return bad(format!(
-                "its pedestrians are {v} m from the origin; coordinates beyond \
-                 {MAX_COORDINATE_M} m are not a street's"
-            ));
-        }
-        let spread = w
-            .pedestrians
-            .iter()
-            .flatten()
-            .flatten()
-            .chain(w.vehicles.iter().flatten().flatten())
-            .flat_map(|c| (0..3).map(move |a| (c[a] - o[a]).abs()))
-            .fold(0.0f64, f64::max);
-        if spread > MAX_SPREAD_M {
-            return bad(format!(
-                "a joint or corner lies {spread:.0} m from its pedestrians' mean root; a \
-                 window spans at most {MAX_SPREAD_M} m"
-            ));
-        }
+        check_window(i, w, t_in, source)?;
         by_shape
             .entry((w.pedestrians.len(), w.vehicles.len()))
             .or_default()
             .push(i);
     }
     // Bounded batches: the network's memory does not grow with the number of windows.
-    let batches = by_shape.into_iter().flat_map(|((p, k), members)| {
-        members
-            .chunks(FORECAST_BATCH)
-            .map(|c| ((p, k), c.to_vec()))
-            .collect::<Vec<_>>()
-    });
-    for ((p, k), members) in batches {
-        let mut observed = Vec::with_capacity(members.len() * p * t_in * POSE_VALUES);
-        let mut corners = Vec::with_capacity(members.len() * k * t_in * 24);
-        let mut offsets = Vec::with_capacity(members.len());
-        for &i in &members {
-            let w = &windows[i];
-            let o = group_origin(w, t_in);
-            offsets.push(o);
-            for ped in &w.pedestrians {
-                observed.extend(
-                    ped.iter()
-                        .flatten()
-                        .flat_map(|j| (0..3).map(move |a| (j[a] - o[a]) as f32)),
-                );
-            }
-            for veh in &w.vehicles {
-                corners.extend(
-                    veh.iter()
-                        .flatten()
-                        .flat_map(|c| (0..3).map(move |a| (c[a] - o[a]) as f32)),
-                );
-            }
-        }
-        let raw = crate::batch::RawBatch {
-            batch: members.len(),
-            persons: p,
-            vehicles: k,
-            pedestrians: &observed,
-            boxes: &corners,
-            future: None,
-        };
-        let batch = Batch::prepare::<ChaCha8Rng>(cfg, &raw, &mut IdentityRule::Ordered, device);
-        let positions: Vec<f32> = model
-            .forward(&batch)
-            .positions
-            .into_data()
-            .try_into_vec::<f32>()
-            .map_err(|e| Error::weights(source, format!("prediction: {e:?}")))?;
-        let per_window = p * t_out * POSE_VALUES;
-        for (s, &i) in members.iter().enumerate() {
-            let o = offsets[s];
-            let v = &positions[s * per_window..(s + 1) * per_window];
-            if !v.iter().all(|x| x.is_finite()) {
-                return Err(Error::input(
-                    source,
-                    format!("window {i}"),
-                    "its forecast is not finite (a NaN or infinity in the network's output)",
-                ));
-            }
-            out[i] = (0..p)
-                .map(|pp| {
-                    (0..t_out)
-                        .map(|t| {
-                            std::array::from_fn(|j| {
-                                std::array::from_fn(|a| {
-                                    v[((pp * t_out + t) * NUM_JOINTS + j) * 3 + a] as f64 + o[a]
-                                })
-                            })
-                        })
-                        .collect()
-                })
-                .collect();
+    for (shape, members) in by_shape {
+        for chunk in members.chunks(FORECAST_BATCH) {
+            forecast_batch(model, windows, shape, chunk, source, device, &mut out)?;
         }
     }
     Ok(out)
+}
+
+/// Refuses window `i` when it cannot be forecast: no pedestrian, a track of another length
+/// than `t_in`, a non-finite coordinate, or coordinates no street holds.
+fn check_window(i: usize, w: &ObservedWindow, t_in: usize, source: &std::path::Path) -> Result<()> {
+    let bad = |m: String| Err(Error::input(source, format!("window {i}"), m));
+    if w.pedestrians.is_empty() {
+        return bad("has no pedestrian".into());
+    }
+    if let Some(p) = w.pedestrians.iter().position(|p| p.len() != t_in) {
+        return bad(format!(
+            "pedestrian {p} has {} frames, the model observes {t_in}",
+            w.pedestrians[p].len()
+        ));
+    }
+    if let Some(k) = w.vehicles.iter().position(|v| v.len() != t_in) {
+        return bad(format!(
+            "vehicle {k} has {} frames, the model observes {t_in}",
+            w.vehicles[k].len()
+        ));
+    }
+    let finite = w
+        .pedestrians
+        .iter()
+        .flatten()
+        .flatten()
+        .chain(w.vehicles.iter().flatten().flatten())
+        .flatten()
+        .all(|v| v.is_finite());
+    if !finite {
+        return bad("holds a NaN or infinite coordinate".into());
+    }
+    // Coordinates a street can hold: the origin within MAX_COORDINATE_M, everything
+    // within MAX_SPREAD_M of the group (1e200 gave forecasts of `null` with exit 0).
+    let o = group_origin(w, t_in);
+    if let Some(v) = o.iter().find(|v| v.abs() > MAX_COORDINATE_M) {
+        return bad(format!(
+            "its pedestrians are {v} m from the origin; coordinates beyond \
+             {MAX_COORDINATE_M} m are not a street's"
+        ));
+    }
+    let spread = w
+        .pedestrians
+        .iter()
+        .flatten()
+        .flatten()
+        .chain(w.vehicles.iter().flatten().flatten())
+        .flat_map(|c| (0..3).map(move |a| (c[a] - o[a]).abs()))
+        .fold(0.0f64, f64::max);
+    if spread > MAX_SPREAD_M {
+        return bad(format!(
+            "a joint or corner lies {spread:.0} m from its pedestrians' mean root; a \
+             window spans at most {MAX_SPREAD_M} m"
+        ));
+    }
+    Ok(())
+}
+
+/// Forecasts the windows `members` (all of `p` pedestrians and `k` vehicles) as one batch,
+/// each normalised to its group origin and moved back, into `out`.
+fn forecast_batch(
+    model: &VehPoseModel,
+    windows: &[ObservedWindow],
+    (p, k): (usize, usize),
+    members: &[usize],
+    source: &std::path::Path,
+    device: &Device,
+    out: &mut [Forecast],
+) -> Result<()> {
+    let cfg = model.config();
+    let (t_in, t_out) = (cfg.t_in, cfg.t_out);
+    let mut observed = Vec::with_capacity(members.len() * p * t_in * POSE_VALUES);
+    let mut corners = Vec::with_capacity(members.len() * k * t_in * 24);
+    let mut offsets = Vec::with_capacity(members.len());
+    for &i in members {
+        let w = &windows[i];
+        let o = group_origin(w, t_in);
+        offsets.push(o);
+        for ped in &w.pedestrians {
+            observed.extend(
+                ped.iter()
+                    .flatten()
+                    .flat_map(|j| (0..3).map(move |a| (j[a] - o[a]) as f32)),
+            );
+        }
+        for veh in &w.vehicles {
+            corners.extend(
+                veh.iter()
+                    .flatten()
+                    .flat_map(|c| (0..3).map(move |a| (c[a] - o[a]) as f32)),
+            );
+        }
+    }
+    let raw = crate::batch::RawBatch {
+        batch: members.len(),
+        persons: p,
+        vehicles: k,
+        pedestrians: &observed,
+        boxes: &corners,
+        future: None,
+    };
+    let batch = Batch::prepare::<ChaCha8Rng>(cfg, &raw, &mut IdentityRule::Ordered, device);
+    let positions: Vec<f32> = model
+        .forward(&batch)
+        .positions
+        .into_data()
+        .try_into_vec::<f32>()
+        .map_err(|e| Error::weights(source, format!("prediction: {e:?}")))?;
+    let per_window = p * t_out * POSE_VALUES;
+    for (s, &i) in members.iter().enumerate() {
+        let o = offsets[s];
+        let v = &positions[s * per_window..(s + 1) * per_window];
+        if !v.iter().all(|x| x.is_finite()) {
+            return Err(Error::input(
+                source,
+                format!("window {i}"),
+                "its forecast is not finite (a NaN or infinity in the network's output)",
+            ));
+        }
+        out[i] = (0..p)
+            .map(|pp| {
+                (0..t_out)
+                    .map(|t| {
+                        std::array::from_fn(|j| {
+                            std::array::from_fn(|a| {
+                                v[((pp * t_out + t) * NUM_JOINTS + j) * 3 + a] as f64 + o[a]
+                            })
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+    }
+    Ok(())
 }
 
 #[cfg(test)]
