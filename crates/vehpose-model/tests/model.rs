@@ -192,6 +192,50 @@ fn output_shapes_every_variant() {
     }
 }
 
+/// A variant is its row of capabilities: the network's modules and the batch's vehicle
+/// inputs follow the switches, whatever the variant is called.
+#[test]
+fn every_variant_builds_the_modules_its_capabilities_name() {
+    let _turn = backend_lock();
+    let device = Device::flex();
+    for variant in Variant::ALL {
+        let caps = variant.capabilities();
+        let cfg = ModelConfig {
+            vehicle_context: true,
+            ..tiny(variant)
+        };
+        let model = cfg.init(&device);
+        let v = format!("{variant:?}");
+        assert_eq!(
+            model.center_embedding.is_some(),
+            caps.vehicle_centers_as_parts,
+            "{v}"
+        );
+        assert_eq!(model.vehicle_encoder.is_some(), caps.vehicle_branch, "{v}");
+        assert_eq!(model.fusion.is_some(), caps.vehicle_branch, "{v}");
+        let trpe = model
+            .fusion
+            .as_ref()
+            .is_some_and(|f| f.attention.rel.is_some());
+        assert_eq!(trpe, caps.pvi_ca_trpe, "{v}");
+        assert_eq!(model.vehicle_context.is_some(), caps.sees_vehicles, "{v}");
+        let batch = eval_batch(&cfg, &synth(&cfg, 2, 1, 2, 3), &device);
+        assert_eq!(
+            batch.vehicles,
+            if caps.sees_vehicles { 2 } else { 0 },
+            "{v}"
+        );
+        assert_eq!(batch.vehicle_windows.is_some(), caps.vehicle_branch, "{v}");
+        assert_eq!(
+            batch.center_windows.is_some(),
+            caps.vehicle_centers_as_parts,
+            "{v}"
+        );
+        assert_eq!(batch.cross_rel.is_some(), caps.pvi_ca_trpe, "{v}");
+        assert_eq!(batch.vehicle_context.is_some(), caps.sees_vehicles, "{v}");
+    }
+}
+
 #[test]
 fn positions_are_last_pose_plus_cumulative_displacements() {
     let _turn = backend_lock();
