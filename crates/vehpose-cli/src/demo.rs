@@ -9,12 +9,12 @@ use vehpose_data::format::{OpenOptions, WriteOptions};
 use vehpose_data::scene::Split;
 use vehpose_data::segment::SegmentSetOptions;
 use vehpose_data::staging::write_file_atomic;
-use vehpose_model::Variant;
 use vehpose_model::demo::{
     DEMO_PAPER_FORM_CONFIG, DemoOutcome, DemoPlan, VIEWER_SAMPLES, report_markdown,
 };
 use vehpose_model::experiments::{EvalFile, EvalOptions, eval_run};
 use vehpose_model::run::{RunSpec, SessionOptions, SpecOverrides, create_run, train_run};
+use vehpose_model::{Backend, Variant};
 
 use crate::training::{Progress, history, loss_curve};
 use crate::{DemoArgs, StatsArgs};
@@ -50,7 +50,7 @@ fn check_demo_folder(out: &Path, overwrite: bool) -> Result<()> {
 
 /// Runs the demo: the data (synth → inspect → segment → stats), both trainings with their
 /// evaluations, the figures and the viewer, then `report.md`.
-pub fn demo(a: &DemoArgs) -> Result<()> {
+pub fn demo(a: &DemoArgs, backend: Backend) -> Result<()> {
     check_demo_folder(&a.out, a.overwrite)?;
     let t_start = Instant::now();
     let plan = if a.quick {
@@ -78,12 +78,13 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     for variant in [Variant::Tbiformer, Variant::Full] {
         let run = a.out.join("runs").join(variant.name());
         let t0 = Instant::now();
-        let file = train_and_evaluate(a, &plan, &samples_dir, &config_path, variant, &run)?;
+        let file =
+            train_and_evaluate(a, &plan, &samples_dir, &config_path, variant, &run, backend)?;
         train_seconds.push((variant.name(), t0.elapsed().as_secs_f64()));
         curves.push(loss_curve(variant.name(), &history(&run)?));
         evals.push(file);
     }
-    demo_figures(&a.out)?;
+    demo_figures(&a.out, backend)?;
     let curves_path = a.out.join("loss_curves.png");
     vehpose_viz::loss_curves(&curves, "demo: tbiformer vs full", &curves_path)?;
     let [tbiformer, full] = &evals[..] else {
@@ -160,6 +161,7 @@ fn train_and_evaluate(
     config_path: &Path,
     variant: Variant,
     run: &Path,
+    backend: Backend,
 ) -> Result<EvalFile> {
     println!(
         "\n== train {} on {} → {}",
@@ -180,19 +182,19 @@ fn train_and_evaluate(
     create_run(run, &spec, true)?;
     train_run(
         run,
-        &vehpose_model::training_device(),
+        &backend.training_device()?,
         &SessionOptions::default(),
         &mut Progress::new(variant.name(), false),
     )?;
     println!("\n== eval {} on the test split", variant.name());
-    let file = eval_run(run, &EvalOptions::default())?;
+    let file = eval_run(run, &EvalOptions::default(), &backend.inference_device()?)?;
     println!("{}", file.markdown());
     Ok(file)
 }
 
 /// Figure 5 (the test sample where the two networks differ most), its grid of four, and
 /// the viewer of the [`VIEWER_SAMPLES`] most different samples.
-fn demo_figures(out: &Path) -> Result<()> {
+fn demo_figures(out: &Path, backend: Backend) -> Result<()> {
     let tbi_run = out.join("runs").join("tbiformer");
     let full_run = out.join("runs").join("full");
     let (indices, scenes) = vehpose_model::scene_forecast::forecast_scenes(
@@ -200,6 +202,7 @@ fn demo_figures(out: &Path) -> Result<()> {
         Some(&tbi_run),
         Split::Test,
         &vehpose_model::scene_forecast::Pick::MostDifferent(VIEWER_SAMPLES),
+        &backend.inference_device()?,
     )?;
     vehpose_viz::figure5(&scenes[0], &out.join("figure5.png"))?;
     vehpose_viz::figure5_grid(

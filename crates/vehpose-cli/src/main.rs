@@ -44,6 +44,10 @@ struct Cli {
     /// More log output (-v: debug, -vv: trace); RUST_LOG overrides.
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]
     verbose: u8,
+    /// Compute backend of train, eval, predict, compare, grid, ablate, viz, view and demo
+    /// (only those compiled in: `--features tch|wgpu|cuda`).
+    #[arg(long, value_enum, global = true, default_value = "flex")]
+    backend: options::BackendArg,
     #[command(subcommand)]
     command: Command,
 }
@@ -273,6 +277,7 @@ fn init_logging(verbose: u8) {
 }
 
 fn run(cli: Cli) -> Result<()> {
+    let backend = vehpose_model::Backend::from(cli.backend);
     match cli.command {
         Command::Synth(a) => synth(&a),
         Command::Import(a) => import::import(&a),
@@ -282,16 +287,16 @@ fn run(cli: Cli) -> Result<()> {
         Command::Segment(a) => segment(&a),
         Command::Stats(a) => stats(&a),
         Command::Model(a) => model(&a),
-        Command::Train(a) => training::train(&a),
-        Command::Eval(a) => training::eval(&a),
-        Command::Grid(a) => training::grid(&a),
-        Command::Ablate(a) => training::ablate(&a),
-        Command::Compare(a) => training::compare(&a),
-        Command::Predict(a) => training::predict(&a),
-        Command::Viz(a) => training::viz(&a),
+        Command::Train(a) => training::train(&a, backend),
+        Command::Eval(a) => training::eval(&a, backend),
+        Command::Grid(a) => training::grid(&a, backend),
+        Command::Ablate(a) => training::ablate(&a, backend),
+        Command::Compare(a) => training::compare(&a, backend),
+        Command::Predict(a) => training::predict(&a, backend),
+        Command::Viz(a) => training::viz(&a, backend),
         #[cfg(feature = "viewer")]
-        Command::View(a) => view::view(&a),
-        Command::Demo(a) => demo::demo(&a),
+        Command::View(a) => view::view(&a, backend),
+        Command::Demo(a) => demo::demo(&a, backend),
     }
 }
 

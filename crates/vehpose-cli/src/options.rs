@@ -6,8 +6,8 @@ use clap::ValueEnum;
 use vehpose_data::protocol::Protocol;
 use vehpose_data::samples::Condition;
 use vehpose_data::scene::Split;
-use vehpose_model::Variant;
 use vehpose_model::run::Preset;
+use vehpose_model::{Backend, Variant};
 
 /// `--split`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -91,6 +91,30 @@ impl From<ProtocolArg> for Protocol {
     }
 }
 
+/// `--backend`: burn's compute backend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BackendArg {
+    /// burn's pure-Rust CPU backend.
+    Flex,
+    /// LibTorch on the CPU (feature `tch`).
+    Tch,
+    /// wgpu's default adapter (feature `wgpu`).
+    Wgpu,
+    /// The first CUDA GPU (feature `cuda`).
+    Cuda,
+}
+
+impl From<BackendArg> for Backend {
+    fn from(b: BackendArg) -> Backend {
+        match b {
+            BackendArg::Flex => Backend::Flex,
+            BackendArg::Tch => Backend::Tch,
+            BackendArg::Wgpu => Backend::Wgpu,
+            BackendArg::Cuda => Backend::Cuda,
+        }
+    }
+}
+
 /// `--condition N_p,K` (clap value parser).
 pub fn condition(s: &str) -> Result<Condition, String> {
     Condition::parse(s).ok_or_else(|| format!("takes N_p,K (e.g. 2,3), got {s:?}"))
@@ -111,6 +135,11 @@ mod tests {
             let name = s.to_possible_value().unwrap().get_name().to_string();
             assert_eq!(Split::from(*s).as_str(), name);
         }
+        for b in BackendArg::value_variants() {
+            let name = b.to_possible_value().unwrap().get_name().to_string();
+            assert_eq!(Backend::from(*b).name(), name);
+        }
+        assert_eq!(BackendArg::value_variants().len(), Backend::ALL.len());
         for p in ProtocolArg::value_variants() {
             let name = p.to_possible_value().unwrap().get_name().to_string();
             assert_eq!(Protocol::from(*p).name, name);

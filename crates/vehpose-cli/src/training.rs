@@ -20,7 +20,7 @@ use vehpose_model::run::{
 };
 use vehpose_model::scene_forecast::{Pick, forecast_scenes};
 
-use vehpose_model::{inference_device as eval_device, training_device as train_device};
+use vehpose_model::Backend;
 
 fn parse_groups(g: usize) -> Result<vehpose_data::CornerGrouping> {
     vehpose_data::CornerGrouping::from_count(g)
@@ -224,7 +224,7 @@ fn draw_loss_curve(run: &Path, label: &str, history: &[EpochRecord]) -> Result<(
 }
 
 /// `vehpose train`.
-pub fn train(a: &TrainArgs) -> Result<()> {
+pub fn train(a: &TrainArgs, backend: Backend) -> Result<()> {
     let run = &a.out;
     let opts = SessionOptions {
         stop_after: a.stop_after,
@@ -244,7 +244,7 @@ pub fn train(a: &TrainArgs) -> Result<()> {
         let label = RunSpec::load(run)?.model.variant.name().to_string();
         train_run(
             run,
-            &train_device(),
+            &backend.training_device()?,
             &opts,
             &mut Progress::new(&label, false),
         )?
@@ -261,7 +261,7 @@ pub fn train(a: &TrainArgs) -> Result<()> {
             run,
             &spec,
             a.overwrite,
-            &train_device(),
+            &backend.training_device()?,
             &opts,
             &mut progress,
         )?
@@ -318,7 +318,7 @@ pub struct EvalArgs {
 }
 
 /// `vehpose eval`.
-pub fn eval(a: &EvalArgs) -> Result<()> {
+pub fn eval(a: &EvalArgs, backend: Backend) -> Result<()> {
     let split = Split::from(a.split);
     let t0 = Instant::now();
     let opts = EvalOptions {
@@ -329,7 +329,7 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
         reliance: !a.no_reliance,
         ..EvalOptions::default()
     };
-    let file = eval_run(&a.run, &opts)?;
+    let file = eval_run(&a.run, &opts, &backend.inference_device()?)?;
     println!("{}", file.markdown());
     println!(
         "evaluated {} samples in {:.1} s; wrote {}",
@@ -376,7 +376,7 @@ pub struct CompareArgs {
 }
 
 /// `vehpose compare`.
-pub fn compare(a: &CompareArgs) -> Result<()> {
+pub fn compare(a: &CompareArgs, backend: Backend) -> Result<()> {
     let arms = a
         .arms
         .iter()
@@ -398,7 +398,7 @@ pub fn compare(a: &CompareArgs) -> Result<()> {
     let report = vehpose_model::compare::compare(
         &spec,
         &a.out,
-        &train_device(),
+        &backend.training_device()?,
         &mut |label, seed, _run| Box::new(Progress::new(&format!("{label} seed {seed}"), false)),
     )?;
     println!("{}", report.markdown());
@@ -425,14 +425,19 @@ pub struct GridArgs {
 }
 
 /// `vehpose grid`: the paper's Table 2.
-pub fn grid(a: &GridArgs) -> Result<()> {
+pub fn grid(a: &GridArgs, backend: Backend) -> Result<()> {
     let spec = GridSpec {
         samples: a.samples.clone(),
         np: a.np.clone(),
         k: a.k.clone(),
         config: a.cfg.table_config(None)?,
     };
-    let cells = experiments::grid(&spec, &a.out, &train_device(), &mut table_progress)?;
+    let cells = experiments::grid(
+        &spec,
+        &a.out,
+        &backend.training_device()?,
+        &mut table_progress,
+    )?;
     println!("{}", experiments::table2_markdown(&cells));
     println!("wrote {}/table2.md, .json and .csv", a.out.display());
     Ok(())
@@ -462,7 +467,7 @@ pub struct AblateArgs {
 }
 
 /// `vehpose ablate`: the paper's Table 3.
-pub fn ablate(a: &AblateArgs) -> Result<()> {
+pub fn ablate(a: &AblateArgs, backend: Backend) -> Result<()> {
     let spec = AblateSpec {
         samples: a.samples.clone(),
         condition: a.condition,
@@ -473,7 +478,12 @@ pub fn ablate(a: &AblateArgs) -> Result<()> {
             .collect::<Result<_>>()?,
         config: a.cfg.table_config(None)?,
     };
-    let (_, md) = experiments::ablate(&spec, &a.out, &train_device(), &mut table_progress)?;
+    let (_, md) = experiments::ablate(
+        &spec,
+        &a.out,
+        &backend.training_device()?,
+        &mut table_progress,
+    )?;
     println!("{md}");
     println!("wrote {}/table3.md and .json", a.out.display());
     Ok(())
@@ -503,10 +513,15 @@ pub struct PredictArgs {
 }
 
 /// `vehpose predict`.
-pub fn predict(a: &PredictArgs) -> Result<()> {
+pub fn predict(a: &PredictArgs, backend: Backend) -> Result<()> {
     let t0 = Instant::now();
-    let (out, skipped) =
-        vehpose_model::predict::predict(&a.run, &a.input, a.frame, a.last, &eval_device())?;
+    let (out, skipped) = vehpose_model::predict::predict(
+        &a.run,
+        &a.input,
+        a.frame,
+        a.last,
+        &backend.inference_device()?,
+    )?;
     for line in &skipped {
         println!("{line}");
     }
@@ -544,13 +559,14 @@ pub struct VizArgs {
 }
 
 /// `vehpose viz`: the paper's Figure 5 for one sample, or a grid of several.
-pub fn viz(a: &VizArgs) -> Result<()> {
+pub fn viz(a: &VizArgs, backend: Backend) -> Result<()> {
     let split = Split::from(a.split);
     let pick = match a.most_different {
         Some(n) => Pick::MostDifferent(n),
         None => Pick::Samples(a.sample.clone()),
     };
-    let (_, scenes) = forecast_scenes(&a.run, a.baseline.as_deref(), split, &pick)?;
+    let device = backend.inference_device()?;
+    let (_, scenes) = forecast_scenes(&a.run, a.baseline.as_deref(), split, &pick, &device)?;
     if scenes.len() == 1 {
         vehpose_viz::figure5(&scenes[0], &a.out)?;
     } else {

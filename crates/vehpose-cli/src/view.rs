@@ -106,7 +106,7 @@ fn parse_size(s: &str) -> Result<(u32, u32)> {
 }
 
 /// `vehpose view`.
-pub fn view(a: &ViewArgs) -> Result<()> {
+pub fn view(a: &ViewArgs, backend: vehpose_model::Backend) -> Result<()> {
     let split = Split::from(a.split);
     let size = parse_size(&a.size)?;
     let chromium = match &a.screenshot {
@@ -120,7 +120,8 @@ pub fn view(a: &ViewArgs) -> Result<()> {
         (None, false) => Pick::Samples(a.sample.clone()),
         (None, true) => Pick::First(a.first),
     };
-    let (indices, scenes) = forecast_scenes(&a.run, a.baseline.as_deref(), split, &pick)?;
+    let device = backend.inference_device()?;
+    let (indices, scenes) = forecast_scenes(&a.run, a.baseline.as_deref(), split, &pick, &device)?;
     let set = viewer_set(&a.run, a.baseline.as_deref(), split, &indices, &scenes)?;
     let frames = set.meta.t_in + set.meta.t_out;
     if let Some(f) = a.frame

@@ -97,6 +97,34 @@ fn inspect_of_a_missing_folder_names_it() {
     assert!(text(&o).contains("no-such-set"), "{}", text(&o));
 }
 
+/// `--backend` of a backend this build lacks is refused, naming the feature that brings it
+/// and the backends there are; an unknown name is refused by clap with the list.
+#[test]
+fn a_backend_not_compiled_in_is_refused_with_the_feature_to_build() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (name, compiled) in [
+        ("tch", cfg!(feature = "tch")),
+        ("wgpu", cfg!(feature = "wgpu")),
+        ("cuda", cfg!(feature = "cuda")),
+    ] {
+        if compiled {
+            continue;
+        }
+        let o = vehpose(&["--backend", name, "eval", "--run", s(tmp.path())]);
+        assert!(!o.status.success());
+        let t = text(&o);
+        assert!(
+            t.contains(&format!("the {name} backend is not compiled"))
+                && t.contains(&format!("--features {name}"))
+                && t.contains("flex"),
+            "{t}"
+        );
+    }
+    let o = vehpose(&["--backend", "metal", "eval", "--run", s(tmp.path())]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("flex, tch, wgpu, cuda"), "{}", text(&o));
+}
+
 #[test]
 fn bad_parameters_fail_without_output() {
     let tmp = tempfile::tempdir().unwrap();

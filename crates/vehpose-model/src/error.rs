@@ -42,6 +42,15 @@ pub enum Error {
         #[source]
         source: Box<Error>,
     },
+    /// The chosen backend is not compiled into this build.
+    #[error(
+        "the {backend} backend is not compiled into this vehpose (it has: {compiled}); build \
+         it with `--features {backend}`"
+    )]
+    BackendMissing {
+        backend: &'static str,
+        compiled: String,
+    },
     /// An input (JSON observation, sample) does not have the shape the model needs.
     #[error("{path}: {record}: {message}")]
     Input {

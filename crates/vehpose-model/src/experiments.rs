@@ -15,6 +15,7 @@ use vehpose_data::samples::{Condition, SampleSet};
 use vehpose_data::scene::Split;
 use vehpose_data::staging::write_file_atomic;
 
+use crate::Variant;
 use crate::error::{Error, Result};
 use crate::eval::{Evaluation, evaluate_with, evaluation_markdown, every_fifth_of_a_second};
 use crate::reliance::{RelianceReport, evaluate_reliance};
@@ -22,7 +23,6 @@ use crate::run::{
     RUN_FILE, RunSpec, SessionOptions, SpecOverrides, TrainObserver, create_run, load_run_model,
     train_run,
 };
-use crate::{Variant, inference_device};
 
 /// The report of an evaluation, written as `RUN/eval-{split}.json` (and `.md`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -126,10 +126,10 @@ impl EvalOptions {
 
 /// Evaluates a run on the inference device (paper §4.1 metrics beside the baselines, and the
 /// vehicle-reliance counterfactuals when asked) and writes its report as JSON and Markdown.
-pub fn eval_run(run: &Path, opts: &EvalOptions) -> Result<EvalFile> {
+/// `device` is an inference device (no autodiff), e.g. [`crate::Backend::inference_device`].
+pub fn eval_run(run: &Path, opts: &EvalOptions, device: &Device) -> Result<EvalFile> {
     let spec = RunSpec::load(run)?;
-    let device = inference_device();
-    let model = load_run_model(run, opts.last, &device)?;
+    let model = load_run_model(run, opts.last, device)?;
     let set = SampleSet::open(&spec.samples, spec.condition, opts.split)?;
     if set.is_empty() {
         return Err(Error::input(
@@ -147,10 +147,10 @@ pub fn eval_run(run: &Path, opts: &EvalOptions) -> Result<EvalFile> {
         horizons,
         opts.batch_size,
         &opts.metrics,
-        &device,
+        device,
     )?;
     let reliance = if opts.reliance {
-        let r = evaluate_reliance(&model, &set, &idx, horizons, opts.batch_size, &device)?;
+        let r = evaluate_reliance(&model, &set, &idx, horizons, opts.batch_size, device)?;
         Some(r.report())
     } else {
         None
@@ -260,7 +260,7 @@ fn ensure_cell(
         return EvalFile::read(&report).map(Some);
     }
     train_run(run, device, &SessionOptions::default(), obs.as_mut())?;
-    eval_run(run, eval).map(Some)
+    eval_run(run, eval, &device.clone().inner()).map(Some)
 }
 
 /// The conditions of Table 2 and how its runs are made.

@@ -100,6 +100,82 @@ pub fn load_model(dir: impl AsRef<Path>, device: &Device) -> Result<VehPoseModel
     Ok(model)
 }
 
+/// A compute backend of burn's that this build of vehpose may run on (Cargo features of
+/// `vehpose-model` and the CLI: `tch`, `wgpu`, `cuda`; `flex` is always there).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Backend {
+    /// burn's pure-Rust CPU backend (the default; what the tests and CI use).
+    Flex,
+    /// LibTorch on the CPU (PyPI's torch, SPEC §10).
+    Tch,
+    /// wgpu's default adapter (Vulkan, Metal or DirectX; Mesa's lavapipe on a CPU).
+    Wgpu,
+    /// The first CUDA GPU (cubecl).
+    Cuda,
+}
+
+impl Backend {
+    /// Every backend, compiled in or not.
+    pub const ALL: [Backend; 4] = [Backend::Flex, Backend::Tch, Backend::Wgpu, Backend::Cuda];
+
+    /// Kebab-case name, as `--backend` takes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Flex => "flex",
+            Backend::Tch => "tch",
+            Backend::Wgpu => "wgpu",
+            Backend::Cuda => "cuda",
+        }
+    }
+
+    /// Whether this build has the backend (its Cargo feature).
+    pub fn compiled(self) -> bool {
+        match self {
+            Backend::Flex => true,
+            Backend::Tch => cfg!(feature = "tch"),
+            Backend::Wgpu => cfg!(feature = "wgpu"),
+            Backend::Cuda => cfg!(feature = "cuda"),
+        }
+    }
+
+    /// The backends this build has.
+    pub fn compiled_in() -> Vec<Backend> {
+        Self::ALL.into_iter().filter(|b| b.compiled()).collect()
+    }
+
+    /// The device evaluation and prediction run on (no autodiff); an error naming the
+    /// feature when the backend is not compiled in.
+    pub fn inference_device(self) -> Result<Device, error::Error> {
+        match self {
+            Backend::Flex => return Ok(Device::flex()),
+            #[cfg(feature = "tch")]
+            #[allow(deprecated)]
+            // burn 0.22 deprecates burn-tch; SPEC §10 still names it
+            Backend::Tch => return Ok(Device::libtorch()),
+            #[cfg(feature = "wgpu")]
+            Backend::Wgpu => return Ok(Device::wgpu(burn::tensor::DeviceKind::DefaultDevice)),
+            #[cfg(feature = "cuda")]
+            Backend::Cuda => return Ok(Device::cuda(0)),
+            #[allow(unreachable_patterns)]
+            _ => {}
+        }
+        Err(error::Error::BackendMissing {
+            backend: self.name(),
+            compiled: Self::compiled_in()
+                .iter()
+                .map(|b| b.name())
+                .collect::<Vec<_>>()
+                .join(", "),
+        })
+    }
+
+    /// The device training runs on: [`Self::inference_device`] with autodiff.
+    pub fn training_device(self) -> Result<Device, error::Error> {
+        Ok(self.inference_device()?.autodiff())
+    }
+}
+
 /// The device training runs on: the pure-Rust `flex` CPU backend with autodiff.
 pub fn training_device() -> Device {
     Device::flex().autodiff()

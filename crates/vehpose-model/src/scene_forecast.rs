@@ -17,11 +17,11 @@ use vehpose_data::segment::{build_sample, scene_groups};
 use vehpose_data::skeleton::POSE_VALUES;
 use vehpose_data::{PedestrianTrack, Scene, VehicleTrack};
 
+use crate::VehPoseModel;
 use crate::error::{Error, Result};
 use crate::eval::{ObservedWindow, forecast_samples};
 use crate::run::{RunSpec, load_run_model};
 use crate::train::SplitWindows;
-use crate::{VehPoseModel, inference_device};
 
 /// Where a window cut from a scene set came from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -242,12 +242,12 @@ pub fn forecast_scenes(
     baseline: Option<&Path>,
     split: Split,
     pick: &Pick,
+    device: &Device,
 ) -> Result<(Vec<usize>, Vec<ForecastScene>)> {
     let spec = RunSpec::load(run)?;
-    let device = inference_device();
-    let ours = load_run_model(run, false, &device)?;
+    let ours = load_run_model(run, false, device)?;
     let base = baseline
-        .map(|b| Ok::<_, Error>((RunSpec::load(b)?, load_run_model(b, false, &device)?)))
+        .map(|b| Ok::<_, Error>((RunSpec::load(b)?, load_run_model(b, false, device)?)))
         .transpose()?;
     let set = SampleSet::open(&spec.samples, spec.condition, split)?;
     if set.is_empty() {
@@ -264,13 +264,13 @@ pub fn forecast_scenes(
         split,
         run,
         &spec,
-        &device,
+        device,
     )?;
     let (t_in, t_out) = (spec.model.t_in, spec.model.t_out);
-    let po = forecast_samples(&ours, &set, &indices, 64, &device)?;
+    let po = forecast_samples(&ours, &set, &indices, 64, device)?;
     let pb = base
         .as_ref()
-        .map(|b| forecast_samples(&b.1, &set, &indices, 64, &device))
+        .map(|b| forecast_samples(&b.1, &set, &indices, 64, device))
         .transpose()?;
     let p = spec.condition.np;
     let t = t_in + t_out;
