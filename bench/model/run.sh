@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Benchmarks the Rust model (burn 0.22, flex CPU backend) beside its PyTorch peer, in the same
+# Benchmarks the Rust model (burn 0.22; the flex CPU backend, and others in BACKENDS) beside its PyTorch peer, in the same
 # job, with the same thread count: a training step (batch 32, P = 3, K = 4, paper dims,
 # forward + backward + Adam) and inference (batch 1 and 32). Prints a Markdown table.
 #
@@ -15,17 +15,30 @@ reps="${3:-5}"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$root/target}"
 py="${PYTHON:-$root/bench/.venv/bin/python}"
 
-cargo build --release -q -p vehpose-model --example bench --manifest-path "$root/Cargo.toml"
-rust_json="$(RAYON_NUM_THREADS="$threads" "$CARGO_TARGET_DIR/release/examples/bench" "$variant" "$reps")"
+# BACKENDS: burn backends to run, comma-separated (flex, wgpu, tch, cuda); each one other
+# than flex is built with its Cargo feature (wgpu needs a Vulkan driver at run time: Debian's
+# mesa-vulkan-drivers gives lavapipe on a CPU).
+backends="${BACKENDS:-flex}"
+features="$(echo "$backends" | tr ',' '\n' | grep -v '^flex$' | paste -sd, || true)"
+cargo build --release -q -p vehpose-model --example bench --manifest-path "$root/Cargo.toml" \
+    ${features:+--features "$features"}
+rust_jsons=()
+for b in ${backends//,/ }; do
+    rust_jsons+=("$(RAYON_NUM_THREADS="$threads" "$CARGO_TARGET_DIR/release/examples/bench" "$variant" "$reps" "$b")")
+done
 torch_json="$(OMP_NUM_THREADS="$threads" MKL_NUM_THREADS="$threads" "$py" "$here/bench_torch.py" "$threads" "$variant" "$reps")"
 
-"$py" - "$rust_json" "$torch_json" "$threads" <<'PY'
+"$py" - "$torch_json" "$threads" "${rust_jsons[@]}" <<'PY'
 import json, sys
-r, t, threads = json.loads(sys.argv[1]), json.loads(sys.argv[2]), sys.argv[3]
-print(f"variant {r['variant']}, {threads} threads; parameters: burn {r['params']}, PyTorch {t['params']}")
-print(f"(burn batch preparation incl. TRPE soft-DTW, batch 32: {r['prepare_b32_s']*1000:.1f} ms, not in the step time)\n")
-print(f"| {'median seconds':<24} | {'burn ' + 'flex':>10} | {t['impl']:>16} | ratio burn/torch |")
-print("| --- | --- | --- | --- |")
+t, threads = json.loads(sys.argv[1]), sys.argv[2]
+rs = [json.loads(a) for a in sys.argv[3:]]
+print(f"variant {rs[0]['variant']}, {threads} threads; parameters: burn {rs[0]['params']}, PyTorch {t['params']}")
+for r in rs:
+    print(f"({r['impl']}: batch preparation incl. TRPE soft-DTW, batch 32: {r['prepare_b32_s']*1000:.1f} ms, not in the step time)")
+names = [r['impl'].replace('burn 0.22 ', 'burn ') for r in rs]
+print(f"\n| median seconds | {' | '.join(names)} | {t['impl']} | {' | '.join('ratio ' + n + '/torch' for n in names)} |")
+print("| --- |" + " --- |" * (2 * len(rs) + 1))
 for key, name in [("train_step_s", "train step (B 32)"), ("infer_b1_s", "inference (B 1)"), ("infer_b32_s", "inference (B 32)")]:
-    print(f"| {name:<24} | {r[key]:>10.4f} | {t[key]:>16.4f} | {r[key]/t[key]:>16.2f} |")
+    cells = [f"{r[key]:.4f}" for r in rs] + [f"{t[key]:.4f}"] + [f"{r[key]/t[key]:.2f}" for r in rs]
+    print(f"| {name} | " + " | ".join(cells) + " |")
 PY

@@ -1,8 +1,10 @@
 //! Benchmark (not a test): a training step (batch 32, P = 3, K = 4, paper dims, forward +
-//! backward + Adam) and inference (batch 1 and 32) on the `flex` CPU backend.
+//! backward + Adam) and inference (batch 1 and 32) on one of burn's backends (`flex` by
+//! default; `wgpu`, `tch`, `cuda` when built with their feature).
 //!
-//! `cargo run --release -p vehpose-model --example bench -- [VARIANT] [REPS]` — prints one
-//! JSON line (median seconds). Run through `bench/model/run.sh` to compare with PyTorch.
+//! `cargo run --release -p vehpose-model --example bench -- [VARIANT] [REPS] [BACKEND]` —
+//! prints one JSON line (median seconds). Run through `bench/model/run.sh` to compare with
+//! PyTorch.
 
 use std::time::Instant;
 
@@ -18,7 +20,7 @@ use rand_chacha::ChaCha8Rng;
 use vehpose_model::batch::{Batch, RawBatch};
 use vehpose_model::encoding::IdentityRule;
 use vehpose_model::train::Trainer;
-use vehpose_model::{ModelConfig, Variant};
+use vehpose_model::{Backend, ModelConfig, Variant};
 
 fn raw_data(cfg: &ModelConfig, b: usize, p: usize, k: usize) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
@@ -70,7 +72,18 @@ fn main() {
         future: Some(&fut),
     };
 
-    let ad = Device::flex().autodiff();
+    let backend = match args.get(3).map(String::as_str) {
+        None => Backend::Flex,
+        Some(name) => Backend::from_name(name).unwrap_or_else(|| {
+            eprintln!("unknown backend {name:?}: flex, tch, wgpu or cuda");
+            std::process::exit(2)
+        }),
+    };
+    let dev = backend.inference_device().unwrap_or_else(|e| {
+        eprintln!("{e}");
+        std::process::exit(2)
+    });
+    let ad = dev.clone().autodiff();
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let t0 = Instant::now();
     let batch = Batch::prepare(&cfg, &raw, &mut IdentityRule::Random(&mut rng), &ad);
@@ -87,10 +100,10 @@ fn main() {
         2,
     );
 
-    let dev = Device::flex();
     let eval = model.unwrap().valid();
     let mut out = format!(
-        "{{\"impl\": \"burn 0.22 flex\", \"variant\": \"{}\", \"params\": {params}, \"prepare_b32_s\": {prep:.4}, \"train_step_s\": {train:.4}",
+        "{{\"impl\": \"burn 0.22 {}\", \"variant\": \"{}\", \"params\": {params}, \"prepare_b32_s\": {prep:.4}, \"train_step_s\": {train:.4}",
+        backend.name(),
         variant.name()
     );
     for bi in [1usize, 32] {

@@ -129,6 +129,11 @@ impl Backend {
         }
     }
 
+    /// Parses a kebab-case name.
+    pub fn from_name(name: &str) -> Option<Backend> {
+        Self::ALL.into_iter().find(|b| b.name() == name)
+    }
+
     /// Whether this build has the backend (its Cargo feature).
     pub fn compiled(self) -> bool {
         match self {
