@@ -225,6 +225,26 @@ pub(crate) struct StepCtx<'a> {
     pub in_window: bool,
 }
 
+/// What the plan's current task gives for one step.
+enum TaskStep {
+    /// The task ended or turned into another: run the plan's current task next.
+    Continue,
+    /// The pedestrian leaves the scene.
+    Leave,
+    /// What the pedestrian wants this step.
+    Want(Desire),
+}
+
+/// How a crosser reacts to a vehicle threatening the rest of the crossing.
+enum Reaction {
+    /// Walk backwards to the curb and wait there again.
+    StepBack,
+    /// Stop on the road and let it pass.
+    Hesitate,
+    /// Speed up to get across first.
+    Hurry,
+}
+
 /// A vehicle that conflicts with a planned crossing.
 struct Threat {
     in_path: bool,
@@ -450,242 +470,334 @@ impl Ped {
     }
 
     /// Runs the plan: returns what the pedestrian wants now, `None` when it leaves the scene.
+    /// Up to 8 tasks may end or turn into others in one step; after that the pedestrian stands.
     fn decide<R: Rng>(&mut self, c: &StepCtx, rng: &mut R) -> Option<Desire> {
-        let t = c.t;
         for _ in 0..8 {
             let task = *self.tasks.get(self.ti)?;
-            match task {
+            let step = match task {
                 Task::Walk {
                     to,
                     speed,
                     arrive,
                     exit,
-                } => {
-                    let (dx, dy) = (to[0] - self.pos[0], to[1] - self.pos[1]);
-                    let dist = dx.hypot(dy);
-                    if dist < if arrive { 0.1 } else { 0.5 } {
-                        if exit {
-                            return None;
-                        }
-                        self.ti += 1;
-                        continue;
-                    }
-                    // A rolling crosser's decision before the curb: clear → straight on.
-                    if arrive
-                        && self.rolling
-                        && dist < ROLL_LOOK_M
-                        && let Some(&Task::Curb { spot, arrived, .. }) = self.tasks.get(self.ti + 1)
-                        && arrived.is_nan()
-                    {
-                        self.rolling = false;
-                        let (blocked, _, _) = self.curb_check(c, &spot);
-                        if !blocked {
-                            if c.in_window {
-                                self.events.crossed = true;
-                                self.events.jaywalked = spot.cw.is_none();
-                                self.events.rolled = true;
-                            }
-                            self.cross_start.get_or_insert(t + dist / speed.max(0.3));
-                            self.distracted = false;
-                            self.tasks[self.ti] = Task::Walk {
-                                to,
-                                speed,
-                                arrive: false,
-                                exit,
-                            };
-                            self.tasks[self.ti + 1] = Task::Cross {
-                                spot,
-                                since: t + dist / speed.max(0.3),
-                                hurry: false,
-                                hesitating: false,
-                                clear_since: f64::NAN,
-                            };
-                            continue;
-                        }
-                    }
-                    let sp = if arrive {
-                        speed * (dist / 0.8).clamp(0.15, 1.0)
-                    } else {
-                        speed
-                    };
-                    return Some(Desire {
-                        speed: sp,
-                        dir: dy.atan2(dx),
-                        face: None,
-                        backward: false,
-                        accel: 1.2,
-                        social: true,
-                        look: 0.0,
-                    });
-                }
-                Task::Pause { dur, until, face } => {
-                    let until = if until.is_nan() { t + dur } else { until };
-                    if t >= until {
-                        self.ti += 1;
-                        continue;
-                    }
-                    self.tasks[self.ti] = Task::Pause { dur, until, face };
-                    let look = 0.15 * (TAU * t / 4.0 + self.look_phase).sin();
-                    return Some(Desire::stand(face, look));
-                }
+                } => self.follow_walk(c, to, speed, arrive, exit),
+                Task::Pause { dur, until, face } => self.hold_pause(c.t, dur, until, face),
                 Task::Curb {
                     spot,
                     mut arrived,
                     mut look,
-                    mut clear_since,
-                    mut blocked,
+                    clear_since,
+                    blocked,
                 } => {
+                    // Just arrived: note when, and draw how long to look before crossing.
                     if arrived.is_nan() {
-                        arrived = t;
+                        arrived = c.t;
                         look = rng.random_range(0.4..1.5);
                     }
-                    let sigma = spot.sign();
-                    let (is_blocked, look_at, yielding) = self.curb_check(c, &spot);
-                    let ready = t - arrived >= look;
-                    if is_blocked {
-                        clear_since = f64::NAN;
-                        if ready {
-                            blocked += c.dt;
-                        }
-                    } else if clear_since.is_nan() {
-                        clear_since = t;
-                    }
-                    if blocked >= 0.4 && c.in_window {
-                        self.events.waited = true;
-                    }
-                    if ready && !clear_since.is_nan() && t - clear_since >= self.reaction {
-                        if c.in_window {
-                            self.events.crossed = true;
-                            self.events.jaywalked = spot.cw.is_none();
-                            if blocked >= 0.4 {
-                                self.events.started_after = true;
-                                if yielding {
-                                    self.events.started_on_yield = true;
-                                }
-                            }
-                        }
-                        self.cross_start.get_or_insert(t);
-                        self.distracted = false;
-                        self.tasks[self.ti] = Task::Cross {
-                            spot,
-                            since: t,
-                            hurry: false,
-                            hesitating: false,
-                            clear_since: f64::NAN,
-                        };
-                        continue;
-                    }
-                    self.tasks[self.ti] = Task::Curb {
-                        spot,
-                        arrived,
-                        look,
-                        clear_since,
-                        blocked,
-                    };
-                    let look = self.look_twist(c, sigma * FRAC_PI_2, look_at, t);
-                    return Some(Desire::stand(Some(sigma * FRAC_PI_2), look));
+                    self.wait_at_curb(c, spot, arrived, look, clear_since, blocked)
                 }
                 Task::Cross {
                     spot,
                     since,
-                    mut hurry,
-                    mut hesitating,
-                    mut clear_since,
-                } => {
-                    let sigma = spot.sign();
-                    let far = 1 - spot.side;
-                    if sigma * (self.pos[1] - c.street.curb[far]) >= 0.3 {
-                        self.ti += 1;
-                        continue;
-                    }
-                    // Threats are noticed a reaction delay after stepping off.
-                    let (threat, look_at) = self.crossing_threat(c, &spot, self.cross_speed());
-                    let threat = threat.filter(|_| t - since >= self.reaction);
-                    let off_curb = sigma * (self.pos[1] - c.street.curb[spot.side]);
-                    if let Some(th) = threat {
-                        // Hurrying gets them through before it arrives?
-                        let can_beat = th.tta > th.clear / self.hurry_speed() + 0.3;
-                        if off_curb < 1.2
-                            && self.step_backs < 2
-                            && !hurry
-                            && th.tta > 0.0
-                            && !can_beat
-                        {
-                            self.step_backs += 1;
-                            if c.in_window {
-                                self.events.stepped_back = true;
-                            }
-                            let to = [self.pos[0], c.street.curb_offset(spot.side, 0.5)];
-                            self.tasks[self.ti] = Task::StepBack { spot, to };
-                            continue;
-                        } else if !th.in_path && th.enter > 0.2 && !hurry && !can_beat {
-                            if !hesitating && c.in_window {
-                                self.events.hesitated = true;
-                            }
-                            hesitating = true;
-                            clear_since = f64::NAN;
-                        } else {
-                            if !hurry && c.in_window {
-                                self.events.sped_up = true;
-                            }
-                            hurry = true;
-                            hesitating = false;
-                        }
-                    } else if hesitating {
-                        if clear_since.is_nan() {
-                            clear_since = t;
-                        }
-                        if t - clear_since >= self.reaction {
-                            hesitating = false;
-                        }
-                    }
-                    self.tasks[self.ti] = Task::Cross {
-                        spot,
-                        since,
-                        hurry,
-                        hesitating,
-                        clear_since,
-                    };
-                    let speed = if hesitating {
-                        0.0
-                    } else if hurry {
-                        self.hurry_speed()
-                    } else {
-                        self.cross_speed()
-                    };
-                    let dir = sigma.atan2(0.5 * (spot.x - self.pos[0]));
-                    let look = self.look_twist(c, sigma * FRAC_PI_2, look_at, t) * 0.7;
-                    return Some(Desire {
-                        speed,
-                        dir,
-                        face: Some(sigma * FRAC_PI_2),
-                        backward: false,
-                        accel: if hurry { 2.0 } else { 1.2 },
-                        social: false,
-                        look,
-                    });
-                }
-                Task::StepBack { spot, to } => {
-                    let (dx, dy) = (to[0] - self.pos[0], to[1] - self.pos[1]);
-                    let dist = dx.hypot(dy);
-                    if dist < 0.1 {
-                        self.tasks[self.ti] = Task::curb(spot);
-                        continue;
-                    }
-                    let face = spot.sign() * FRAC_PI_2;
-                    return Some(Desire {
-                        speed: (dist / 0.4).clamp(0.2, 1.0),
-                        dir: dy.atan2(dx),
-                        face: Some(face),
-                        backward: true,
-                        accel: 2.0,
-                        social: false,
-                        look: 0.0,
-                    });
-                }
+                    hurry,
+                    hesitating,
+                    clear_since,
+                } => self.keep_crossing(c, spot, since, hurry, hesitating, clear_since),
+                Task::StepBack { spot, to } => self.step_back_to_curb(spot, to),
+            };
+            match step {
+                TaskStep::Continue => {}
+                TaskStep::Leave => return None,
+                TaskStep::Want(d) => return Some(d),
             }
         }
         Some(Desire::stand(None, 0.0))
+    }
+
+    /// A walk task: towards its target (slowing down to arrive), done there, leaving the
+    /// scene at an exit; a rolling crosser may turn the approach into a crossing first.
+    fn follow_walk(
+        &mut self,
+        c: &StepCtx,
+        to: [f64; 2],
+        speed: f64,
+        arrive: bool,
+        exit: bool,
+    ) -> TaskStep {
+        let (dx, dy) = (to[0] - self.pos[0], to[1] - self.pos[1]);
+        let dist = dx.hypot(dy);
+        if dist < if arrive { 0.1 } else { 0.5 } {
+            if exit {
+                return TaskStep::Leave;
+            }
+            self.ti += 1;
+            return TaskStep::Continue;
+        }
+        // A rolling crosser's decision before the curb: clear → straight on.
+        if arrive
+            && self.rolling
+            && dist < ROLL_LOOK_M
+            && self.roll_onto_road(c, to, speed, exit, dist)
+        {
+            return TaskStep::Continue;
+        }
+        let sp = if arrive {
+            speed * (dist / 0.8).clamp(0.15, 1.0)
+        } else {
+            speed
+        };
+        TaskStep::Want(Desire {
+            speed: sp,
+            dir: dy.atan2(dx),
+            face: None,
+            backward: false,
+            accel: 1.2,
+            social: true,
+            look: 0.0,
+        })
+    }
+
+    /// A rolling crosser's one look at the road `dist` before a fresh curb wait: when clear,
+    /// the approach walks straight on into the crossing (returns true). Either way they do not
+    /// roll again; without a fresh curb wait next, nothing happens.
+    fn roll_onto_road(
+        &mut self,
+        c: &StepCtx,
+        to: [f64; 2],
+        speed: f64,
+        exit: bool,
+        dist: f64,
+    ) -> bool {
+        let Some(&Task::Curb { spot, arrived, .. }) = self.tasks.get(self.ti + 1) else {
+            return false;
+        };
+        if !arrived.is_nan() {
+            return false;
+        }
+        self.rolling = false;
+        let (blocked, _, _) = self.curb_check(c, &spot);
+        if blocked {
+            return false;
+        }
+        let t = c.t;
+        if c.in_window {
+            self.events.crossed = true;
+            self.events.jaywalked = spot.cw.is_none();
+            self.events.rolled = true;
+        }
+        self.cross_start.get_or_insert(t + dist / speed.max(0.3));
+        self.distracted = false;
+        self.tasks[self.ti] = Task::Walk {
+            to,
+            speed,
+            arrive: false,
+            exit,
+        };
+        self.tasks[self.ti + 1] = Task::Cross {
+            spot,
+            since: t + dist / speed.max(0.3),
+            hurry: false,
+            hesitating: false,
+            clear_since: f64::NAN,
+        };
+        true
+    }
+
+    /// A pause task: stand (looking about a little) until its end time, set on its first step.
+    fn hold_pause(&mut self, t: f64, dur: f64, until: f64, face: Option<f64>) -> TaskStep {
+        let until = if until.is_nan() { t + dur } else { until };
+        if t >= until {
+            self.ti += 1;
+            return TaskStep::Continue;
+        }
+        self.tasks[self.ti] = Task::Pause { dur, until, face };
+        let look = 0.15 * (TAU * t / 4.0 + self.look_phase).sin();
+        TaskStep::Want(Desire::stand(face, look))
+    }
+
+    /// A curb wait (`arrived` and `look` already set): stand facing the road and look until
+    /// the gap has stayed open for the reaction time after looking long enough, then cross.
+    fn wait_at_curb(
+        &mut self,
+        c: &StepCtx,
+        spot: Spot,
+        arrived: f64,
+        look: f64,
+        mut clear_since: f64,
+        mut blocked: f64,
+    ) -> TaskStep {
+        let t = c.t;
+        let sigma = spot.sign();
+        let (is_blocked, look_at, yielding) = self.curb_check(c, &spot);
+        let ready = t - arrived >= look;
+        if is_blocked {
+            clear_since = f64::NAN;
+            if ready {
+                blocked += c.dt;
+            }
+        } else if clear_since.is_nan() {
+            clear_since = t;
+        }
+        if blocked >= 0.4 && c.in_window {
+            self.events.waited = true;
+        }
+        if ready && !clear_since.is_nan() && t - clear_since >= self.reaction {
+            self.start_crossing(c, spot, blocked >= 0.4, yielding);
+            return TaskStep::Continue;
+        }
+        self.tasks[self.ti] = Task::Curb {
+            spot,
+            arrived,
+            look,
+            clear_since,
+            blocked,
+        };
+        let look = self.look_twist(c, sigma * FRAC_PI_2, look_at, t);
+        TaskStep::Want(Desire::stand(Some(sigma * FRAC_PI_2), look))
+    }
+
+    /// Turns the curb wait into a crossing from now on, recording the crossing (and whether
+    /// it started after waiting for a vehicle, or on one yielding) inside the window.
+    fn start_crossing(&mut self, c: &StepCtx, spot: Spot, waited: bool, yielding: bool) {
+        let t = c.t;
+        if c.in_window {
+            self.events.crossed = true;
+            self.events.jaywalked = spot.cw.is_none();
+            if waited {
+                self.events.started_after = true;
+                if yielding {
+                    self.events.started_on_yield = true;
+                }
+            }
+        }
+        self.cross_start.get_or_insert(t);
+        self.distracted = false;
+        self.tasks[self.ti] = Task::Cross {
+            spot,
+            since: t,
+            hurry: false,
+            hesitating: false,
+            clear_since: f64::NAN,
+        };
+    }
+
+    /// A crossing task: walk across (done past the far curb), reacting to a threatening
+    /// vehicle by stepping back, hesitating or hurrying (see [`Ped::reaction`]).
+    fn keep_crossing(
+        &mut self,
+        c: &StepCtx,
+        spot: Spot,
+        since: f64,
+        mut hurry: bool,
+        mut hesitating: bool,
+        mut clear_since: f64,
+    ) -> TaskStep {
+        let t = c.t;
+        let sigma = spot.sign();
+        let far = 1 - spot.side;
+        if sigma * (self.pos[1] - c.street.curb[far]) >= 0.3 {
+            self.ti += 1;
+            return TaskStep::Continue;
+        }
+        // Threats are noticed a reaction delay after stepping off.
+        let (threat, look_at) = self.crossing_threat(c, &spot, self.cross_speed());
+        let threat = threat.filter(|_| t - since >= self.reaction);
+        let off_curb = sigma * (self.pos[1] - c.street.curb[spot.side]);
+        if let Some(th) = threat {
+            match self.reaction(&th, off_curb, hurry) {
+                Reaction::StepBack => {
+                    self.step_backs += 1;
+                    if c.in_window {
+                        self.events.stepped_back = true;
+                    }
+                    let to = [self.pos[0], c.street.curb_offset(spot.side, 0.5)];
+                    self.tasks[self.ti] = Task::StepBack { spot, to };
+                    return TaskStep::Continue;
+                }
+                Reaction::Hesitate => {
+                    if !hesitating && c.in_window {
+                        self.events.hesitated = true;
+                    }
+                    hesitating = true;
+                    clear_since = f64::NAN;
+                }
+                Reaction::Hurry => {
+                    if !hurry && c.in_window {
+                        self.events.sped_up = true;
+                    }
+                    hurry = true;
+                    hesitating = false;
+                }
+            }
+        } else if hesitating {
+            if clear_since.is_nan() {
+                clear_since = t;
+            }
+            if t - clear_since >= self.reaction {
+                hesitating = false;
+            }
+        }
+        self.tasks[self.ti] = Task::Cross {
+            spot,
+            since,
+            hurry,
+            hesitating,
+            clear_since,
+        };
+        let speed = if hesitating {
+            0.0
+        } else if hurry {
+            self.hurry_speed()
+        } else {
+            self.cross_speed()
+        };
+        let dir = sigma.atan2(0.5 * (spot.x - self.pos[0]));
+        let look = self.look_twist(c, sigma * FRAC_PI_2, look_at, t) * 0.7;
+        TaskStep::Want(Desire {
+            speed,
+            dir,
+            face: Some(sigma * FRAC_PI_2),
+            backward: false,
+            accel: if hurry { 2.0 } else { 1.2 },
+            social: false,
+            look,
+        })
+    }
+
+    /// How a crosser `off_curb` m onto the road reacts to threat `th`: step back when still
+    /// near the curb and hurrying would not get them through first (at most twice), hesitate
+    /// when the vehicle is not yet in their path and they can wait, else hurry across.
+    fn reaction(&self, th: &Threat, off_curb: f64, hurry: bool) -> Reaction {
+        // Hurrying gets them through before it arrives?
+        let can_beat = th.tta > th.clear / self.hurry_speed() + 0.3;
+        if off_curb < 1.2 && self.step_backs < 2 && !hurry && th.tta > 0.0 && !can_beat {
+            Reaction::StepBack
+        } else if !th.in_path && th.enter > 0.2 && !hurry && !can_beat {
+            Reaction::Hesitate
+        } else {
+            Reaction::Hurry
+        }
+    }
+
+    /// A step-back task: walk backwards to the curb point, facing the road, then wait at the
+    /// curb afresh.
+    fn step_back_to_curb(&mut self, spot: Spot, to: [f64; 2]) -> TaskStep {
+        let (dx, dy) = (to[0] - self.pos[0], to[1] - self.pos[1]);
+        let dist = dx.hypot(dy);
+        if dist < 0.1 {
+            self.tasks[self.ti] = Task::curb(spot);
+            return TaskStep::Continue;
+        }
+        let face = spot.sign() * FRAC_PI_2;
+        TaskStep::Want(Desire {
+            speed: (dist / 0.4).clamp(0.2, 1.0),
+            dir: dy.atan2(dx),
+            face: Some(face),
+            backward: true,
+            accel: 2.0,
+            social: false,
+            look: 0.0,
+        })
     }
 
     /// Trunk twist towards vehicle `look_at` (relative to facing `face`), or a slow scan of
@@ -1065,7 +1177,6 @@ fn entry<R: Rng>(
 /// start and end mid-scene; a crosser's is set so that it reaches the curb at a uniform time
 /// from 3 s before the window to 1 s before its end; groups are standing at t = 0.
 pub(crate) fn populate<R: Rng>(street: &Street, cfg: &SynthConfig, rng: &mut R) -> Vec<Ped> {
-    let duration = cfg.duration_s;
     let n = if cfg.pedestrians_per_scene > 0.0 {
         Poisson::new(cfg.pedestrians_per_scene)
             .expect("poisson")
@@ -1073,7 +1184,6 @@ pub(crate) fn populate<R: Rng>(street: &Street, cfg: &SynthConfig, rng: &mut R) 
     } else {
         0
     };
-    let hl = street.half_length;
     // Unit probabilities giving GROUP_FRACTION of the pedestrians in groups (3 on average)
     // and `crosser_fraction` crossers.
     let p_group = GROUP_FRACTION / (3.0 - 2.0 * GROUP_FRACTION);
@@ -1083,216 +1193,300 @@ pub(crate) fn populate<R: Rng>(street: &Street, cfg: &SynthConfig, rng: &mut R) 
         let r: f64 = rng.random();
         let side = if rng.random_bool(0.5) { LOW } else { HIGH };
         if r < p_group && n - peds.len() >= 2 {
-            // An idle group standing in a circle, leaving together after a while.
-            let size = rng.random_range(2..=4usize).min(n - peds.len());
-            let cx = rng.random_range(-hl + 4.0..hl - 4.0);
-            let cy = street.walk_y(side, 0.5);
-            let radius = rng.random_range(0.45..0.8);
-            let a0 = rng.random_range(0.0..TAU);
-            let stand: f64 = rng.random_range(5.0..40.0);
-            let spawn = -rng.random_range(0.0..(stand - 2.0).min(MAX_WARMUP));
-            let dir = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
-            for k in 0..size {
-                let a = a0 + TAU * k as f64 / size as f64 + rng.random_range(-0.3..0.3);
-                let pos = [cx + radius * a.cos(), cy + radius * a.sin()];
-                let face = wrap_angle(a + PI);
-                let pref = pref_speed(rng);
-                let y = street.walk_y(side, rng.random_range(0.2..0.8));
-                let mut tasks = vec![Task::Pause {
-                    dur: stand + rng.random_range(0.0..1.5),
-                    until: f64::NAN,
-                    face: Some(face),
-                }];
-                tasks.push(Task::Walk {
-                    to: [pos[0] + dir * 1.5, y],
-                    speed: pref,
-                    arrive: false,
-                    exit: false,
-                });
-                exit_tasks(rng, street, side, y, pos[0], dir, pref, &mut tasks);
-                let body = BodyParams::random(rng);
-                peds.push(Ped::new(
-                    rng,
-                    cfg.rolling_prob,
-                    PedKind::Group,
-                    body,
-                    pref,
-                    pos,
-                    face,
-                    0.0,
-                    tasks,
-                    spawn,
-                ));
-            }
+            peds.extend(idle_group(rng, street, cfg, side, n - peds.len()));
             continue;
         }
+        let crosser = r < p_group + (1.0 - p_group) * p_cross;
+        peds.push(single_pedestrian(rng, street, cfg, side, crosser));
+    }
+    peds.sort_by(|a, b| a.spawn_time.total_cmp(&b.spawn_time));
+    peds
+}
+
+/// An idle group of 2–4 (at most `room`) standing in a circle on the sidewalk of `side`,
+/// already there at the warm-up start, leaving together in one direction after a while.
+fn idle_group<R: Rng>(
+    rng: &mut R,
+    street: &Street,
+    cfg: &SynthConfig,
+    side: usize,
+    room: usize,
+) -> Vec<Ped> {
+    let hl = street.half_length;
+    let size = rng.random_range(2..=4usize).min(room);
+    let cx = rng.random_range(-hl + 4.0..hl - 4.0);
+    let cy = street.walk_y(side, 0.5);
+    let radius = rng.random_range(0.45..0.8);
+    let a0 = rng.random_range(0.0..TAU);
+    let stand: f64 = rng.random_range(5.0..40.0);
+    let spawn = -rng.random_range(0.0..(stand - 2.0).min(MAX_WARMUP));
+    let dir = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+    let mut members = Vec::with_capacity(size);
+    for k in 0..size {
+        let a = a0 + TAU * k as f64 / size as f64 + rng.random_range(-0.3..0.3);
+        let pos = [cx + radius * a.cos(), cy + radius * a.sin()];
+        let face = wrap_angle(a + PI);
         let pref = pref_speed(rng);
-        let y = street.walk_y(side, rng.random_range(0.0..1.0));
-        let mut tasks = Vec::new();
-        let (mut start, mut heading, mut u, dir) = entry(rng, street, side, y, pref, &mut tasks);
-        let kind;
-        // For crossers: the time from spawning to reaching the curb.
-        let mut approach = None;
-        if r < p_group + (1.0 - p_group) * p_cross {
-            // Walk to a crossing point, wait at the curb, cross, walk on.
-            let jay = street.crosswalks.is_empty() || rng.random_bool(cfg.jaywalk_prob);
-            let mut spot = None;
-            if jay {
-                for _ in 0..30 {
-                    let x = rng.random_range(-hl + 4.0..hl - 4.0);
-                    if street.crosswalk_at(x, 6.0).is_none() {
-                        spot = Some(Spot { x, side, cw: None });
-                        break;
-                    }
-                }
-            }
-            let spot = match spot {
-                Some(s) => {
-                    kind = PedKind::Jaywalker;
-                    s
-                }
-                None => {
-                    kind = PedKind::Crosser;
-                    let c = rng.random_range(0..street.crosswalks.len());
-                    let cw = &street.crosswalks[c];
-                    let x = cw.x + rng.random_range(-1.0..1.0) * (cw.width / 2.0 - 0.6);
-                    Spot {
-                        x,
-                        side,
-                        cw: Some(c),
-                    }
-                }
-            };
-            if rng.random_bool(0.5) {
-                // Comes out of a door a few metres from the crossing point.
-                let x0 = (spot.x
-                    + rng.random_range(-1.0f64..1.0).signum() * rng.random_range(3.0..15.0))
-                .clamp(-hl + 2.0, hl - 2.0);
-                let yd = street.curb_offset(side, street.sidewalk_width(side) - 0.1);
-                let toward = if spot.x >= x0 { 1.0 } else { -1.0 };
-                tasks.clear();
-                tasks.push(Task::Walk {
-                    to: [x0 + toward, y],
-                    speed: pref,
-                    arrive: false,
-                    exit: false,
-                });
-                start = [x0, yd];
-                heading = (y - yd).atan2(toward);
-                u = 0.5;
-            }
-            let here = tasks.last().map_or(start[0], |t| match t {
-                Task::Walk { to, .. } => to[0],
-                _ => start[0],
-            });
-            let toward = if spot.x >= here { 1.0 } else { -1.0 };
-            if (spot.x - here).abs() > 2.0 {
-                tasks.push(Task::Walk {
-                    to: [spot.x - toward * 1.2, y],
-                    speed: pref,
-                    arrive: false,
-                    exit: false,
-                });
-            }
-            let curb_y = street.curb_offset(side, rng.random_range(0.45..0.6));
-            tasks.push(Task::Walk {
-                to: [spot.x, curb_y],
-                speed: pref,
-                arrive: true,
-                exit: false,
-            });
-            approach = Some(plan_time(start, &tasks, pref));
-            tasks.push(Task::curb(spot));
-            let far = 1 - side;
-            let yb = street.walk_y(far, rng.random_range(0.0..1.0));
-            let dir2 = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
-            tasks.push(Task::Walk {
-                to: [spot.x + dir2 * 0.8, yb],
-                speed: pref,
-                arrive: false,
-                exit: false,
-            });
-            exit_tasks_near(
-                rng,
-                street,
-                far,
-                yb,
-                spot.x + dir2 * 0.8,
-                dir2,
-                pref,
-                &mut tasks,
-            );
-        } else {
-            kind = PedKind::Walker;
-            let x_here = tasks.last().map_or(start[0], |t| match t {
-                Task::Walk { to, .. } => to[0],
-                _ => start[0],
-            });
-            if rng.random_bool(0.1) {
-                // Turns around somewhere and walks back.
-                let xt = x_here + dir * rng.random_range(3.0..(hl - dir * x_here - 2.0).max(3.5));
-                tasks.push(Task::Walk {
-                    to: [xt, y],
-                    speed: pref,
-                    arrive: false,
-                    exit: false,
-                });
-                tasks.push(Task::Walk {
-                    to: [-dir * (hl + 1.0), y],
-                    speed: pref,
-                    arrive: false,
-                    exit: true,
-                });
-            } else {
-                if rng.random_bool(0.3) {
-                    // A pause: a look at a shop window, the phone, or the street.
-                    let room = (hl - 2.0 - dir * x_here).max(1.0);
-                    let xp = x_here + dir * rng.random_range(0.5..room.max(0.6));
-                    let face = match rng.random_range(0..3) {
-                        0 => Some(Street::side_sign(side) * FRAC_PI_2),
-                        1 => Some(-Street::side_sign(side) * FRAC_PI_2),
-                        _ => None,
-                    };
-                    tasks.push(Task::Walk {
-                        to: [xp, y],
-                        speed: pref,
-                        arrive: true,
-                        exit: false,
-                    });
-                    tasks.push(Task::Pause {
-                        dur: rng.random_range(1.5..6.0),
-                        until: f64::NAN,
-                        face,
-                    });
-                    exit_tasks(rng, street, side, y, xp, dir, pref, &mut tasks);
-                } else {
-                    exit_tasks(rng, street, side, y, x_here, dir, pref, &mut tasks);
-                }
-            }
-        }
-        let spawn = match approach {
-            // Crossers reach the curb at a uniform time from 3 s before the window to 1 s
-            // before its end, so that most crossings happen inside the window.
-            Some(a) => (rng.random_range(-3.0..(duration - 1.0).max(-2.0)) - a).max(-MAX_WARMUP),
-            None => {
-                let life = plan_time(start, &tasks, pref * 1.25);
-                rng.random_range(-life.min(MAX_WARMUP)..(duration - 0.3).max(0.0))
-            }
-        };
+        let y = street.walk_y(side, rng.random_range(0.2..0.8));
+        let mut tasks = vec![Task::Pause {
+            dur: stand + rng.random_range(0.0..1.5),
+            until: f64::NAN,
+            face: Some(face),
+        }];
+        tasks.push(Task::Walk {
+            to: [pos[0] + dir * 1.5, y],
+            speed: pref,
+            arrive: false,
+            exit: false,
+        });
+        exit_tasks(rng, street, side, y, pos[0], dir, pref, &mut tasks);
         let body = BodyParams::random(rng);
-        peds.push(Ped::new(
+        members.push(Ped::new(
             rng,
             cfg.rolling_prob,
-            kind,
+            PedKind::Group,
             body,
             pref,
-            start,
-            heading,
-            u,
+            pos,
+            face,
+            0.0,
             tasks,
             spawn,
         ));
     }
-    peds.sort_by(|a, b| a.spawn_time.total_cmp(&b.spawn_time));
-    peds
+    members
+}
+
+/// A single pedestrian's plan while it is being drawn: where it starts and what it does.
+struct Plan {
+    kind: PedKind,
+    start: [f64; 2],
+    heading: f64,
+    /// Walking speed at the start (m/s).
+    u: f64,
+    tasks: Vec<Task>,
+    /// For crossers: the time from spawning to reaching the curb.
+    approach: Option<f64>,
+}
+
+/// A walker or (`crosser`) a crosser on the sidewalk of `side`: entry, plan, spawn time and
+/// body, drawn in that order.
+fn single_pedestrian<R: Rng>(
+    rng: &mut R,
+    street: &Street,
+    cfg: &SynthConfig,
+    side: usize,
+    crosser: bool,
+) -> Ped {
+    let duration = cfg.duration_s;
+    let pref = pref_speed(rng);
+    let y = street.walk_y(side, rng.random_range(0.0..1.0));
+    let mut tasks = Vec::new();
+    let (start, heading, u, dir) = entry(rng, street, side, y, pref, &mut tasks);
+    let mut plan = Plan {
+        kind: PedKind::Walker,
+        start,
+        heading,
+        u,
+        tasks,
+        approach: None,
+    };
+    if crosser {
+        plan_crossing(rng, street, cfg.jaywalk_prob, side, y, pref, &mut plan);
+    } else {
+        plan_sidewalk_walk(rng, street, side, y, dir, pref, &mut plan);
+    }
+    let spawn = match plan.approach {
+        // Crossers reach the curb at a uniform time from 3 s before the window to 1 s
+        // before its end, so that most crossings happen inside the window.
+        Some(a) => (rng.random_range(-3.0..(duration - 1.0).max(-2.0)) - a).max(-MAX_WARMUP),
+        None => {
+            let life = plan_time(plan.start, &plan.tasks, pref * 1.25);
+            rng.random_range(-life.min(MAX_WARMUP)..(duration - 0.3).max(0.0))
+        }
+    };
+    let body = BodyParams::random(rng);
+    Ped::new(
+        rng,
+        cfg.rolling_prob,
+        plan.kind,
+        body,
+        pref,
+        plan.start,
+        plan.heading,
+        plan.u,
+        plan.tasks,
+        spawn,
+    )
+}
+
+/// Street x where the plan so far ends: the last walk's target, else `start`.
+fn plan_end_x(start: [f64; 2], tasks: &[Task]) -> f64 {
+    tasks.last().map_or(start[0], |t| match t {
+        Task::Walk { to, .. } => to[0],
+        _ => start[0],
+    })
+}
+
+/// A crosser's plan: walk to a crossing point (half of them come out of a door near it),
+/// wait at the curb, cross, walk on from the far side; sets the kind and the approach time.
+fn plan_crossing<R: Rng>(
+    rng: &mut R,
+    street: &Street,
+    jaywalk_prob: f64,
+    side: usize,
+    y: f64,
+    pref: f64,
+    plan: &mut Plan,
+) {
+    let (kind, spot) = crossing_spot(rng, street, jaywalk_prob, side);
+    plan.kind = kind;
+    if rng.random_bool(0.5) {
+        start_from_door_near(rng, street, side, y, pref, spot.x, plan);
+    }
+    let here = plan_end_x(plan.start, &plan.tasks);
+    let tasks = &mut plan.tasks;
+    let toward = if spot.x >= here { 1.0 } else { -1.0 };
+    if (spot.x - here).abs() > 2.0 {
+        tasks.push(Task::Walk {
+            to: [spot.x - toward * 1.2, y],
+            speed: pref,
+            arrive: false,
+            exit: false,
+        });
+    }
+    let curb_y = street.curb_offset(side, rng.random_range(0.45..0.6));
+    tasks.push(Task::Walk {
+        to: [spot.x, curb_y],
+        speed: pref,
+        arrive: true,
+        exit: false,
+    });
+    plan.approach = Some(plan_time(plan.start, tasks, pref));
+    tasks.push(Task::curb(spot));
+    let far = 1 - side;
+    let yb = street.walk_y(far, rng.random_range(0.0..1.0));
+    let dir2 = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+    tasks.push(Task::Walk {
+        to: [spot.x + dir2 * 0.8, yb],
+        speed: pref,
+        arrive: false,
+        exit: false,
+    });
+    exit_tasks_near(rng, street, far, yb, spot.x + dir2 * 0.8, dir2, pref, tasks);
+}
+
+/// Where a crosser crosses: mid-block (a jaywalker: with `jaywalk_prob`, or always without
+/// crosswalks; up to 30 tries for a point 6 m clear of them), else on a random crosswalk.
+fn crossing_spot<R: Rng>(
+    rng: &mut R,
+    street: &Street,
+    jaywalk_prob: f64,
+    side: usize,
+) -> (PedKind, Spot) {
+    let hl = street.half_length;
+    let jay = street.crosswalks.is_empty() || rng.random_bool(jaywalk_prob);
+    if jay {
+        for _ in 0..30 {
+            let x = rng.random_range(-hl + 4.0..hl - 4.0);
+            if street.crosswalk_at(x, 6.0).is_none() {
+                return (PedKind::Jaywalker, Spot { x, side, cw: None });
+            }
+        }
+    }
+    let c = rng.random_range(0..street.crosswalks.len());
+    let cw = &street.crosswalks[c];
+    let x = cw.x + rng.random_range(-1.0..1.0) * (cw.width / 2.0 - 0.6);
+    (
+        PedKind::Crosser,
+        Spot {
+            x,
+            side,
+            cw: Some(c),
+        },
+    )
+}
+
+/// Replaces a crosser's entry by a door 3–15 m from the crossing point at street x
+/// `spot_x`, walking out onto line `y` towards it.
+fn start_from_door_near<R: Rng>(
+    rng: &mut R,
+    street: &Street,
+    side: usize,
+    y: f64,
+    pref: f64,
+    spot_x: f64,
+    plan: &mut Plan,
+) {
+    let hl = street.half_length;
+    let x0 = (spot_x + rng.random_range(-1.0f64..1.0).signum() * rng.random_range(3.0..15.0))
+        .clamp(-hl + 2.0, hl - 2.0);
+    let yd = street.curb_offset(side, street.sidewalk_width(side) - 0.1);
+    let toward = if spot_x >= x0 { 1.0 } else { -1.0 };
+    plan.tasks.clear();
+    plan.tasks.push(Task::Walk {
+        to: [x0 + toward, y],
+        speed: pref,
+        arrive: false,
+        exit: false,
+    });
+    plan.start = [x0, yd];
+    plan.heading = (y - yd).atan2(toward);
+    plan.u = 0.5;
+}
+
+/// A walker's plan along the sidewalk of `side` on line `y` in direction `dir`: turn around
+/// somewhere and walk back (10 %), or walk on, maybe pausing on the way (30 %), and leave.
+fn plan_sidewalk_walk<R: Rng>(
+    rng: &mut R,
+    street: &Street,
+    side: usize,
+    y: f64,
+    dir: f64,
+    pref: f64,
+    plan: &mut Plan,
+) {
+    let hl = street.half_length;
+    plan.kind = PedKind::Walker;
+    let x_here = plan_end_x(plan.start, &plan.tasks);
+    let tasks = &mut plan.tasks;
+    if rng.random_bool(0.1) {
+        // Turns around somewhere and walks back.
+        let xt = x_here + dir * rng.random_range(3.0..(hl - dir * x_here - 2.0).max(3.5));
+        tasks.push(Task::Walk {
+            to: [xt, y],
+            speed: pref,
+            arrive: false,
+            exit: false,
+        });
+        tasks.push(Task::Walk {
+            to: [-dir * (hl + 1.0), y],
+            speed: pref,
+            arrive: false,
+            exit: true,
+        });
+    } else if rng.random_bool(0.3) {
+        // A pause: a look at a shop window, the phone, or the street.
+        let room = (hl - 2.0 - dir * x_here).max(1.0);
+        let xp = x_here + dir * rng.random_range(0.5..room.max(0.6));
+        let face = match rng.random_range(0..3) {
+            0 => Some(Street::side_sign(side) * FRAC_PI_2),
+            1 => Some(-Street::side_sign(side) * FRAC_PI_2),
+            _ => None,
+        };
+        tasks.push(Task::Walk {
+            to: [xp, y],
+            speed: pref,
+            arrive: true,
+            exit: false,
+        });
+        tasks.push(Task::Pause {
+            dur: rng.random_range(1.5..6.0),
+            until: f64::NAN,
+            face,
+        });
+        exit_tasks(rng, street, side, y, xp, dir, pref, tasks);
+    } else {
+        exit_tasks(rng, street, side, y, x_here, dir, pref, tasks);
+    }
 }
