@@ -269,83 +269,51 @@ impl World {
         let timestamps_us: Vec<i64> = (0..n_frames)
             .map(|f| (f as f64 * 1e6 / cfg.fps).round() as i64)
             .collect();
-        // (step, weight) of every frame.
-        let at: Vec<(usize, f64)> = (0..n_frames)
-            .map(|f| {
-                let kf = f as f64 / cfg.fps / DT;
-                let mut k = kf.floor();
-                let mut w = kf - k;
-                if w > 1.0 - 1e-9 {
-                    k += 1.0;
-                    w = 0.0;
-                } else if w < 1e-9 {
-                    w = 0.0;
-                }
-                (k as usize, w)
-            })
-            .collect();
-        let street = &self.street;
-        let origin = street.offset;
+        let at = frame_steps(n_frames, cfg.fps);
         let mut stats = InteractionStats {
             scenes: 1,
             frames: n_frames,
             ..Default::default()
         };
-        let mut pedestrians = Vec::new();
-        let sample_at =
-            |rec: &[BodySample], first: usize, k: usize, w: f64| -> Option<BodySample> {
-                let i = k.checked_sub(first)?;
-                let a = rec.get(i)?;
-                if w == 0.0 {
-                    return Some(*a);
-                }
-                let b = rec.get(i + 1)?;
-                Some(a.lerp(b, w))
-            };
+        let pedestrians = self.pedestrian_tracks(cfg, &at, noise_rng, drop_rng, &mut stats);
+        stats.pedestrians = pedestrians.len();
+        let vehicles = self.vehicle_tracks(&at, &mut stats);
+        stats.vehicles = vehicles.len();
+        let scene = Scene {
+            id,
+            source: "synthetic".into(),
+            split: None,
+            timestamps_us,
+            pedestrians,
+            vehicles,
+            box_tracks: vec![],
+        };
+        (scene, stats)
+    }
+
+    /// The output tracks of the recorded pedestrians, in spawn order: posed at each frame
+    /// step `at`, with noise, then detection gaps; pedestrians left with no pose are dropped.
+    /// Adds their rows and events to `stats`.
+    fn pedestrian_tracks(
+        &self,
+        cfg: &SynthConfig,
+        at: &[(usize, f64)],
+        noise_rng: &mut Xoshiro,
+        drop_rng: &mut Xoshiro,
+        stats: &mut InteractionStats,
+    ) -> Vec<PedestrianTrack> {
         let p_drop = cfg.dropout_prob / cfg.fps;
+        let mut pedestrians = Vec::new();
         for p in &self.peds {
             if p.rec.is_empty() {
                 continue;
             }
-            let mut poses: Vec<Option<Pose>> = Vec::with_capacity(n_frames);
-            let mut present = 0usize;
-            for (f, &(k, w)) in at.iter().enumerate() {
-                let Some(st) = sample_at(&p.rec, p.rec_first, k, w) else {
-                    poses.push(None);
-                    continue;
-                };
-                let mut pose = [[0.0; 3]; NUM_JOINTS];
-                let t = f as f64 / cfg.fps;
-                p.body
-                    .pose(&st, t, street.cos_yaw, street.sin_yaw, origin, &mut pose);
-                if cfg.noise_m > 0.0 {
-                    for j in pose.iter_mut() {
-                        for c in j.iter_mut() {
-                            let n: f64 = StandardNormal.sample(noise_rng);
-                            *c += cfg.noise_m * n;
-                        }
-                    }
-                }
-                poses.push(Some(pose));
-                present += 1;
-            }
+            let (mut poses, mut present) = noisy_poses(p, &self.street, cfg, at, noise_rng);
             if present == 0 {
                 continue;
             }
             if p_drop > 0.0 {
-                let mut f = 0;
-                while f < n_frames {
-                    if poses[f].is_some() && drop_rng.random::<f64>() < p_drop {
-                        let len =
-                            ((drop_rng.random_range(0.08..0.25) * cfg.fps).round() as usize).max(1);
-                        for slot in poses.iter_mut().skip(f).take(len) {
-                            *slot = None;
-                        }
-                        f += len;
-                    } else {
-                        f += 1;
-                    }
-                }
+                drop_gaps(&mut poses, p_drop, cfg.fps, drop_rng);
                 present = poses.iter().filter(|p| p.is_some()).count();
                 if present == 0 {
                     continue;
@@ -358,7 +326,17 @@ impl World {
                 poses,
             });
         }
-        stats.pedestrians = pedestrians.len();
+        pedestrians
+    }
+
+    /// The output tracks of the recorded vehicles (finished or not), in arrival order: boxes
+    /// at each frame step `at` while on the modelled street; vehicles never on it are
+    /// dropped. Adds their rows, yields and courteous drivers to `stats`.
+    fn vehicle_tracks(
+        &self,
+        at: &[(usize, f64)],
+        stats: &mut InteractionStats,
+    ) -> Vec<VehicleTrack> {
         let mut vehicles = Vec::new();
         let mut all: Vec<&Vehicle> = self.finished.iter().chain(self.vehicles.iter()).collect();
         all.sort_by_key(|v| v.order);
@@ -366,40 +344,7 @@ impl World {
             if v.rec.is_empty() {
                 continue;
             }
-            let mut boxes: Vec<Option<VehicleBox>> = Vec::with_capacity(n_frames);
-            let mut present = 0usize;
-            let heading = crate::geometry::wrap_angle(
-                street.yaw
-                    + if v.dir > 0.0 {
-                        0.0
-                    } else {
-                        std::f64::consts::PI
-                    },
-            );
-            for &(k, w) in &at {
-                let s = k.checked_sub(v.rec_first).and_then(|i| {
-                    let a = *v.rec.get(i)?;
-                    if w == 0.0 {
-                        Some(a)
-                    } else {
-                        v.rec.get(i + 1).map(|b| a + (b - a) * w)
-                    }
-                });
-                match s {
-                    Some(s) if s.abs() <= street.vehicle_half_length => {
-                        let c = street.to_world(v.dir * s, v.y);
-                        boxes.push(Some(VehicleBox {
-                            center: [c[0], c[1], origin[2] + v.spec.height / 2.0],
-                            length: v.spec.length,
-                            width: v.spec.width,
-                            height: v.spec.height,
-                            heading,
-                        }));
-                        present += 1;
-                    }
-                    _ => boxes.push(None),
-                }
-            }
+            let (boxes, present) = vehicle_boxes(v, &self.street, at);
             if present == 0 {
                 continue;
             }
@@ -416,18 +361,142 @@ impl World {
                 boxes,
             });
         }
-        stats.vehicles = vehicles.len();
-        let scene = Scene {
-            id,
-            source: "synthetic".into(),
-            split: None,
-            timestamps_us,
-            pedestrians,
-            vehicles,
-            box_tracks: vec![],
-        };
-        (scene, stats)
+        vehicles
     }
+}
+
+/// The (internal step, weight towards the next step) of each of `n_frames` output frames at
+/// `fps`; weights within 1e-9 of a step snap to it, so frames on a step are exact.
+fn frame_steps(n_frames: usize, fps: f64) -> Vec<(usize, f64)> {
+    (0..n_frames)
+        .map(|f| {
+            let kf = f as f64 / fps / DT;
+            let mut k = kf.floor();
+            let mut w = kf - k;
+            if w > 1.0 - 1e-9 {
+                k += 1.0;
+                w = 0.0;
+            } else if w < 1e-9 {
+                w = 0.0;
+            }
+            (k as usize, w)
+        })
+        .collect()
+}
+
+/// The body sample between steps `k` and `k + 1` at weight `w` of a recording starting at
+/// step `first`; `None` outside the recording.
+fn sample_at(rec: &[BodySample], first: usize, k: usize, w: f64) -> Option<BodySample> {
+    let i = k.checked_sub(first)?;
+    let a = rec.get(i)?;
+    if w == 0.0 {
+        return Some(*a);
+    }
+    let b = rec.get(i + 1)?;
+    Some(a.lerp(b, w))
+}
+
+/// Pedestrian `p`'s world pose at each frame step `at` (`None` outside its recording), with
+/// Gaussian joint noise of `cfg.noise_m`, and the number of frames with a pose.
+fn noisy_poses(
+    p: &Ped,
+    street: &Street,
+    cfg: &SynthConfig,
+    at: &[(usize, f64)],
+    noise_rng: &mut Xoshiro,
+) -> (Vec<Option<Pose>>, usize) {
+    let mut poses: Vec<Option<Pose>> = Vec::with_capacity(at.len());
+    let mut present = 0usize;
+    for (f, &(k, w)) in at.iter().enumerate() {
+        let Some(st) = sample_at(&p.rec, p.rec_first, k, w) else {
+            poses.push(None);
+            continue;
+        };
+        let mut pose = [[0.0; 3]; NUM_JOINTS];
+        let t = f as f64 / cfg.fps;
+        p.body.pose(
+            &st,
+            t,
+            street.cos_yaw,
+            street.sin_yaw,
+            street.offset,
+            &mut pose,
+        );
+        if cfg.noise_m > 0.0 {
+            for j in pose.iter_mut() {
+                for c in j.iter_mut() {
+                    let n: f64 = StandardNormal.sample(noise_rng);
+                    *c += cfg.noise_m * n;
+                }
+            }
+        }
+        poses.push(Some(pose));
+        present += 1;
+    }
+    (poses, present)
+}
+
+/// Short detection gaps: each frame with a pose starts, with probability `p_drop`, a gap of
+/// 0.08–0.25 s (at least one frame) at `fps`.
+fn drop_gaps(poses: &mut [Option<Pose>], p_drop: f64, fps: f64, drop_rng: &mut Xoshiro) {
+    let n_frames = poses.len();
+    let mut f = 0;
+    while f < n_frames {
+        if poses[f].is_some() && drop_rng.random::<f64>() < p_drop {
+            let len = ((drop_rng.random_range(0.08..0.25) * fps).round() as usize).max(1);
+            for slot in poses.iter_mut().skip(f).take(len) {
+                *slot = None;
+            }
+            f += len;
+        } else {
+            f += 1;
+        }
+    }
+}
+
+/// Vehicle `v`'s world box at each frame step `at` while its centre is on the modelled
+/// street (`None` elsewhere), and the number of frames with a box.
+fn vehicle_boxes(
+    v: &Vehicle,
+    street: &Street,
+    at: &[(usize, f64)],
+) -> (Vec<Option<VehicleBox>>, usize) {
+    let origin = street.offset;
+    let mut boxes: Vec<Option<VehicleBox>> = Vec::with_capacity(at.len());
+    let mut present = 0usize;
+    let heading = crate::geometry::wrap_angle(
+        street.yaw
+            + if v.dir > 0.0 {
+                0.0
+            } else {
+                std::f64::consts::PI
+            },
+    );
+    for &(k, w) in at {
+        let s = k.checked_sub(v.rec_first).and_then(|i| {
+            let a = *v.rec.get(i)?;
+            if w == 0.0 {
+                Some(a)
+            } else {
+                v.rec.get(i + 1).map(|b| a + (b - a) * w)
+            }
+        });
+        match s {
+            Some(s) if s.abs() <= street.vehicle_half_length => {
+                let c = street.to_world(v.dir * s, v.y);
+                boxes.push(Some(VehicleBox {
+                    center: [c[0], c[1], origin[2] + v.spec.height / 2.0],
+                    length: v.spec.length,
+                    width: v.spec.width,
+                    height: v.spec.height,
+                    heading,
+                }));
+                present += 1;
+            }
+            _ => boxes.push(None),
+        }
+    }
+    (boxes, present)
 }
 
 /// Number of output frames of a `duration` s scene at `fps`: frames at 0, 1/fps, … ≤ duration.
