@@ -191,26 +191,66 @@ impl BodyParams {
         origin: [f64; 3],
         out: &mut Pose,
     ) {
+        let g = self.gait(st, t);
+        let legs = self.legs(st.phase, &g);
+        let root_z = self.ankle_h + legs.drop[0].max(legs.drop[1]);
+        let (trunk, head) = self.trunk_rotations(st, &g);
+
+        // Body frame (x forward, y left, z up) relative to the street-frame root.
+        let mut b = [[0.0f64; 3]; NUM_JOINTS];
+        let root = [0.0, g.e, root_z];
+        b[0] = root;
+        for (k, (hip, knee, ankle)) in [(1usize, 2usize, 3usize), (4, 5, 6)]
+            .into_iter()
+            .enumerate()
+        {
+            let side = if k == 0 { 1.0 } else { -1.0 };
+            b[hip] = add(root, [0.0, side * self.hip_half, -self.hip_drop]);
+            b[knee] = add(b[hip], scale(legs.leg_dir[k], self.thigh));
+            b[ankle] = add(b[knee], scale(legs.shank_dir[k], self.shank));
+        }
+        b[7] = add(root, trunk.apply([0.0, 0.0, self.spine]));
+        b[8] = add(b[7], head.apply([0.0, 0.0, self.neck_head]));
+        self.place_arms(&mut b, &trunk, &legs.theta, g.jog);
+        to_world(st, &b, cos_yaw, sin_yaw, origin, out);
+    }
+
+    /// The gait quantities of sample `st` at time `t` that legs, trunk and arms share.
+    fn gait(&self, st: &BodySample, t: f64) -> Gait {
         let sp = st.v_fwd.abs();
         let amp = (sp / FULL_GAIT_SPEED).min(1.0);
         let s = self.step_length(sp);
         let s_rel = s / (self.step_coef * self.height);
-        let leg = self.thigh + self.shank;
         let jog = ((sp - 1.8) / 0.6).clamp(0.0, 1.0);
-
         // Lateral pelvis shift: over the stance foot while walking, slow sway while standing.
         let sway = (TAU * self.sway_freq * t + self.sway_phase).sin();
         let e = self.pelvis_shift * amp * (TAU * (st.phase - STANCE / 2.0)).cos()
             + (1.0 - amp) * self.sway_amp * sway;
+        Gait {
+            sp,
+            amp,
+            s,
+            s_rel,
+            jog,
+            sway,
+            e,
+        }
+    }
 
-        // Legs: hip pitch θ (forward positive), knee flexion κ, abduction (sin, cos).
+    /// Both legs at gait phase `phase` (the right half a cycle behind): hip pitch θ (forward
+    /// positive), knee flexion κ and abduction give the thigh and shank directions.
+    fn legs(&self, phase: f64, g: &Gait) -> Legs {
+        let (amp, s, s_rel, e) = (g.amp, g.s, g.s_rel, g.e);
+        let leg = self.thigh + self.shank;
         let sg0 = self.hip_abduct_sin;
-        let mut theta = [0.0; 2];
-        let mut leg_dir = [[0.0; 3]; 2];
-        let mut shank_dir = [[0.0; 3]; 2];
-        let mut drop = [0.0; 2];
+        let mut legs = Legs {
+            theta: [0.0; 2],
+            leg_dir: [[0.0; 3]; 2],
+            shank_dir: [[0.0; 3]; 2],
+            drop: [0.0; 2],
+        };
         for (k, off) in [0.0, 0.5].into_iter().enumerate() {
-            let u = st.phase + off;
+            let u = phase + off;
             let u = u - u.floor();
             let (d, kappa, extra) = if u < STANCE {
                 let d = s * (STANCE - 2.0 * u);
@@ -222,7 +262,7 @@ impl BodyParams {
                 (d, kappa, 0.5 * kappa)
             };
             let th = (d / leg).clamp(-0.9, 0.9).asin();
-            theta[k] = th;
+            legs.theta[k] = th;
             let th = th + extra;
             // Left leg (k = 0) tilts outwards to +y; right to −y. The tilt compensates the
             // pelvis shift e so the feet stay in place laterally.
@@ -231,20 +271,24 @@ impl BodyParams {
             let cg = (1.0 - sg * sg).sqrt();
             let (st1, ct1) = th.sin_cos();
             let (st2, ct2) = (th - kappa).sin_cos();
-            leg_dir[k] = [st1 * cg, side * sg, -ct1 * cg];
-            shank_dir[k] = [st2 * cg, side * sg, -ct2 * cg];
-            drop[k] = self.hip_drop + cg * (self.thigh * ct1 + self.shank * ct2);
+            legs.leg_dir[k] = [st1 * cg, side * sg, -ct1 * cg];
+            legs.shank_dir[k] = [st2 * cg, side * sg, -ct2 * cg];
+            legs.drop[k] = self.hip_drop + cg * (self.thigh * ct1 + self.shank * ct2);
         }
-        let root_z = self.ankle_h + drop[0].max(drop[1]);
+        legs
+    }
 
-        // Trunk rotation: yaw τ (look + gait counter-rotation) then forward lean λ, slight roll.
+    /// The trunk's and the head's rotations: yaw τ (look + gait counter-rotation), then
+    /// forward lean λ (the head pitched a little more), slight roll with the sway.
+    fn trunk_rotations(&self, st: &BodySample, g: &Gait) -> (Rot, Rot) {
+        let (sp, amp, s_rel, jog) = (g.sp, g.amp, g.s_rel, g.jog);
         let tau = st.twist + 0.07 * amp * s_rel.min(1.3) * (TAU * st.phase).cos();
         let lean = if st.v_fwd >= 0.0 {
             self.lean_base + self.lean_speed * sp + 0.06 * jog
         } else {
             0.5 * self.lean_base
         };
-        let roll = (1.0 - amp) * 0.01 * sway;
+        let roll = (1.0 - amp) * 0.01 * g.sway;
         let yaw_sc = tau.sin_cos();
         // |roll| ≤ 0.01: the series are exact to 1e-15, so the rotation stays orthonormal.
         let roll_sc = (
@@ -253,22 +297,13 @@ impl BodyParams {
         );
         let trunk = Rot::new(yaw_sc, lean.sin_cos(), roll_sc);
         let head = Rot::new(yaw_sc, (lean + self.head_pitch).sin_cos(), roll_sc);
+        (trunk, head)
+    }
 
-        // Body frame (x forward, y left, z up) relative to the street-frame root.
-        let mut b = [[0.0f64; 3]; NUM_JOINTS];
-        let root = [0.0, e, root_z];
-        b[0] = root;
-        for (k, (hip, knee, ankle)) in [(1usize, 2usize, 3usize), (4, 5, 6)]
-            .into_iter()
-            .enumerate()
-        {
-            let side = if k == 0 { 1.0 } else { -1.0 };
-            b[hip] = add(root, [0.0, side * self.hip_half, -self.hip_drop]);
-            b[knee] = add(b[hip], scale(leg_dir[k], self.thigh));
-            b[ankle] = add(b[knee], scale(shank_dir[k], self.shank));
-        }
-        b[7] = add(root, trunk.apply([0.0, 0.0, self.spine]));
-        b[8] = add(b[7], head.apply([0.0, 0.0, self.neck_head]));
+    /// The shoulders, elbows and wrists in the body frame `b` (neck at `b[7]`): each arm
+    /// swings with the opposite leg's hip pitch `theta`, elbows bending more forward and
+    /// when jogging.
+    fn place_arms(&self, b: &mut Pose, trunk: &Rot, theta: &[f64; 2], jog: f64) {
         let (sa, ca) = self.arm_abduct_sc;
         for (k, (sh, el, wr)) in [(9usize, 10usize, 11usize), (12, 13, 14)]
             .into_iter()
@@ -293,19 +328,53 @@ impl BodyParams {
                 trunk.apply(scale([s2 * ca, side * sa, -c2 * ca], self.forearm)),
             );
         }
+    }
+}
 
-        // Body frame → world: rotate by the world heading, translate to the world root.
-        let (sh, ch) = st.heading.sin_cos();
-        let (sw, cw) = (sin_yaw * ch + cos_yaw * sh, cos_yaw * ch - sin_yaw * sh);
-        let rx = origin[0] + cos_yaw * st.x - sin_yaw * st.y;
-        let ry = origin[1] + sin_yaw * st.x + cos_yaw * st.y;
-        for (o, p) in out.iter_mut().zip(b.iter()) {
-            *o = [
-                rx + cw * p[0] - sw * p[1],
-                ry + sw * p[0] + cw * p[1],
-                origin[2] + p[2],
-            ];
-        }
+/// The gait quantities of one sample shared by the legs, trunk and arms.
+struct Gait {
+    /// Speed (m/s, unsigned) and gait amplitude (0 standing … 1 from [`FULL_GAIT_SPEED`]).
+    sp: f64,
+    amp: f64,
+    /// Step length (m), and relative to the nominal one.
+    s: f64,
+    s_rel: f64,
+    /// How much of a jog (0 up to 1.8 m/s … 1 from 2.4 m/s).
+    jog: f64,
+    /// The idle sway (−1 … 1) and the lateral pelvis shift (m).
+    sway: f64,
+    e: f64,
+}
+
+/// Both legs (left, right) in the body frame: hip pitch, thigh and shank directions, and
+/// the height of the hip joint above the ankle.
+struct Legs {
+    theta: [f64; 2],
+    leg_dir: [[f64; 3]; 2],
+    shank_dir: [[f64; 3]; 2],
+    drop: [f64; 2],
+}
+
+/// Body frame `b` → world `out`: rotated by the sample's heading and the street's yaw,
+/// translated to the world position of the root (heights above `origin`'s z).
+fn to_world(
+    st: &BodySample,
+    b: &Pose,
+    cos_yaw: f64,
+    sin_yaw: f64,
+    origin: [f64; 3],
+    out: &mut Pose,
+) {
+    let (sh, ch) = st.heading.sin_cos();
+    let (sw, cw) = (sin_yaw * ch + cos_yaw * sh, cos_yaw * ch - sin_yaw * sh);
+    let rx = origin[0] + cos_yaw * st.x - sin_yaw * st.y;
+    let ry = origin[1] + sin_yaw * st.x + cos_yaw * st.y;
+    for (o, p) in out.iter_mut().zip(b.iter()) {
+        *o = [
+            rx + cw * p[0] - sw * p[1],
+            ry + sw * p[0] + cw * p[1],
+            origin[2] + p[2],
+        ];
     }
 }
 
