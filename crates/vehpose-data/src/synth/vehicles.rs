@@ -294,19 +294,29 @@ pub(crate) fn step_vehicles(
             .filter(|&j| vehicles[j].lane == lane && vehicles[j].alive)
             .map(|j| (vehicles[j].rear() - vehicles[i].front(), vehicles[j].v));
         let veh = &mut vehicles[i];
-        let front = veh.front();
         let mut term = 0.0f64;
         if let Some((gap, vl)) = leader {
             term = term.max(veh.idm_term(gap, veh.v - vl, 2.0));
         }
-        // Pedestrians on the road whose path is (or will soon be) in the corridor ahead.
+        term = veh.pedestrians_ahead_term(peds, term);
+        term = veh.crosswalk_yield_term(street, peds, term);
+        veh.advance(street, peds, leader.map(|l| l.0), term, dt, in_window);
+    }
+}
+
+/// The parts of one vehicle's step in [`step_vehicles`].
+impl Vehicle {
+    /// `term` raised by the IDM terms of the pedestrians on the road whose path is (or will
+    /// soon be) in the corridor ahead.
+    fn pedestrians_ahead_term(&self, peds: &[PedView], mut term: f64) -> f64 {
+        let front = self.front();
         for p in peds.iter().filter(|p| p.alive && p.on_road) {
-            let sp = veh.dir * p.x;
+            let sp = self.dir * p.x;
             if sp - p.ext_x < front - 0.5 {
                 continue;
             }
-            let cs = veh.spec.width / 2.0 + p.ext_y + 0.6;
-            let dy = p.y - veh.y;
+            let cs = self.spec.width / 2.0 + p.ext_y + 0.6;
+            let dy = p.y - self.y;
             if dy.abs() >= cs {
                 // Moving towards the corridor and entering it within 1.5 s?
                 if p.vy * dy >= 0.0 {
@@ -316,33 +326,40 @@ pub(crate) fn step_vehicles(
                 if t_enter > 1.5 {
                     continue;
                 }
-                let t_pass = (sp + p.ext_x - veh.rear()) / veh.v.max(0.1);
+                let t_pass = (sp + p.ext_x - self.rear()) / self.v.max(0.1);
                 if t_pass < t_enter - 0.3 {
                     continue;
                 }
             }
             let gap = sp - p.ext_x - front - 1.0;
-            term = term.max(veh.idm_term(gap, veh.v, 1.0));
+            term = term.max(self.idm_term(gap, self.v, 1.0));
         }
-        // Yielding at crosswalks.
+        term
+    }
+
+    /// Yielding at crosswalks: `term` raised by the stop line of each crosswalk where a
+    /// pedestrian is crossing in (or towards) this lane, or — for a courteous driver — waiting,
+    /// when the vehicle can still brake for it (or already yields there); updates `yield_cw`.
+    fn crosswalk_yield_term(&mut self, street: &Street, peds: &[PedView], mut term: f64) -> f64 {
+        let front = self.front();
         for (c, cw) in street.crosswalks.iter().enumerate() {
-            let stop = veh.dir * cw.x - cw.width / 2.0 - 1.0;
+            let stop = self.dir * cw.x - cw.width / 2.0 - 1.0;
             let d = stop - front;
             if d < -0.3 {
-                if veh.yield_cw == Some(c) {
-                    veh.yield_cw = None;
+                if self.yield_cw == Some(c) {
+                    self.yield_cw = None;
                 }
                 continue;
             }
-            if d > 60.0 && veh.yield_cw != Some(c) {
+            if d > 60.0 && self.yield_cw != Some(c) {
                 continue;
             }
-            let lane_y = street.lanes[lane].y;
+            let lane_y = street.lanes[self.lane].y;
             let half = street.lane_width / 2.0;
             let mut courtesy = false;
             let mut legal = false;
             for p in peds.iter().filter(|p| p.alive) {
-                if p.waiting_cw == Some(c) && veh.spec.courteous {
+                if p.waiting_cw == Some(c) && self.spec.courteous {
                     courtesy = true;
                 }
                 if p.crossing_cw == Some(c) {
@@ -354,34 +371,50 @@ pub(crate) fn step_vehicles(
                 }
             }
             if courtesy || legal {
-                let tc = veh.idm_term(d, veh.v, 0.5);
+                let tc = self.idm_term(d, self.v, 0.5);
                 let limit = if legal { -4.0 } else { -3.0 };
-                if veh.yield_cw == Some(c) || veh.idm_accel(term.max(tc)) >= limit {
-                    veh.yield_cw = Some(c);
+                if self.yield_cw == Some(c) || self.idm_accel(term.max(tc)) >= limit {
+                    self.yield_cw = Some(c);
                     term = term.max(tc);
                 }
-            } else if veh.yield_cw == Some(c) {
-                veh.yield_cw = None;
+            } else if self.yield_cw == Some(c) {
+                self.yield_cw = None;
             }
         }
-        let a = veh.idm_accel(term);
-        let v_new = (veh.v + a * dt).max(0.0);
-        let mut adv = if v_new == 0.0 && veh.v > 0.0 {
+        term
+    }
+
+    /// Moves by one step `dt` with the IDM acceleration of `term`, never closer than 0.3 m to
+    /// the leader (at bumper gap `leader_gap`) nor into a pedestrian's grown body ahead; it
+    /// leaves 15 m past the street's end, and records a yield inside the window.
+    fn advance(
+        &mut self,
+        street: &Street,
+        peds: &[PedView],
+        leader_gap: Option<f64>,
+        term: f64,
+        dt: f64,
+        in_window: bool,
+    ) {
+        let front = self.front();
+        let a = self.idm_accel(term);
+        let v_new = (self.v + a * dt).max(0.0);
+        let mut adv = if v_new == 0.0 && self.v > 0.0 {
             // Stops within the step.
-            (veh.v * veh.v / (2.0 * (-a).max(1e-9))).min(veh.v * dt)
+            (self.v * self.v / (2.0 * (-a).max(1e-9))).min(self.v * dt)
         } else {
-            0.5 * (veh.v + v_new) * dt
+            0.5 * (self.v + v_new) * dt
         };
         let mut limit = f64::INFINITY;
-        if let Some((gap, _)) = leader {
+        if let Some(gap) = leader_gap {
             limit = limit.min(gap - 0.3);
         }
         for p in peds.iter().filter(|p| p.alive) {
-            if (p.y - veh.y).abs() >= veh.spec.width / 2.0 + p.ext_y + SAFETY_MARGIN {
+            if (p.y - self.y).abs() >= self.spec.width / 2.0 + p.ext_y + SAFETY_MARGIN {
                 continue;
             }
-            let sp = veh.dir * p.x;
-            if sp < veh.s {
+            let sp = self.dir * p.x;
+            if sp < self.s {
                 continue;
             }
             limit = limit.min(sp - p.ext_x - SAFETY_MARGIN - front);
@@ -391,14 +424,14 @@ pub(crate) fn step_vehicles(
             adv = limit.max(0.0);
             v_out = v_new.min(adv / dt);
         }
-        veh.s += adv;
-        veh.a = (v_out - veh.v) / dt;
-        veh.v = v_out;
-        if veh.s > street.vehicle_half_length + 15.0 {
-            veh.alive = false;
+        self.s += adv;
+        self.a = (v_out - self.v) / dt;
+        self.v = v_out;
+        if self.s > street.vehicle_half_length + 15.0 {
+            self.alive = false;
         }
-        if in_window && veh.yield_cw.is_some() && veh.v < 3.0 && veh.visible(street) {
-            veh.yielded_in_window = true;
+        if in_window && self.yield_cw.is_some() && self.v < 3.0 && self.visible(street) {
+            self.yielded_in_window = true;
         }
     }
 }
