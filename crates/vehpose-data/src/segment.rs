@@ -6,9 +6,10 @@
 //! of every vehicle, so counts for any threshold `th` (Figure 3) need no second pass.
 
 use crate::error::{Error, Result};
-use crate::scene::{Scene, SceneRoots};
+use crate::samples::{Condition, SampleIndex, SampleWriter, WINDOWS_DIR, WindowData, WindowWriter};
+use crate::scene::{Scene, SceneRoots, Split};
 use kiddo::{KdTree, SquaredEuclidean};
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 
 // The protocol, the settings and the report of a segmentation live in their own modules so
 // that the sample sets can read them without depending on the segmentation itself.
@@ -332,7 +333,6 @@ pub fn window_samples(
     max_vehicles: usize,
     protocol: &Protocol,
 ) -> Vec<(crate::samples::WindowData, Vec<SampleRef>)> {
-    use crate::samples::{Condition, WindowData};
     let mut out = Vec::new();
     let last_obs = protocol.t_in - 1;
     for window in groups.chunk_by(|a, b| a.start == b.start) {
@@ -389,7 +389,6 @@ pub fn assign_splits(
     seed: u64,
     fractions: [f64; 2],
 ) -> std::collections::BTreeMap<String, crate::scene::Split> {
-    use crate::scene::Split;
     use rand::SeedableRng;
     use rand::seq::SliceRandom;
     let mut sorted: Vec<&String> = ids.iter().collect();
@@ -482,9 +481,6 @@ pub fn segment_set(
     out: &std::path::Path,
     opts: &SegmentSetOptions,
 ) -> Result<SegmentationReport> {
-    use crate::samples::{Condition, SampleIndex, SampleWriter, WINDOWS_DIR, WindowWriter};
-    use crate::scene::Split;
-    use std::collections::BTreeMap;
     cfg.validate()?;
     opts.validate()?;
     if set.is_empty() {
@@ -496,24 +492,136 @@ pub fn segment_set(
     let staging = crate::staging::StagedDir::create(out, opts.overwrite, &SAMPLE_SETS)?;
     let ids: Vec<String> = set.scene_ids().map(str::to_owned).collect();
     let assigned = assign_splits(&ids, opts.split_seed, opts.split_fractions);
-    let p = &cfg.protocol;
-    let frames = p.window();
-    let splits = [Split::Train, Split::Validation, Split::Test];
     let hash = &set.manifest().content_hash;
-    let mut windows: BTreeMap<Split, WindowWriter> = BTreeMap::new();
-    let mut writers: BTreeMap<(Condition, Split), SampleWriter> = BTreeMap::new();
-    if !opts.counts_only {
-        for split in splits {
+    let mut sinks = if opts.counts_only {
+        SampleSinks::default()
+    } else {
+        SampleSinks::create(staging.path(), cfg, hash, opts.shard_bytes)?
+    };
+    let mut tally = Tally::new(cfg.vehicle_radius);
+    let resample = crate::resample::ResampleOptions::new(cfg.protocol.fps);
+    let work = |i: usize| segment_scene(set, i, cfg, opts.counts_only, &assigned, &resample);
+    let threads = rayon::current_num_threads();
+    crate::parallel::ordered_map(set.len(), threads, 2 * threads, work, |r| {
+        let scene = r?;
+        tally.add(&scene, cfg.protocol.window(), cfg.max_vehicles);
+        sinks.push(scene.split, scene.samples)
+    })?;
+    sinks.finish()?;
+    let notes = tally.notes(set.len(), &cfg.protocol);
+    let counts = tally.rows(cfg);
+    let report = SegmentationReport {
+        format: "vehpose-segmentation".into(),
+        version: 1,
+        config: cfg.clone(),
+        split_seed: opts.split_seed,
+        split_fractions: opts.split_fractions,
+        source_manifest_hash: hash.clone(),
+        scenes_per_split: tally.scenes_per_split,
+        counts,
+        notes,
+    };
+    let path = staging.path().join(REPORT_FILE);
+    std::fs::write(
+        &path,
+        serde_json::to_vec_pretty(&report).expect("report serialises"),
+    )
+    .map_err(|e| Error::io(&path, e))?;
+    staging.publish()?;
+    Ok(report)
+}
+
+/// One scene's part of a segmentation: its split, size, groups and (unless only counting)
+/// its windows with the samples of each.
+struct SceneSegments {
+    split: Split,
+    frames: usize,
+    pedestrians: usize,
+    groups: Vec<Group>,
+    samples: Vec<(WindowData, Vec<SampleRef>)>,
+}
+
+/// The split of scene `id`: its own when it has one, else the assigned one (train when
+/// unassigned).
+fn scene_split(assigned: &BTreeMap<String, Split>, id: &str, split: Option<Split>) -> Split {
+    split.unwrap_or_else(|| assigned.get(id).copied().unwrap_or(Split::Train))
+}
+
+/// Reads scene `i` of `set` (resampled to the protocol's rate where needed) and finds its
+/// groups and, unless `counts_only`, its samples. Counting a scene on the protocol's grid
+/// reads only the root trajectories and the boxes.
+fn segment_scene(
+    set: &crate::format::SceneSet,
+    i: usize,
+    cfg: &SegmentConfig,
+    counts_only: bool,
+    assigned: &BTreeMap<String, Split>,
+    resample: &crate::resample::ResampleOptions,
+) -> Result<SceneSegments> {
+    let p = &cfg.protocol;
+    if counts_only {
+        let roots = set.read_scene_roots(i)?;
+        if !needs_resampling(&roots.timestamps_us, p.fps) {
+            return Ok(SceneSegments {
+                split: scene_split(assigned, &roots.id, roots.split),
+                frames: roots.num_frames(),
+                pedestrians: roots.pedestrians.len(),
+                groups: root_groups(&roots, cfg),
+                samples: Vec::new(),
+            });
+        }
+    }
+    let scene = set.read_scene(i)?;
+    let split = scene_split(assigned, &scene.id, scene.split);
+    let scene = if needs_resampling(&scene.timestamps_us, p.fps) {
+        crate::resample::resample_scene(&scene, resample)?
+    } else {
+        scene
+    };
+    let groups = scene_groups(&scene, cfg);
+    let samples = if counts_only {
+        Vec::new()
+    } else {
+        window_samples(&scene, &groups, cfg.vehicle_radius, cfg.max_vehicles, p)
+    };
+    Ok(SceneSegments {
+        split,
+        frames: scene.num_frames(),
+        pedestrians: scene.pedestrians.len(),
+        groups,
+        samples,
+    })
+}
+
+/// The writers of a segmentation's output: one window store per split and one sample set
+/// per condition and split (none when only counting).
+#[derive(Default)]
+struct SampleSinks {
+    windows: BTreeMap<Split, WindowWriter>,
+    writers: BTreeMap<(Condition, Split), SampleWriter>,
+}
+
+impl SampleSinks {
+    /// Creates every writer under `dir` (the staged output), each sample set pointing at
+    /// its split's window store and recording the settings and the source's `hash`.
+    fn create(
+        dir: &std::path::Path,
+        cfg: &SegmentConfig,
+        hash: &str,
+        shard_bytes: usize,
+    ) -> Result<Self> {
+        let p = &cfg.protocol;
+        let frames = p.window();
+        let mut sinks = SampleSinks::default();
+        for split in [Split::Train, Split::Validation, Split::Test] {
             let rel = format!("{WINDOWS_DIR}/{}", split.as_str());
-            let dir = staging.path().join(&rel);
-            windows.insert(
+            sinks.windows.insert(
                 split,
-                WindowWriter::new(dir, split, frames, hash.clone(), opts.shard_bytes)?,
+                WindowWriter::new(dir.join(&rel), split, frames, hash.to_owned(), shard_bytes)?,
             );
             for np in 1..=cfg.max_peds {
                 for k in 0..=cfg.max_vehicles {
                     let c = Condition { np, k };
-                    let dir = staging.path().join(c.dir_name()).join(split.as_str());
                     let index = SampleIndex {
                         format: "vehpose-samples".into(),
                         version: 2,
@@ -525,163 +633,156 @@ pub fn segment_set(
                         group_radius: cfg.group_radius,
                         vehicle_radius: cfg.vehicle_radius,
                         stride: cfg.stride,
-                        source_manifest_hash: hash.clone(),
+                        source_manifest_hash: hash.to_owned(),
                         windows: rel.clone(),
                         file: "samples.safetensors".into(),
                         sha256: None,
                     };
-                    writers.insert((c, split), SampleWriter::new(dir, index)?);
+                    let set_dir = dir.join(c.dir_name()).join(split.as_str());
+                    sinks
+                        .writers
+                        .insert((c, split), SampleWriter::new(set_dir, index)?);
                 }
             }
         }
+        Ok(sinks)
     }
-    let mut thresholds: Vec<f64> = FIGURE3_THRESHOLDS.to_vec();
-    if !thresholds.contains(&cfg.vehicle_radius) {
-        thresholds.push(cfg.vehicle_radius);
-    }
-    let mut counts: BTreeMap<(usize, usize, Split, u64), usize> = BTreeMap::new();
-    let mut scenes_per_split: BTreeMap<String, usize> = BTreeMap::new();
-    let (mut too_short, mut no_peds, mut longest) = (0usize, 0usize, 0usize);
-    let resample = crate::resample::ResampleOptions::new(p.fps);
-    type SceneOut = (
-        Split,
-        usize,
-        usize,
-        Vec<Group>,
-        Vec<(crate::samples::WindowData, Vec<SampleRef>)>,
-    );
-    let split_of = |id: &str, split: Option<Split>| {
-        split.unwrap_or_else(|| assigned.get(id).copied().unwrap_or(Split::Train))
-    };
-    let work = |i: usize| -> Result<SceneOut> {
-        if opts.counts_only {
-            // Counting needs only the root trajectories and the boxes, unless the scene has
-            // to be resampled first.
-            let roots = set.read_scene_roots(i)?;
-            if !needs_resampling(&roots.timestamps_us, p.fps) {
-                let groups = root_groups(&roots, cfg);
-                let split = split_of(&roots.id, roots.split);
-                let (frames, peds) = (roots.num_frames(), roots.pedestrians.len());
-                return Ok((split, frames, peds, groups, Vec::new()));
-            }
-        }
-        let scene = set.read_scene(i)?;
-        let split = split_of(&scene.id, scene.split);
-        let scene = if needs_resampling(&scene.timestamps_us, p.fps) {
-            crate::resample::resample_scene(&scene, &resample)?
-        } else {
-            scene
-        };
-        let groups = scene_groups(&scene, cfg);
-        let samples = if opts.counts_only {
-            Vec::new()
-        } else {
-            window_samples(&scene, &groups, cfg.vehicle_radius, cfg.max_vehicles, p)
-        };
-        Ok((
-            split,
-            scene.num_frames(),
-            scene.pedestrians.len(),
-            groups,
-            samples,
-        ))
-    };
-    let threads = rayon::current_num_threads();
-    crate::parallel::ordered_map(set.len(), threads, 2 * threads, work, |r| {
-        let (split, n_frames, n_peds, groups, samples) = r?;
-        *scenes_per_split
-            .entry(split.as_str().to_owned())
-            .or_default() += 1;
-        longest = longest.max(n_frames);
-        if n_frames < frames {
-            too_short += 1;
-        }
-        if n_peds == 0 {
-            no_peds += 1;
-        }
-        for g in &groups {
-            for &th in &thresholds {
-                let sel = g.selected_count(th);
-                for k in 0..=cfg.max_vehicles.min(sel) {
-                    *counts
-                        .entry((g.pedestrians.len(), k, split, th.to_bits()))
-                        .or_default() += 1;
-                }
-            }
-        }
+
+    /// Appends one scene's windows to its split's store and each window's samples to the
+    /// sample sets of their conditions.
+    fn push(&mut self, split: Split, samples: Vec<(WindowData, Vec<SampleRef>)>) -> Result<()> {
         for (window, refs) in samples {
-            let id = windows
+            let id = self
+                .windows
                 .get_mut(&split)
                 .expect("store per split")
                 .push(window)?;
             for r in refs {
-                writers
+                self.writers
                     .get_mut(&(r.condition, split))
                     .expect("writer per condition")
                     .push(id, &r.pedestrians, &r.vehicles, r.offset)?;
             }
         }
         Ok(())
-    })?;
-    for (_, w) in std::mem::take(&mut windows) {
-        w.finish()?;
     }
-    for (_, w) in std::mem::take(&mut writers) {
-        w.finish()?;
+
+    /// Writes out the window stores, then the sample sets.
+    fn finish(self) -> Result<()> {
+        for (_, w) in self.windows {
+            w.finish()?;
+        }
+        for (_, w) in self.writers {
+            w.finish()?;
+        }
+        Ok(())
     }
-    let mut notes = Vec::new();
-    if too_short == set.len() {
-        notes.push(format!(
-            "no scene is long enough for the protocol: it needs {frames} frames at {} Hz ({:.1} s), the longest scene has {longest}",
-            p.fps,
-            (frames - 1) as f64 / p.fps
-        ));
-    } else if too_short > 0 {
-        notes.push(format!(
-            "{too_short} scenes are shorter than one window and gave no sample"
-        ));
+}
+
+/// The running totals of a segmentation for its report: sample counts per (N_p, K, split,
+/// threshold bits) at every Figure 3 threshold and the configured one, scenes per split, and
+/// the scenes too short for a window or without pedestrians.
+struct Tally {
+    thresholds: Vec<f64>,
+    counts: BTreeMap<(usize, usize, Split, u64), usize>,
+    scenes_per_split: BTreeMap<String, usize>,
+    too_short: usize,
+    no_peds: usize,
+    longest: usize,
+}
+
+impl Tally {
+    /// Empty totals at the Figure 3 thresholds and `vehicle_radius`.
+    fn new(vehicle_radius: f64) -> Self {
+        let mut thresholds: Vec<f64> = FIGURE3_THRESHOLDS.to_vec();
+        if !thresholds.contains(&vehicle_radius) {
+            thresholds.push(vehicle_radius);
+        }
+        Tally {
+            thresholds,
+            counts: BTreeMap::new(),
+            scenes_per_split: BTreeMap::new(),
+            too_short: 0,
+            no_peds: 0,
+            longest: 0,
+        }
     }
-    if no_peds > 0 {
-        notes.push(format!("{no_peds} scenes have no pedestrian"));
-    }
-    let mut rows = Vec::new();
-    for np in 1..=cfg.max_peds {
-        for k in 0..=cfg.max_vehicles {
-            for split in [Split::Train, Split::Validation, Split::Test] {
-                for &th in &thresholds {
-                    rows.push(CountRow {
-                        np,
-                        k,
-                        split,
-                        threshold: th,
-                        count: counts
-                            .get(&(np, k, split, th.to_bits()))
-                            .copied()
-                            .unwrap_or(0),
-                    });
+
+    /// Adds one scene (windows of `window` frames): each group counts once for every K up to
+    /// its selected vehicles (at most `max_vehicles`) at each threshold.
+    fn add(&mut self, s: &SceneSegments, window: usize, max_vehicles: usize) {
+        *self
+            .scenes_per_split
+            .entry(s.split.as_str().to_owned())
+            .or_default() += 1;
+        self.longest = self.longest.max(s.frames);
+        if s.frames < window {
+            self.too_short += 1;
+        }
+        if s.pedestrians == 0 {
+            self.no_peds += 1;
+        }
+        for g in &s.groups {
+            for &th in &self.thresholds {
+                let sel = g.selected_count(th);
+                for k in 0..=max_vehicles.min(sel) {
+                    *self
+                        .counts
+                        .entry((g.pedestrians.len(), k, s.split, th.to_bits()))
+                        .or_default() += 1;
                 }
             }
         }
     }
-    let report = SegmentationReport {
-        format: "vehpose-segmentation".into(),
-        version: 1,
-        config: cfg.clone(),
-        split_seed: opts.split_seed,
-        split_fractions: opts.split_fractions,
-        source_manifest_hash: set.manifest().content_hash.clone(),
-        scenes_per_split,
-        counts: rows,
-        notes,
-    };
-    let path = staging.path().join(REPORT_FILE);
-    std::fs::write(
-        &path,
-        serde_json::to_vec_pretty(&report).expect("report serialises"),
-    )
-    .map_err(|e| Error::io(&path, e))?;
-    staging.publish()?;
-    Ok(report)
+
+    /// Notes for the user about the `n_scenes` scenes: none long enough for protocol `p`,
+    /// some too short, some without pedestrians.
+    fn notes(&self, n_scenes: usize, p: &Protocol) -> Vec<String> {
+        let frames = p.window();
+        let mut notes = Vec::new();
+        if self.too_short == n_scenes {
+            notes.push(format!(
+                "no scene is long enough for the protocol: it needs {frames} frames at {} Hz ({:.1} s), the longest scene has {}",
+                p.fps,
+                (frames - 1) as f64 / p.fps,
+                self.longest
+            ));
+        } else if self.too_short > 0 {
+            notes.push(format!(
+                "{} scenes are shorter than one window and gave no sample",
+                self.too_short
+            ));
+        }
+        if self.no_peds > 0 {
+            notes.push(format!("{} scenes have no pedestrian", self.no_peds));
+        }
+        notes
+    }
+
+    /// The report's count rows: every condition, split and threshold, zeros included.
+    fn rows(&self, cfg: &SegmentConfig) -> Vec<CountRow> {
+        let mut rows = Vec::new();
+        for np in 1..=cfg.max_peds {
+            for k in 0..=cfg.max_vehicles {
+                for split in [Split::Train, Split::Validation, Split::Test] {
+                    for &th in &self.thresholds {
+                        rows.push(CountRow {
+                            np,
+                            k,
+                            split,
+                            threshold: th,
+                            count: self
+                                .counts
+                                .get(&(np, k, split, th.to_bits()))
+                                .copied()
+                                .unwrap_or(0),
+                        });
+                    }
+                }
+            }
+        }
+        rows
+    }
 }
 
 /// Whether a scene's time base differs from a regular grid at `fps` (then it is resampled).
