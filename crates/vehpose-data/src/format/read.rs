@@ -74,6 +74,14 @@ struct Location {
     time_base: Option<Vec<i64>>,
 }
 
+/// Per shard of a native set, the file index of each table ([`Table::ALL`] order; `None`
+/// for a missing box-tracks file).
+type ShardIndex = [Option<usize>; 4];
+
+/// Per table ([`Table::ALL`] order) of a set without manifest, the (file index, path
+/// relative to the set) of each of its data files.
+type FilesByTable = [Vec<(usize, String)>; 4];
+
 /// A scene set on disk, opened for reading scene by scene.
 ///
 /// Native sets (with `manifest.json`) locate each scene by its row group. A folder without a
@@ -136,7 +144,40 @@ impl SceneSet {
         }
     }
 
+    /// Opens a native set from its manifest at `mpath`: checks the manifest and the data
+    /// files, and the content hash with `opts.verify_hash`; each scene is a row group.
     fn open_native(dir: &Path, mpath: &Path, opts: &OpenOptions) -> Result<Self> {
+        let manifest = Self::read_manifest(mpath)?;
+        let per_shard = Self::scenes_per_shard(&manifest, mpath)?;
+        let (files, shard_index) = Self::shard_files(dir, mpath, &manifest, &per_shard)?;
+        if opts.verify_hash {
+            Self::verify_content_hash(dir, mpath, &manifest)?;
+        }
+        let locations = manifest
+            .scenes
+            .iter()
+            .map(|s| Location {
+                parts: std::array::from_fn(|t| {
+                    shard_index[s.shard][t]
+                        .map(|fi| (fi, s.row_group))
+                        .into_iter()
+                        .collect()
+                }),
+                time_base: None,
+            })
+            .collect();
+        Ok(SceneSet {
+            dir: dir.to_path_buf(),
+            manifest,
+            files,
+            locations,
+            native: true,
+        })
+    }
+
+    /// Reads `manifest.json` at `mpath` and checks its format and version, that every data
+    /// file lies inside the set, and that its totals add up.
+    fn read_manifest(mpath: &Path) -> Result<Manifest> {
         let bytes = std::fs::read(mpath).map_err(|e| Error::io(mpath, e))?;
         let manifest: Manifest = serde_json::from_slice(&bytes)
             .map_err(|e| fmt_err(mpath, format!("not a valid manifest: {e}")))?;
@@ -166,6 +207,12 @@ impl SceneSet {
             ));
         }
         check_manifest_totals(&manifest).map_err(|m| fmt_err(mpath, m))?;
+        Ok(manifest)
+    }
+
+    /// The number of scenes the manifest places in each shard; every scene in an existing
+    /// shard, no scene id twice.
+    fn scenes_per_shard(manifest: &Manifest, mpath: &Path) -> Result<Vec<usize>> {
         let mut per_shard = vec![0usize; manifest.shards.len()];
         let mut ids = HashSet::new();
         for s in &manifest.scenes {
@@ -185,9 +232,21 @@ impl SceneSet {
             }
             per_shard[s.shard] += 1;
         }
+        Ok(per_shard)
+    }
+
+    /// The data files of the manifest's shards (each must exist; only the box-tracks file is
+    /// optional), each expecting one row group per scene of its shard, and per shard the
+    /// file index of each table.
+    fn shard_files(
+        dir: &Path,
+        mpath: &Path,
+        manifest: &Manifest,
+        per_shard: &[usize],
+    ) -> Result<(Vec<DataFile>, Vec<ShardIndex>)> {
         let mut files = Vec::with_capacity(manifest.shards.len() * 3);
         // Per shard, the file index of each table (the box-tracks file is optional).
-        let mut shard_index: Vec<[Option<usize>; 4]> = Vec::with_capacity(manifest.shards.len());
+        let mut shard_index: Vec<ShardIndex> = Vec::with_capacity(manifest.shards.len());
         for (k, shard) in manifest.shards.iter().enumerate() {
             let mut index = [None; 4];
             let frames_file = files.len() + 2;
@@ -219,47 +278,79 @@ impl SceneSet {
             }
             shard_index.push(index);
         }
-        if opts.verify_hash {
-            let actual = content_hash(dir, manifest.data_files())?;
-            if actual != manifest.content_hash {
-                let names: Vec<&str> = manifest.data_files().collect();
-                return Err(fmt_err(
-                    mpath,
-                    format!(
-                        "content hash mismatch: the manifest records {} but the data files \
-                         hash to {actual}; a data file changed since the set was written \
-                         (files: {})",
-                        manifest.content_hash,
-                        names.join(", ")
-                    ),
-                ));
-            }
-        }
-        let locations = manifest
-            .scenes
-            .iter()
-            .map(|s| Location {
-                parts: std::array::from_fn(|t| {
-                    shard_index[s.shard][t]
-                        .map(|fi| (fi, s.row_group))
-                        .into_iter()
-                        .collect()
-                }),
-                time_base: None,
-            })
-            .collect();
-        Ok(SceneSet {
-            dir: dir.to_path_buf(),
-            manifest,
-            files,
-            locations,
-            native: true,
-        })
+        Ok((files, shard_index))
     }
 
+    /// Hashes the data files and compares with the manifest's `content_hash`.
+    fn verify_content_hash(dir: &Path, mpath: &Path, manifest: &Manifest) -> Result<()> {
+        let actual = content_hash(dir, manifest.data_files())?;
+        if actual != manifest.content_hash {
+            let names: Vec<&str> = manifest.data_files().collect();
+            return Err(fmt_err(
+                mpath,
+                format!(
+                    "content hash mismatch: the manifest records {} but the data files \
+                     hash to {actual}; a data file changed since the set was written \
+                     (files: {})",
+                    manifest.content_hash,
+                    names.join(", ")
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Opens a folder without manifest by scanning the key columns of its data files and
+    /// building the manifest from them (see [`SceneSet::open`]).
     fn open_scan(dir: &Path) -> Result<Self> {
+        let (files, by_table) = Self::scan_data_files(dir)?;
+        if by_table[0].is_empty() && by_table[1].is_empty() && by_table[3].is_empty() {
+            return Err(not_found(
+                &dir.join(MANIFEST_FILE),
+                "no manifest, and no pedestrians.parquet, vehicles.parquet or \
+                 pedestrians/ or vehicles/ folder of Parquet files",
+            ));
+        }
+        let mut scan = Scan {
+            has_frames: !by_table[2].is_empty(),
+            ..Scan::default()
+        };
+        let mut set = SceneSet {
+            dir: dir.to_path_buf(),
+            manifest: Manifest::new(vec![], vec![], Counts::default(), String::new()),
+            files,
+            locations: vec![],
+            native: false,
+        };
+        // One pass over the key columns: scene order, locations, agents, time bases. Frames
+        // tables first, so that the scene order follows the time bases.
+        for t in [2usize, 0, 1, 3] {
+            for &(fi, _) in &by_table[t] {
+                set.scan_keys(fi, t, &mut scan)?;
+            }
+        }
+        let (entries, locations, counts) = scan.into_entries(&by_table);
+        let n = by_table.iter().map(Vec::len).max().unwrap_or(0);
+        let shards: Vec<ShardFiles> = (0..n)
+            .map(|i| ShardFiles {
+                pedestrians: by_table[0].get(i).map(|f| f.1.clone()),
+                vehicles: by_table[1].get(i).map(|f| f.1.clone()),
+                frames: by_table[2].get(i).map(|f| f.1.clone()),
+                box_tracks: by_table[3].get(i).map(|f| f.1.clone()),
+            })
+            .collect();
+        let hash = content_hash(dir, shards.iter().flat_map(ShardFiles::iter))?;
+        set.manifest = Manifest::new(shards, entries, counts, hash);
+        set.locations = locations;
+        Ok(set)
+    }
+
+    /// The data files of a folder without manifest, per table (in [`Table::ALL`] order): the
+    /// single `<table>.parquet`, then the `*.parquet` files of the `<table>/` folder by
+    /// name; and per table the (file index, path relative to `dir`) of each.
+    fn scan_data_files(dir: &Path) -> Result<(Vec<DataFile>, FilesByTable)> {
         let mut files = Vec::new();
-        let mut by_table: [Vec<(usize, String)>; 4] = Default::default();
+        let mut by_table = FilesByTable::default();
         for (t, table) in Table::ALL.into_iter().enumerate() {
             let mut rels = Vec::new();
             let single = format!("{}.parquet", table.name());
@@ -289,161 +380,35 @@ impl SceneSet {
                 });
             }
         }
-        if by_table[0].is_empty() && by_table[1].is_empty() && by_table[3].is_empty() {
-            return Err(not_found(
-                &dir.join(MANIFEST_FILE),
-                "no manifest, and no pedestrians.parquet, vehicles.parquet or \
-                 pedestrians/ or vehicles/ folder of Parquet files",
-            ));
-        }
-        let has_frames = !by_table[2].is_empty();
+        Ok((files, by_table))
+    }
 
-        // One pass over the key columns: scene order, locations, agents, time bases.
-        #[derive(Default)]
-        struct ScanScene {
-            loc: Location,
-            /// Agent ids per table (the frames slot stays empty).
-            agents: [HashSet<String>; 4],
-            times: BTreeSet<i64>,
-            frames: Vec<i64>,
+    /// Scans the key columns of every row group of data file `fi` (of table index `t`) into
+    /// `scan`.
+    fn scan_keys(&self, fi: usize, t: usize, scan: &mut Scan) -> Result<()> {
+        let loaded = self.load(fi)?.clone();
+        let path = self.files[fi].path.clone();
+        for rg in 0..loaded.row_offsets.len() {
+            self.for_each_batch(
+                fi,
+                rg,
+                Some(loaded.layout.key_columns()),
+                |batch, first_row| {
+                    let keys = KeyColumns::of(&path, batch, t != 2)?;
+                    for r in 0..batch.num_rows() {
+                        scan.add_row(&path, &keys, r, first_row + r as u64, (fi, rg), t)?;
+                    }
+                    match t {
+                        0 => scan.counts.pedestrian_rows += batch.num_rows() as u64,
+                        1 => scan.counts.vehicle_rows += batch.num_rows() as u64,
+                        3 => scan.counts.box_rows += batch.num_rows() as u64,
+                        _ => {}
+                    }
+                    Ok(())
+                },
+            )?;
         }
-        let mut order: Vec<String> = Vec::new();
-        let mut index: HashMap<String, usize> = HashMap::new();
-        let mut scenes: Vec<ScanScene> = Vec::new();
-        let mut counts = Counts::default();
-        let mut set = SceneSet {
-            dir: dir.to_path_buf(),
-            manifest: Manifest::new(vec![], vec![], Counts::default(), String::new()),
-            files,
-            locations: vec![],
-            native: false,
-        };
-        // Frames tables first, so that the scene order follows the time bases.
-        for t in [2usize, 0, 1, 3] {
-            for &(fi, _) in &by_table[t] {
-                let loaded = set.load(fi)?.clone();
-                let path = set.files[fi].path.clone();
-                for rg in 0..loaded.row_offsets.len() {
-                    set.for_each_batch(
-                        fi,
-                        rg,
-                        Some(loaded.layout.key_columns()),
-                        |batch, first_row| {
-                            let keys = KeyColumns::of(&path, batch, t != 2)?;
-                            for r in 0..batch.num_rows() {
-                                let row = first_row + r as u64;
-                                let sid = keys.scene(&path, r, row)?;
-                                let k = match index.get(sid) {
-                                    Some(&k) => k,
-                                    None => {
-                                        index.insert(sid.to_string(), scenes.len());
-                                        order.push(sid.to_string());
-                                        scenes.push(ScanScene::default());
-                                        scenes.len() - 1
-                                    }
-                                };
-                                let s = &mut scenes[k];
-                                let ts = keys.time(&path, r, row, sid)?;
-                                let parts = &mut s.loc.parts[t];
-                                if parts.last() != Some(&(fi, rg)) {
-                                    parts.push((fi, rg));
-                                }
-                                if t == 2 {
-                                    if let Some(&prev) = s.frames.last()
-                                        && ts <= prev
-                                    {
-                                        return Err(Error::record(
-                                            &path,
-                                            format!("row {row} (scene {sid:?}, timestamp_us {ts})"),
-                                            format!(
-                                                "frame timestamps of a scene must be strictly \
-                                             increasing, but {ts} follows {prev}{}",
-                                                if ts == prev { " (duplicate)" } else { "" }
-                                            ),
-                                        ));
-                                    }
-                                    s.frames.push(ts);
-                                } else {
-                                    let agent = keys.agent(&path, r, row, sid)?;
-                                    if !s.agents[t].contains(agent) {
-                                        s.agents[t].insert(agent.to_string());
-                                    }
-                                    if !has_frames {
-                                        s.times.insert(ts);
-                                    }
-                                }
-                            }
-                            match t {
-                                0 => counts.pedestrian_rows += batch.num_rows() as u64,
-                                1 => counts.vehicle_rows += batch.num_rows() as u64,
-                                3 => counts.box_rows += batch.num_rows() as u64,
-                                _ => {}
-                            }
-                            Ok(())
-                        },
-                    )?;
-                }
-            }
-        }
-        let position = |fi: usize| -> (usize, usize) {
-            for list in &by_table {
-                if let Some(p) = list.iter().position(|&(f, _)| f == fi) {
-                    return (p, 0);
-                }
-            }
-            (0, 0)
-        };
-        let mut entries = Vec::with_capacity(scenes.len());
-        let mut locations = Vec::with_capacity(scenes.len());
-        for (id, s) in order.into_iter().zip(scenes) {
-            let time_base: Vec<i64> = if has_frames {
-                s.frames
-            } else {
-                s.times.into_iter().collect()
-            };
-            let (shard, row_group) = s
-                .loc
-                .parts
-                .iter()
-                .find_map(|p| p.first())
-                .map(|&(fi, rg)| (position(fi).0, rg))
-                .unwrap_or((0, 0));
-            counts.pedestrian_tracks += s.agents[0].len() as u64;
-            counts.vehicle_tracks += s.agents[1].len() as u64;
-            counts.box_tracks += s.agents[3].len() as u64;
-            counts.frames += time_base.len() as u64;
-            entries.push(SceneEntry {
-                id,
-                source: "native".into(),
-                split: None,
-                shard,
-                row_group,
-                frames: time_base.len(),
-                start_us: time_base.first().copied(),
-                end_us: time_base.last().copied(),
-                frame_rate_hz: frame_rate(&time_base),
-                pedestrians: s.agents[0].len(),
-                vehicles: s.agents[1].len(),
-                box_tracks: s.agents[3].len(),
-            });
-            locations.push(Location {
-                parts: s.loc.parts,
-                time_base: Some(time_base),
-            });
-        }
-        let n = by_table.iter().map(Vec::len).max().unwrap_or(0);
-        let shards: Vec<ShardFiles> = (0..n)
-            .map(|i| ShardFiles {
-                pedestrians: by_table[0].get(i).map(|f| f.1.clone()),
-                vehicles: by_table[1].get(i).map(|f| f.1.clone()),
-                frames: by_table[2].get(i).map(|f| f.1.clone()),
-                box_tracks: by_table[3].get(i).map(|f| f.1.clone()),
-            })
-            .collect();
-        let hash = content_hash(dir, shards.iter().flat_map(ShardFiles::iter))?;
-        set.manifest = Manifest::new(shards, entries, counts, hash);
-        set.locations = locations;
-        Ok(set)
+        Ok(())
     }
 
     /// The manifest (read from `manifest.json`, or built by the scan).
@@ -1011,6 +976,139 @@ impl<P: PedValue> SceneAcc<P> {
             vehs: Agents::new(),
             boxes: Agents::new(),
         }
+    }
+}
+
+/// One scene of a folder without manifest, as its scan finds it.
+#[derive(Default)]
+struct ScanScene {
+    loc: Location,
+    /// Agent ids per table (the frames slot stays empty).
+    agents: [HashSet<String>; 4],
+    times: BTreeSet<i64>,
+    frames: Vec<i64>,
+}
+
+/// What the scan of a folder without manifest collects: the scenes in order of first
+/// appearance and the row counts.
+#[derive(Default)]
+struct Scan {
+    /// Whether the folder has frames files (then they give the time bases).
+    has_frames: bool,
+    order: Vec<String>,
+    index: HashMap<String, usize>,
+    scenes: Vec<ScanScene>,
+    counts: Counts,
+}
+
+impl Scan {
+    /// Adds row `r` (row `row` of its file, in row group `part`) of a batch of table index
+    /// `t` with key columns `keys`: its scene, location, agent and time, or frame time
+    /// (strictly increasing per scene).
+    fn add_row(
+        &mut self,
+        path: &Path,
+        keys: &KeyColumns,
+        r: usize,
+        row: u64,
+        part: (usize, usize),
+        t: usize,
+    ) -> Result<()> {
+        let sid = keys.scene(path, r, row)?;
+        let k = match self.index.get(sid) {
+            Some(&k) => k,
+            None => {
+                self.index.insert(sid.to_string(), self.scenes.len());
+                self.order.push(sid.to_string());
+                self.scenes.push(ScanScene::default());
+                self.scenes.len() - 1
+            }
+        };
+        let s = &mut self.scenes[k];
+        let ts = keys.time(path, r, row, sid)?;
+        let parts = &mut s.loc.parts[t];
+        if parts.last() != Some(&part) {
+            parts.push(part);
+        }
+        if t == 2 {
+            if let Some(&prev) = s.frames.last()
+                && ts <= prev
+            {
+                return Err(Error::record(
+                    path,
+                    format!("row {row} (scene {sid:?}, timestamp_us {ts})"),
+                    format!(
+                        "frame timestamps of a scene must be strictly \
+                         increasing, but {ts} follows {prev}{}",
+                        if ts == prev { " (duplicate)" } else { "" }
+                    ),
+                ));
+            }
+            s.frames.push(ts);
+        } else {
+            let agent = keys.agent(path, r, row, sid)?;
+            if !s.agents[t].contains(agent) {
+                s.agents[t].insert(agent.to_string());
+            }
+            if !self.has_frames {
+                s.times.insert(ts);
+            }
+        }
+        Ok(())
+    }
+
+    /// The manifest entries and locations of the scanned scenes, and the totals. A scene's
+    /// time base is its frames rows, else the union of its timestamps; its shard and row
+    /// group are those of its first rows (the shard: the file's position in its table).
+    fn into_entries(self, by_table: &FilesByTable) -> (Vec<SceneEntry>, Vec<Location>, Counts) {
+        let mut counts = self.counts;
+        let position = |fi: usize| -> (usize, usize) {
+            for list in by_table {
+                if let Some(p) = list.iter().position(|&(f, _)| f == fi) {
+                    return (p, 0);
+                }
+            }
+            (0, 0)
+        };
+        let mut entries = Vec::with_capacity(self.scenes.len());
+        let mut locations = Vec::with_capacity(self.scenes.len());
+        for (id, s) in self.order.into_iter().zip(self.scenes) {
+            let time_base: Vec<i64> = if self.has_frames {
+                s.frames
+            } else {
+                s.times.into_iter().collect()
+            };
+            let (shard, row_group) = s
+                .loc
+                .parts
+                .iter()
+                .find_map(|p| p.first())
+                .map(|&(fi, rg)| (position(fi).0, rg))
+                .unwrap_or((0, 0));
+            counts.pedestrian_tracks += s.agents[0].len() as u64;
+            counts.vehicle_tracks += s.agents[1].len() as u64;
+            counts.box_tracks += s.agents[3].len() as u64;
+            counts.frames += time_base.len() as u64;
+            entries.push(SceneEntry {
+                id,
+                source: "native".into(),
+                split: None,
+                shard,
+                row_group,
+                frames: time_base.len(),
+                start_us: time_base.first().copied(),
+                end_us: time_base.last().copied(),
+                frame_rate_hz: frame_rate(&time_base),
+                pedestrians: s.agents[0].len(),
+                vehicles: s.agents[1].len(),
+                box_tracks: s.agents[3].len(),
+            });
+            locations.push(Location {
+                parts: s.loc.parts,
+                time_base: Some(time_base),
+            });
+        }
+        (entries, locations, counts)
     }
 }
 
