@@ -168,6 +168,163 @@ fn facing(p: &Pose) -> f64 {
     (-dx).atan2(dy)
 }
 
+/// One motion capture file's poses with their ground and smoothed root motion, from which
+/// the library's clips are cut.
+struct Capture {
+    /// The file, for the clips' `source`.
+    name: String,
+    poses: Vec<Pose>,
+    fps: f64,
+    /// The 5th percentile of the lower ankle's height minus [`ANKLE_HEIGHT_M`].
+    ground: f64,
+    /// The root's horizontal velocity smoothed over ±0.25 s, and its speed.
+    vel: Vec<[f64; 2]>,
+    speed: Vec<f64>,
+}
+
+impl Capture {
+    /// The ground and smoothed root motion of `poses` (at least two) at `fps`.
+    fn new(name: String, poses: Vec<Pose>, fps: f64) -> Self {
+        let mut lows: Vec<f64> = poses
+            .iter()
+            .map(|p| p[L_ANKLE][2].min(p[R_ANKLE][2]))
+            .collect();
+        let ground = percentile(&mut lows, 0.05) - ANKLE_HEIGHT_M;
+        let half = ((0.25 * fps).round() as usize).max(1);
+        let vel = root_velocity(&poses, fps, half);
+        let speed: Vec<f64> = vel.iter().map(|v| v[0].hypot(v[1])).collect();
+        Capture {
+            name,
+            poses,
+            fps,
+            ground,
+            vel,
+            speed,
+        }
+    }
+
+    /// The frames at which the left ankle passes the right one going forward (while the
+    /// root moves faster than 0.3 m/s); crossings closer than 0.3 s to the previous one are
+    /// noise near zero.
+    fn ankle_crossings(&self) -> Vec<usize> {
+        let fwd_diff = |f: usize| {
+            let v = self.vel[f];
+            let s = self.speed[f].max(1e-9);
+            let p = &self.poses[f];
+            ((p[L_ANKLE][0] - p[R_ANKLE][0]) * v[0] + (p[L_ANKLE][1] - p[R_ANKLE][1]) * v[1]) / s
+        };
+        let debounce = (0.3 * self.fps).round() as usize;
+        let mut crossings: Vec<usize> = Vec::new();
+        for (f, &sp) in self.speed.iter().enumerate().skip(1) {
+            if sp > 0.3
+                && fwd_diff(f - 1) <= 0.0
+                && fwd_diff(f) > 0.0
+                && crossings.last().is_none_or(|&c| f - c >= debounce)
+            {
+                crossings.push(f);
+            }
+        }
+        crossings
+    }
+
+    /// Gait cycles between consecutive forward ankle crossings that last 0.6–1.8 s, move at
+    /// 0.4–2.5 m/s and are straight, in the body frame of their straight-line progression.
+    fn gait_cycles(&self) -> Vec<Clip> {
+        let poses = &self.poses;
+        let fps = self.fps;
+        let mut cycles = Vec::new();
+        for w in self.ankle_crossings().windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let dur = (b - a) as f64 / fps;
+            let (ra, rb) = (poses[a][0], poses[b][0]);
+            let net = (rb[0] - ra[0]).hypot(rb[1] - ra[1]);
+            let path_len: f64 = (a..b)
+                .map(|f| {
+                    (poses[f + 1][0][0] - poses[f][0][0]).hypot(poses[f + 1][0][1] - poses[f][0][1])
+                })
+                .sum();
+            let v = net / dur;
+            if !(0.6..=1.8).contains(&dur) || !(0.4..=2.5).contains(&v) || net < 0.9 * path_len {
+                continue;
+            }
+            let yaw = (rb[1] - ra[1]).atan2(rb[0] - ra[0]);
+            let clip: Vec<Pose> = (a..=b)
+                .map(|f| {
+                    let u = (f - a) as f64 / (b - a) as f64;
+                    let o = [ra[0] + (rb[0] - ra[0]) * u, ra[1] + (rb[1] - ra[1]) * u];
+                    to_body(&poses[f], o, yaw, self.ground)
+                })
+                .collect();
+            cycles.push(Clip {
+                source: self.name.clone(),
+                start_frame: a,
+                poses: clip,
+                fps,
+                stride_m: net,
+            });
+        }
+        cycles
+    }
+
+    /// Standing clips: runs of at least 0.5 s below 0.15 m/s, in the body frame of their
+    /// middle frame (root over the origin, facing +x).
+    fn standing_clips(&self) -> Vec<Clip> {
+        let (poses, speed) = (&self.poses, &self.speed);
+        let min_len = (0.5 * self.fps).round() as usize;
+        let mut standing = Vec::new();
+        let mut f = 0;
+        while f < poses.len() {
+            if speed[f] >= 0.15 {
+                f += 1;
+                continue;
+            }
+            let start = f;
+            while f < poses.len() && speed[f] < 0.15 {
+                f += 1;
+            }
+            if f - start >= min_len {
+                let mid = &poses[(start + f) / 2];
+                let yaw = facing(mid);
+                let o = [mid[0][0], mid[0][1]];
+                let clip: Vec<Pose> = poses[start..f]
+                    .iter()
+                    .map(|p| to_body(p, o, yaw, self.ground))
+                    .collect();
+                standing.push(Clip {
+                    source: self.name.clone(),
+                    start_frame: start,
+                    poses: clip,
+                    fps: self.fps,
+                    stride_m: 0.0,
+                });
+            }
+        }
+        standing
+    }
+}
+
+/// A still pose when the captures have no standing clip: the first frame of the slowest
+/// cycle, its root over the origin.
+fn still_clip(cycles: &[Clip]) -> Clip {
+    let c = cycles
+        .iter()
+        .min_by(|a, b| a.speed().total_cmp(&b.speed()))
+        .expect("non-empty");
+    let mut p = c.poses[0];
+    let r = p[0];
+    for j in p.iter_mut() {
+        j[0] -= r[0];
+        j[1] -= r[1];
+    }
+    Clip {
+        source: c.source.clone(),
+        start_frame: c.start_frame,
+        poses: vec![p, p],
+        fps: c.fps,
+        stride_m: 0.0,
+    }
+}
+
 impl MotionLibrary {
     /// Builds the library from BVH files (CMU skeleton, see [`bvh`]).
     pub fn build(files: &[PathBuf], opts: &BvhOptions) -> Result<Self> {
@@ -180,99 +337,17 @@ impl MotionLibrary {
             if poses.len() < 2 {
                 continue;
             }
-            let fps = 1.0 / m.frame_time_s;
-            let name = path.display().to_string();
-            let mut lows: Vec<f64> = poses
-                .iter()
-                .map(|p| p[L_ANKLE][2].min(p[R_ANKLE][2]))
-                .collect();
-            let ground = percentile(&mut lows, 0.05) - ANKLE_HEIGHT_M;
-            let half = ((0.25 * fps).round() as usize).max(1);
-            let vel = root_velocity(&poses, fps, half);
-            let speed: Vec<f64> = vel.iter().map(|v| v[0].hypot(v[1])).collect();
-            // Gait cycles between forward crossings of the left ankle past the right one.
-            let fwd_diff = |f: usize| {
-                let v = vel[f];
-                let s = speed[f].max(1e-9);
-                let p = &poses[f];
-                ((p[L_ANKLE][0] - p[R_ANKLE][0]) * v[0] + (p[L_ANKLE][1] - p[R_ANKLE][1]) * v[1])
-                    / s
-            };
-            // Crossings closer than 0.3 s to the previous one are noise near zero.
-            let debounce = (0.3 * fps).round() as usize;
-            let mut crossings: Vec<usize> = Vec::new();
-            for (f, &sp) in speed.iter().enumerate().skip(1) {
-                if sp > 0.3
-                    && fwd_diff(f - 1) <= 0.0
-                    && fwd_diff(f) > 0.0
-                    && crossings.last().is_none_or(|&c| f - c >= debounce)
-                {
-                    crossings.push(f);
-                }
+            let capture = Capture::new(path.display().to_string(), poses, 1.0 / m.frame_time_s);
+            let file_cycles = capture.gait_cycles();
+            for clip in &file_cycles {
+                heights.extend(clip.poses.iter().map(|p| p[HEAD_TOP][2]));
             }
-            for w in crossings.windows(2) {
-                let (a, b) = (w[0], w[1]);
-                let dur = (b - a) as f64 / fps;
-                let (ra, rb) = (poses[a][0], poses[b][0]);
-                let net = (rb[0] - ra[0]).hypot(rb[1] - ra[1]);
-                let path_len: f64 = (a..b)
-                    .map(|f| {
-                        (poses[f + 1][0][0] - poses[f][0][0])
-                            .hypot(poses[f + 1][0][1] - poses[f][0][1])
-                    })
-                    .sum();
-                let v = net / dur;
-                if !(0.6..=1.8).contains(&dur) || !(0.4..=2.5).contains(&v) || net < 0.9 * path_len
-                {
-                    continue;
-                }
-                let yaw = (rb[1] - ra[1]).atan2(rb[0] - ra[0]);
-                let clip: Vec<Pose> = (a..=b)
-                    .map(|f| {
-                        let u = (f - a) as f64 / (b - a) as f64;
-                        let o = [ra[0] + (rb[0] - ra[0]) * u, ra[1] + (rb[1] - ra[1]) * u];
-                        to_body(&poses[f], o, yaw, ground)
-                    })
-                    .collect();
-                heights.extend(clip.iter().map(|p| p[HEAD_TOP][2]));
-                cycles.push(Clip {
-                    source: name.clone(),
-                    start_frame: a,
-                    poses: clip,
-                    fps,
-                    stride_m: net,
-                });
+            cycles.extend(file_cycles);
+            let file_standing = capture.standing_clips();
+            for clip in &file_standing {
+                heights.extend(clip.poses.iter().map(|p| p[HEAD_TOP][2]));
             }
-            // Standing clips: slow runs of at least 0.5 s.
-            let min_len = (0.5 * fps).round() as usize;
-            let mut f = 0;
-            while f < poses.len() {
-                if speed[f] >= 0.15 {
-                    f += 1;
-                    continue;
-                }
-                let start = f;
-                while f < poses.len() && speed[f] < 0.15 {
-                    f += 1;
-                }
-                if f - start >= min_len {
-                    let mid = &poses[(start + f) / 2];
-                    let yaw = facing(mid);
-                    let o = [mid[0][0], mid[0][1]];
-                    let clip: Vec<Pose> = poses[start..f]
-                        .iter()
-                        .map(|p| to_body(p, o, yaw, ground))
-                        .collect();
-                    heights.extend(clip.iter().map(|p| p[HEAD_TOP][2]));
-                    standing.push(Clip {
-                        source: name.clone(),
-                        start_frame: start,
-                        poses: clip,
-                        fps,
-                        stride_m: 0.0,
-                    });
-                }
-            }
+            standing.extend(file_standing);
         }
         if cycles.is_empty() {
             return Err(Error::Invalid(format!(
@@ -286,24 +361,7 @@ impl MotionLibrary {
             )));
         }
         if standing.is_empty() {
-            // A still pose: the middle frame of the slowest cycle, its root over the origin.
-            let c = cycles
-                .iter()
-                .min_by(|a, b| a.speed().total_cmp(&b.speed()))
-                .expect("non-empty");
-            let mut p = c.poses[0];
-            let r = p[0];
-            for j in p.iter_mut() {
-                j[0] -= r[0];
-                j[1] -= r[1];
-            }
-            standing.push(Clip {
-                source: c.source.clone(),
-                start_frame: c.start_frame,
-                poses: vec![p, p],
-                fps: c.fps,
-                stride_m: 0.0,
-            });
+            standing.push(still_clip(&cycles));
         }
         let body_height_m = percentile(&mut heights, 0.5);
         Ok(MotionLibrary {
@@ -321,6 +379,24 @@ impl MotionLibrary {
                 let d = |c: &Clip| (speed.max(0.05) / (c.speed() * scale)).ln().abs();
                 d(a).total_cmp(&d(b))
             })
+            .expect("non-empty")
+    }
+
+    /// The standing clip to blend with `cycle`: the longest of the same capture (the same
+    /// body) when there is one, else the longest of all.
+    fn standing_for(&self, cycle: &Clip) -> &Clip {
+        let same: Vec<&Clip> = self
+            .standing
+            .iter()
+            .filter(|c| c.source == cycle.source)
+            .collect();
+        let pool = if same.is_empty() {
+            self.standing.iter().collect()
+        } else {
+            same
+        };
+        pool.into_iter()
+            .max_by_key(|c| c.poses.len())
             .expect("non-empty")
     }
 }
@@ -429,6 +505,9 @@ fn lift_track(
     out
 }
 
+/// Gives the run of present frames `start..end` of a track its poses in `out`: the gait
+/// cycle nearest the run's walking speed time-warped to the track's speed, blended with a
+/// standing clip where the track stands, turned towards the motion (or the box heading).
 #[allow(clippy::too_many_arguments)]
 fn lift_run(
     times: &[i64],
@@ -443,7 +522,81 @@ fn lift_run(
     let b: Vec<VehicleBox> = (start..end).map(|f| boxes[f].expect("present")).collect();
     let t: Vec<f64> = (start..end).map(|f| times[f] as f64 / US_PER_S).collect();
     let m = b.len();
-    // Velocity: central differences, then a 5-frame moving average.
+    let RunMotion {
+        vel,
+        speed,
+        walking,
+    } = run_motion(&b, &t);
+    let walk_speeds: Vec<f64> = (0..m).filter(|&i| walking[i]).map(|i| speed[i]).collect();
+    let mean_walk = if walk_speeds.is_empty() {
+        1.0
+    } else {
+        walk_speeds.iter().sum::<f64>() / walk_speeds.len() as f64
+    };
+    let cycle = lib.cycle_for(mean_walk, scale);
+    let stand = lib.standing_for(cycle);
+    let stride = cycle.stride_m * scale;
+    // Every pose of the track gets the cycle's bone lengths (its first frame's).
+    let bones = bone_lengths(&cycle.poses[0]);
+    let mut phase = 0.0f64;
+    let mut w = if walking[0] { 1.0 } else { 0.0 };
+    let mut heading = if walking[0] {
+        vel[0][1].atan2(vel[0][0])
+    } else {
+        b[0].heading
+    };
+    for i in 0..m {
+        let dt = if i == 0 { 0.0 } else { t[i] - t[i - 1] };
+        if i > 0 {
+            let target = if walking[i] { 1.0 } else { 0.0 };
+            let step = dt / BLEND_S;
+            w = if target > w {
+                (w + step).min(1.0)
+            } else {
+                (w - step).max(0.0)
+            };
+            if w > 0.0 {
+                phase = (phase + dt * speed[i] / stride).fract();
+            }
+            let want = if walking[i] {
+                vel[i][1].atan2(vel[i][0])
+            } else {
+                b[i].heading
+            };
+            let d = wrap_angle(want - heading);
+            let lim = MAX_TURN * dt;
+            heading = wrap_angle(heading + d.clamp(-lim, lim));
+        }
+        let walk_pose = cycle.at(phase * (cycle.poses.len() - 1) as f64);
+        let stand_pose = stand.at(back_and_forth(
+            (t[i] - t[0]) * stand.fps,
+            (stand.poses.len() - 1) as f64,
+        ));
+        let local = with_bone_lengths(&lerp_pose(&stand_pose, &walk_pose, w), &bones);
+        if w >= 0.5 {
+            report.walking_frames += 1;
+        } else {
+            report.standing_frames += 1;
+        }
+        let pose = place_on_box(&local, &b[i], heading, scale);
+        debug_assert_eq!(pose.len(), NUM_JOINTS);
+        out[start + i] = Some(pose);
+    }
+}
+
+/// The smoothed velocity, speed and walking state of each frame of a run of boxes `b` at
+/// times `t` (s).
+struct RunMotion {
+    vel: Vec<[f64; 2]>,
+    speed: Vec<f64>,
+    walking: Vec<bool>,
+}
+
+/// The box centres' velocity (central differences, then a 5-frame moving average) and the
+/// walking state with hysteresis ([`WALK_ON`], [`WALK_OFF`]); a run of one or two frames
+/// stands.
+fn run_motion(b: &[VehicleBox], t: &[f64]) -> RunMotion {
+    let m = b.len();
     let raw: Vec<[f64; 2]> = (0..m)
         .map(|i| {
             let (a, c) = (i.saturating_sub(1), (i + 1).min(m - 1));
@@ -480,92 +633,37 @@ fn lift_run(
         }
         walking[i] = state;
     }
-    let walk_speeds: Vec<f64> = (0..m).filter(|&i| walking[i]).map(|i| speed[i]).collect();
-    let mean_walk = if walk_speeds.is_empty() {
-        1.0
-    } else {
-        walk_speeds.iter().sum::<f64>() / walk_speeds.len() as f64
-    };
-    let cycle = lib.cycle_for(mean_walk, scale);
-    // The standing clip of the same capture (the same body) when there is one.
-    let same: Vec<&Clip> = lib
-        .standing
-        .iter()
-        .filter(|c| c.source == cycle.source)
-        .collect();
-    let pool = if same.is_empty() {
-        lib.standing.iter().collect()
-    } else {
-        same
-    };
-    let stand = pool
-        .into_iter()
-        .max_by_key(|c| c.poses.len())
-        .expect("non-empty");
-    let stride = cycle.stride_m * scale;
-    // Every pose of the track gets the cycle's bone lengths (its first frame's).
-    let bones = bone_lengths(&cycle.poses[0]);
-    let mut phase = 0.0f64;
-    let mut w = if walking[0] { 1.0 } else { 0.0 };
-    let mut heading = if walking[0] {
-        vel[0][1].atan2(vel[0][0])
-    } else {
-        b[0].heading
-    };
-    for i in 0..m {
-        let dt = if i == 0 { 0.0 } else { t[i] - t[i - 1] };
-        if i > 0 {
-            let target = if walking[i] { 1.0 } else { 0.0 };
-            let step = dt / BLEND_S;
-            w = if target > w {
-                (w + step).min(1.0)
-            } else {
-                (w - step).max(0.0)
-            };
-            if w > 0.0 {
-                phase = (phase + dt * speed[i] / stride).fract();
-            }
-            let want = if walking[i] {
-                vel[i][1].atan2(vel[i][0])
-            } else {
-                b[i].heading
-            };
-            let d = wrap_angle(want - heading);
-            let lim = MAX_TURN * dt;
-            heading = wrap_angle(heading + d.clamp(-lim, lim));
-        }
-        let walk_pose = cycle.at(phase * (cycle.poses.len() - 1) as f64);
-        // Standing clip played back and forth.
-        let sl = (stand.poses.len() - 1) as f64;
-        let x = (t[i] - t[0]) * stand.fps;
-        let x = if sl > 0.0 {
-            let r = x % (2.0 * sl);
-            if r > sl { 2.0 * sl - r } else { r }
-        } else {
-            0.0
-        };
-        let stand_pose = stand.at(x);
-        let local = with_bone_lengths(&lerp_pose(&stand_pose, &walk_pose, w), &bones);
-        if w >= 0.5 {
-            report.walking_frames += 1;
-        } else {
-            report.standing_frames += 1;
-        }
-        let (s, c) = heading.sin_cos();
-        let bx = &b[i];
-        let ground = bx.center[2] - bx.height / 2.0;
-        let pose: Pose = std::array::from_fn(|j| {
-            let p = local[j];
-            let (x, y) = (p[0] * scale, p[1] * scale);
-            [
-                bx.center[0] + c * x - s * y,
-                bx.center[1] + s * x + c * y,
-                ground + p[2] * scale,
-            ]
-        });
-        debug_assert_eq!(pose.len(), NUM_JOINTS);
-        out[start + i] = Some(pose);
+    RunMotion {
+        vel,
+        speed,
+        walking,
     }
+}
+
+/// Frame `x` of a clip of `last` + 1 frames played back and forth (no jump at its ends).
+fn back_and_forth(x: f64, last: f64) -> f64 {
+    if last > 0.0 {
+        let r = x % (2.0 * last);
+        if r > last { 2.0 * last - r } else { r }
+    } else {
+        0.0
+    }
+}
+
+/// Body-frame pose `local`, scaled by `scale`, turned to `heading` and placed on box `bx`:
+/// the root over its centre, heights above its bottom face.
+fn place_on_box(local: &Pose, bx: &VehicleBox, heading: f64, scale: f64) -> Pose {
+    let (s, c) = heading.sin_cos();
+    let ground = bx.center[2] - bx.height / 2.0;
+    std::array::from_fn(|j| {
+        let p = local[j];
+        let (x, y) = (p[0] * scale, p[1] * scale);
+        [
+            bx.center[0] + c * x - s * y,
+            bx.center[1] + s * x + c * y,
+            ground + p[2] * scale,
+        ]
+    })
 }
 
 #[cfg(test)]
