@@ -21,7 +21,7 @@ use super::columns::{
 use super::{Class, Import, ImportReport, Observation, check_increasing, scene_from_observations};
 use crate::error::{Error, Result};
 use crate::geometry::VehicleBox;
-use arrow::array::RecordBatch;
+use arrow::array::{Float64Array, Int64Array, RecordBatch, StringArray};
 use arrow::ipc::reader::FileReader;
 use std::collections::{BTreeSet, HashMap, HashSet};
 use std::fs::File;
@@ -211,95 +211,12 @@ pub fn import(logs: &[std::path::PathBuf]) -> Result<Import> {
         }
         let ego: HashMap<i64, Se3> = read_ego_poses(&ego_path)?.into_iter().collect();
         report.files += 2;
-        let mut obs = Vec::new();
-        let mut times = BTreeSet::new();
-        let mut ns_of_us: HashMap<i64, i64> = HashMap::new();
-        let mut skipped: HashSet<(String, String)> = HashSet::new();
-        let mut row0 = 0;
+        let mut labels = LogLabels::new(&ann, &ego_path, &ego);
         for batch in read_feather(&ann)? {
-            let schema = batch.schema();
-            let what = "Argoverse 2 annotations";
-            let it = require(&ann, &schema, "timestamp_ns", what)?;
-            check_type(&ann, &schema, it, is_int, "Int64 (nanoseconds)")?;
-            let iu = require(&ann, &schema, "track_uuid", what)?;
-            check_type(&ann, &schema, iu, is_string, "Utf8")?;
-            let ic = require(&ann, &schema, "category", what)?;
-            check_type(&ann, &schema, ic, is_string, "Utf8")?;
-            let ts = i64s(&ann, &batch, it)?;
-            let uuid = strs(&ann, &batch, iu)?;
-            let cat = strs(&ann, &batch, ic)?;
-            let size = float_columns(&ann, &batch, &["length_m", "width_m", "height_m"], what)?;
-            let q = float_columns(&ann, &batch, &QUAT, what)?;
-            let t = float_columns(&ann, &batch, &TRANS, what)?;
-            for r in 0..batch.num_rows() {
-                let row = row0 + r;
-                let rec0 = || format!("row {row}");
-                let tns = non_null(&ann, &ts, r, "timestamp_ns", &rec0, || ts.value(r))?;
-                let id = non_null(&ann, &uuid, r, "track_uuid", &rec0, || uuid.value(r))?;
-                let category = non_null(&ann, &cat, r, "category", &rec0, || cat.value(r))?;
-                let record = format!("row {row} (timestamp_ns {tns}, track_uuid {id:?})");
-                let rec = || record.clone();
-                // Every annotated sweep is a frame, whatever is labelled in it.
-                let us = (tns as f64 / 1000.0).round() as i64;
-                if let Some(&other) = ns_of_us.get(&us)
-                    && other != tns
-                {
-                    return Err(Error::record(
-                        &ann,
-                        rec(),
-                        format!("timestamp_ns {tns} and {other} round to the same microsecond"),
-                    ));
-                }
-                ns_of_us.insert(us, tns);
-                times.insert(us);
-                // Every frame needs its ego pose, whatever is labelled in it (a sweep holding
-                // only skipped categories was accepted without one).
-                let Some(e) = ego.get(&tns) else {
-                    return Err(Error::record(
-                        &ann,
-                        rec(),
-                        format!(
-                            "no ego pose at timestamp_ns {tns} in {}",
-                            ego_path.display()
-                        ),
-                    ));
-                };
-                let class = if VEHICLE_CATEGORIES.contains(&category) {
-                    Class::Vehicle
-                } else if category == "PEDESTRIAN" {
-                    Class::Pedestrian
-                } else if category == "BICYCLIST" {
-                    Class::Cyclist
-                } else {
-                    skipped.insert((id.to_string(), category.to_string()));
-                    continue;
-                };
-                let pose = pose_at(&ann, &q, &t, r, &rec)?;
-                let mut dims = [0.0; 3];
-                for (k, n) in ["length_m", "width_m", "height_m"].iter().enumerate() {
-                    dims[k] = finite(&ann, &size[k], r, n, &rec)?;
-                }
-                let center = e.apply(pose.translation);
-                let fwd = e.rotate(pose.rotate([1.0, 0.0, 0.0]));
-                obs.push(Observation {
-                    timestamp_us: us,
-                    id: id.to_string(),
-                    class,
-                    category: category.to_string(),
-                    bbox: VehicleBox {
-                        center,
-                        length: dims[0],
-                        width: dims[1],
-                        height: dims[2],
-                        heading: fwd[1].atan2(fwd[0]),
-                    },
-                    record,
-                });
-            }
-            row0 += batch.num_rows();
+            labels.read_batch(&batch)?;
         }
-        report.records += row0;
-        for (_, c) in skipped {
+        report.records += labels.rows;
+        for (_, c) in labels.skipped {
             *report.skipped.entry(c).or_default() += 1;
         }
         let id = log
@@ -310,12 +227,159 @@ pub fn import(logs: &[std::path::PathBuf]) -> Result<Import> {
             &ann,
             &id,
             "av2",
-            times.into_iter().collect(),
-            obs,
+            labels.times.into_iter().collect(),
+            labels.obs,
         )?);
     }
     for s in &scenes {
         report.count(s);
     }
     Ok(Import { scenes, report })
+}
+
+/// The columns of one batch of an annotations file, checked and cast.
+struct AnnotationColumns {
+    ts: Int64Array,
+    uuid: StringArray,
+    cat: StringArray,
+    /// `length_m`, `width_m`, `height_m`.
+    size: Vec<Float64Array>,
+    q: Vec<Float64Array>,
+    t: Vec<Float64Array>,
+}
+
+/// The labels of one log as its annotations file is read, batch by batch: the boxes of the
+/// imported classes in the city frame, every annotated sweep's time, the skipped tracks.
+struct LogLabels<'a> {
+    ann: &'a Path,
+    ego_path: &'a Path,
+    /// The ego pose at each sensor timestamp (ns).
+    ego: &'a HashMap<i64, Se3>,
+    obs: Vec<Observation>,
+    /// The time base (µs), and the nanosecond timestamp each microsecond came from.
+    times: BTreeSet<i64>,
+    ns_of_us: HashMap<i64, i64>,
+    /// (track, category) of the tracks not imported.
+    skipped: HashSet<(String, String)>,
+    /// Rows read so far.
+    rows: usize,
+}
+
+impl<'a> LogLabels<'a> {
+    fn new(ann: &'a Path, ego_path: &'a Path, ego: &'a HashMap<i64, Se3>) -> Self {
+        LogLabels {
+            ann,
+            ego_path,
+            ego,
+            obs: Vec::new(),
+            times: BTreeSet::new(),
+            ns_of_us: HashMap::new(),
+            skipped: HashSet::new(),
+            rows: 0,
+        }
+    }
+
+    /// Checks the batch's columns and reads its rows.
+    fn read_batch(&mut self, batch: &RecordBatch) -> Result<()> {
+        let ann = self.ann;
+        let schema = batch.schema();
+        let what = "Argoverse 2 annotations";
+        let it = require(ann, &schema, "timestamp_ns", what)?;
+        check_type(ann, &schema, it, is_int, "Int64 (nanoseconds)")?;
+        let iu = require(ann, &schema, "track_uuid", what)?;
+        check_type(ann, &schema, iu, is_string, "Utf8")?;
+        let ic = require(ann, &schema, "category", what)?;
+        check_type(ann, &schema, ic, is_string, "Utf8")?;
+        let cols = AnnotationColumns {
+            ts: i64s(ann, batch, it)?,
+            uuid: strs(ann, batch, iu)?,
+            cat: strs(ann, batch, ic)?,
+            size: float_columns(ann, batch, &["length_m", "width_m", "height_m"], what)?,
+            q: float_columns(ann, batch, &QUAT, what)?,
+            t: float_columns(ann, batch, &TRANS, what)?,
+        };
+        for r in 0..batch.num_rows() {
+            self.read_row(&cols, r)?;
+        }
+        self.rows += batch.num_rows();
+        Ok(())
+    }
+
+    /// Row `r` of the batch: its sweep is a frame (with an ego pose, its microsecond
+    /// distinct), and a vehicle, pedestrian or cyclist box is moved to the city frame.
+    fn read_row(&mut self, cols: &AnnotationColumns, r: usize) -> Result<()> {
+        let ann = self.ann;
+        let AnnotationColumns {
+            ts,
+            uuid,
+            cat,
+            size,
+            q,
+            t,
+        } = cols;
+        let row = self.rows + r;
+        let rec0 = || format!("row {row}");
+        let tns = non_null(ann, ts, r, "timestamp_ns", &rec0, || ts.value(r))?;
+        let id = non_null(ann, uuid, r, "track_uuid", &rec0, || uuid.value(r))?;
+        let category = non_null(ann, cat, r, "category", &rec0, || cat.value(r))?;
+        let record = format!("row {row} (timestamp_ns {tns}, track_uuid {id:?})");
+        let rec = || record.clone();
+        // Every annotated sweep is a frame, whatever is labelled in it.
+        let us = (tns as f64 / 1000.0).round() as i64;
+        if let Some(&other) = self.ns_of_us.get(&us)
+            && other != tns
+        {
+            return Err(Error::record(
+                ann,
+                rec(),
+                format!("timestamp_ns {tns} and {other} round to the same microsecond"),
+            ));
+        }
+        self.ns_of_us.insert(us, tns);
+        self.times.insert(us);
+        // Every frame needs its ego pose, whatever is labelled in it (a sweep holding
+        // only skipped categories was accepted without one).
+        let Some(e) = self.ego.get(&tns) else {
+            return Err(Error::record(
+                ann,
+                rec(),
+                format!(
+                    "no ego pose at timestamp_ns {tns} in {}",
+                    self.ego_path.display()
+                ),
+            ));
+        };
+        let class = if VEHICLE_CATEGORIES.contains(&category) {
+            Class::Vehicle
+        } else if category == "PEDESTRIAN" {
+            Class::Pedestrian
+        } else if category == "BICYCLIST" {
+            Class::Cyclist
+        } else {
+            self.skipped.insert((id.to_string(), category.to_string()));
+            return Ok(());
+        };
+        let pose = pose_at(ann, q, t, r, &rec)?;
+        let mut dims = [0.0; 3];
+        for (k, n) in ["length_m", "width_m", "height_m"].iter().enumerate() {
+            dims[k] = finite(ann, &size[k], r, n, &rec)?;
+        }
+        let center = e.apply(pose.translation);
+        let fwd = e.rotate(pose.rotate([1.0, 0.0, 0.0]));
+        self.obs.push(Observation {
+            timestamp_us: us,
+            id: id.to_string(),
+            class,
+            category: category.to_string(),
+            bbox: VehicleBox {
+                center,
+                length: dims[0],
+                width: dims[1],
+                height: dims[2],
+                heading: fwd[1].atan2(fwd[0]),
+            },
+            record,
+        });
+        Ok(())
+    }
 }
