@@ -186,108 +186,146 @@ impl ViewerSet {
                 color: hex(c),
             })
             .collect();
-        let future: Vec<usize> = (1..=t_out).collect();
         let mut summaries = Vec::with_capacity(scenes.len());
         let mut samples = Vec::with_capacity(scenes.len());
         for (scene, &index) in scenes.iter().zip(indices) {
-            let names: Vec<&str> = scene.forecasts.iter().map(|f| f.0.as_str()).collect();
-            if names != models.iter().map(|m| m.name.as_str()).collect::<Vec<_>>() {
-                return Err(Error::Invalid(format!(
-                    "sample {index}: models {names:?} differ from the first sample's"
-                )));
-            }
-            if scene.fps != first.fps {
-                return Err(Error::Invalid(format!(
-                    "sample {index}: {} Hz, the first sample has {} Hz",
-                    scene.fps, first.fps
-                )));
-            }
-            check_tracks(index, "observed", &scene.observed, t_in, None)?;
-            let persons = scene.observed.len();
-            check_tracks(index, "ground truth", &scene.truth, t_out, Some(persons))?;
-            for (name, _, tracks) in &scene.forecasts {
-                check_tracks(index, name, tracks, t_out, Some(persons))?;
-            }
-            for (k, v) in scene.vehicles.iter().enumerate() {
-                if v.is_empty() || v.iter().flatten().flatten().any(|x| !x.is_finite()) {
-                    return Err(Error::Invalid(format!(
-                        "sample {index}: vehicle {k} has no frames or a value that is not a number"
-                    )));
-                }
-            }
-            let truth = flat(&scene.truth);
-            let mut errors = Vec::with_capacity(models.len());
-            for (name, _, tracks) in &scene.forecasts {
-                let mut acc = MetricAccumulator::new(&future, t_out, scene.fps)?;
-                acc.add(&flat(tracks), &truth, persons)?;
-                let r = acc.report();
-                errors.push(SampleErrors {
-                    model: name.clone(),
-                    jpe_mm: r.horizons.iter().map(|h| round(h.jpe, 10.0)).collect(),
-                    ape_mm: r.horizons.iter().map(|h| round(h.ape, 10.0)).collect(),
-                    fde_mm: r.horizons.iter().map(|h| round(h.fde, 10.0)).collect(),
-                });
-            }
+            check_scene(index, scene, first, &models, t_in, t_out)?;
             summaries.push(SampleSummary {
                 index,
                 title: scene.title.clone(),
-                errors,
+                errors: sample_errors(scene, t_out)?,
             });
-            samples.push(ViewerSample {
-                index,
-                title: scene.title.clone(),
-                observed: scene.observed.iter().map(round_track).collect(),
-                truth: scene.truth.iter().map(round_track).collect(),
-                forecasts: scene
-                    .forecasts
-                    .iter()
-                    .map(|(_, _, tr)| tr.iter().map(round_track).collect())
-                    .collect(),
-                vehicles: scene
-                    .vehicles
-                    .iter()
-                    .map(|v| {
-                        v.iter()
-                            .map(|c| c.map(|p| p.map(|x| round(x, 1e4))))
-                            .collect()
-                    })
-                    .collect(),
-            });
+            samples.push(viewer_sample(index, scene));
         }
-        let horizons = first
-            .horizons
-            .iter()
-            .copied()
-            .filter(|&h| (1..=t_out).contains(&h))
-            .collect();
-        let meta = ViewerMeta {
-            format: FORMAT.into(),
-            title: info.title,
-            split: info.split,
-            condition: info.condition,
-            fps: first.fps,
-            t_in,
-            t_out,
-            horizons,
-            bones: vehpose_data::BONES.iter().map(|&(a, b)| [a, b]).collect(),
-            box_edges: vehpose_data::BOX_EDGES
-                .iter()
-                .map(|&(a, b)| [a, b])
-                .collect(),
-            box_faces: BOX_FACES.to_vec(),
-            truth: Layer {
-                name: "ground truth".into(),
-                color: hex(&TRUTH_COLOUR),
-            },
-            models,
-            samples: summaries,
-        };
+        let meta = set_meta(info, first, t_in, t_out, models, summaries);
         Ok(Self { meta, samples })
     }
 
     /// The page with every sample inline: works from a file, offline.
     pub fn page(&self) -> Result<String> {
         page_with(Some(self))
+    }
+}
+
+/// Checks that sample `index` can be shown with the `first`: the same `models` and frame
+/// rate, `t_in` observed and `t_out` future frames of the same persons, finite vehicles.
+fn check_scene(
+    index: usize,
+    scene: &ForecastScene,
+    first: &ForecastScene,
+    models: &[Layer],
+    t_in: usize,
+    t_out: usize,
+) -> Result<()> {
+    let names: Vec<&str> = scene.forecasts.iter().map(|f| f.0.as_str()).collect();
+    if names != models.iter().map(|m| m.name.as_str()).collect::<Vec<_>>() {
+        return Err(Error::Invalid(format!(
+            "sample {index}: models {names:?} differ from the first sample's"
+        )));
+    }
+    if scene.fps != first.fps {
+        return Err(Error::Invalid(format!(
+            "sample {index}: {} Hz, the first sample has {} Hz",
+            scene.fps, first.fps
+        )));
+    }
+    check_tracks(index, "observed", &scene.observed, t_in, None)?;
+    let persons = scene.observed.len();
+    check_tracks(index, "ground truth", &scene.truth, t_out, Some(persons))?;
+    for (name, _, tracks) in &scene.forecasts {
+        check_tracks(index, name, tracks, t_out, Some(persons))?;
+    }
+    for (k, v) in scene.vehicles.iter().enumerate() {
+        if v.is_empty() || v.iter().flatten().flatten().any(|x| !x.is_finite()) {
+            return Err(Error::Invalid(format!(
+                "sample {index}: vehicle {k} has no frames or a value that is not a number"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Each model's JPE, APE and FDE (mm, to 0.1 mm) at every one of the `t_out` future frames.
+fn sample_errors(scene: &ForecastScene, t_out: usize) -> Result<Vec<SampleErrors>> {
+    let future: Vec<usize> = (1..=t_out).collect();
+    let persons = scene.observed.len();
+    let truth = flat(&scene.truth);
+    let mut errors = Vec::with_capacity(scene.forecasts.len());
+    for (name, _, tracks) in &scene.forecasts {
+        let mut acc = MetricAccumulator::new(&future, t_out, scene.fps)?;
+        acc.add(&flat(tracks), &truth, persons)?;
+        let r = acc.report();
+        errors.push(SampleErrors {
+            model: name.clone(),
+            jpe_mm: r.horizons.iter().map(|h| round(h.jpe, 10.0)).collect(),
+            ape_mm: r.horizons.iter().map(|h| round(h.ape, 10.0)).collect(),
+            fde_mm: r.horizons.iter().map(|h| round(h.fde, 10.0)).collect(),
+        });
+    }
+    Ok(errors)
+}
+
+/// The drawn tracks of sample `index`, rounded to 0.1 mm.
+fn viewer_sample(index: usize, scene: &ForecastScene) -> ViewerSample {
+    ViewerSample {
+        index,
+        title: scene.title.clone(),
+        observed: scene.observed.iter().map(round_track).collect(),
+        truth: scene.truth.iter().map(round_track).collect(),
+        forecasts: scene
+            .forecasts
+            .iter()
+            .map(|(_, _, tr)| tr.iter().map(round_track).collect())
+            .collect(),
+        vehicles: scene
+            .vehicles
+            .iter()
+            .map(|v| {
+                v.iter()
+                    .map(|c| c.map(|p| p.map(|x| round(x, 1e4))))
+                    .collect()
+            })
+            .collect(),
+    }
+}
+
+/// The set's description for the page: names, window and horizons (those within `t_out`)
+/// from `first`, the skeleton and box topology, the layers and the per-sample errors.
+fn set_meta(
+    info: SetInfo,
+    first: &ForecastScene,
+    t_in: usize,
+    t_out: usize,
+    models: Vec<Layer>,
+    samples: Vec<SampleSummary>,
+) -> ViewerMeta {
+    let horizons = first
+        .horizons
+        .iter()
+        .copied()
+        .filter(|&h| (1..=t_out).contains(&h))
+        .collect();
+    ViewerMeta {
+        format: FORMAT.into(),
+        title: info.title,
+        split: info.split,
+        condition: info.condition,
+        fps: first.fps,
+        t_in,
+        t_out,
+        horizons,
+        bones: vehpose_data::BONES.iter().map(|&(a, b)| [a, b]).collect(),
+        box_edges: vehpose_data::BOX_EDGES
+            .iter()
+            .map(|&(a, b)| [a, b])
+            .collect(),
+        box_faces: BOX_FACES.to_vec(),
+        truth: Layer {
+            name: "ground truth".into(),
+            color: hex(&TRUTH_COLOUR),
+        },
+        models,
+        samples,
     }
 }
 
