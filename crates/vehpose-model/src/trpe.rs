@@ -68,9 +68,16 @@ pub fn soft_dtw(a: &[[f64; 3]], b: &[[f64; 3]], gamma: f64) -> f64 {
             let soft = if lo.is_infinite() {
                 lo
             } else {
-                let s = (-(x - lo) / gamma).exp()
-                    + (-(y - lo) / gamma).exp()
-                    + (-(z - lo) / gamma).exp();
+                // The minimum's term is exp(0) = 1 exactly: one exp fewer per cell (the
+                // cells' exps are most of TRPE's time), the same sum bit for bit.
+                let term = |v: f64| {
+                    if v == lo {
+                        1.0
+                    } else {
+                        (-(v - lo) / gamma).exp()
+                    }
+                };
+                let s = term(x) + term(y) + term(z);
                 lo - gamma * s.ln()
             };
             cur[j] = cost + soft;
