@@ -68,17 +68,21 @@ pub fn soft_dtw(a: &[[f64; 3]], b: &[[f64; 3]], gamma: f64) -> f64 {
             let soft = if lo.is_infinite() {
                 lo
             } else {
-                // The minimum's term is exp(0) = 1 exactly: one exp fewer per cell (the
-                // cells' exps are most of TRPE's time), the same sum bit for bit.
+                // The cells' exps and logs are most of TRPE's time; these shortcuts give the
+                // same values bit for bit: the minimum's term is exp(0) = 1, a term whose
+                // exponent is below −746 is exp's exact 0, and ln(1) = 0.
                 let term = |v: f64| {
-                    if v == lo {
+                    let e = (v - lo) / gamma;
+                    if e == 0.0 {
                         1.0
+                    } else if e > 746.0 {
+                        0.0
                     } else {
-                        (-(v - lo) / gamma).exp()
+                        (-e).exp()
                     }
                 };
                 let s = term(x) + term(y) + term(z);
-                lo - gamma * s.ln()
+                if s == 1.0 { lo } else { lo - gamma * s.ln() }
             };
             cur[j] = cost + soft;
         }
