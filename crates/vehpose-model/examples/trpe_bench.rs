@@ -10,6 +10,9 @@ use std::time::Instant;
 
 use vehpose_model::trpe::{TrpeConfig, cross_buckets, pair_buckets, window_starts};
 
+/// Root trajectories of a sample's agents, `[A][T_in]`.
+type Trajectories = Vec<Vec<[f64; 3]>>;
+
 /// The paper's windows: 50 observed frames, sub-sequences of 10 displacements.
 const T_IN: usize = 50;
 const KERNEL: usize = 10;
@@ -49,7 +52,7 @@ fn main() {
     let (b, p, k, reps) = (arg(1, 32), arg(2, 3), arg(3, 4), arg(4, 20));
     let cfg = TrpeConfig::default();
     let starts = window_starts(T_IN, KERNEL, T_IN - 1 - KERNEL + 1);
-    let samples: Vec<(Vec<Vec<[f64; 3]>>, Vec<Vec<[f64; 3]>>)> = (0..b)
+    let samples: Vec<(Trajectories, Trajectories)> = (0..b)
         .map(|s| {
             let peds = (0..p).map(|a| trajectory(s, a)).collect();
             let vehs = (0..k).map(|a| trajectory(s, p + a)).collect();
