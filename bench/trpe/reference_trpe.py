@@ -37,7 +37,7 @@ def trajectory(s, a):
 def soft_dtw(a, b, gamma):
     """R[i][j] = cost(i, j) + softmin_gamma(R[i-1][j-1], R[i-1][j], R[i][j-1])."""
     n, m = len(a), len(b)
-    inf = float("inf")
+    inf = math.inf
     r = [[inf] * (m + 1) for _ in range(n + 1)]
     r[0][0] = 0.0
     for i in range(1, n + 1):
@@ -46,7 +46,7 @@ def soft_dtw(a, b, gamma):
             bj = b[j - 1]
             cost = (ai[0] - bj[0]) ** 2 + (ai[1] - bj[1]) ** 2 + (ai[2] - bj[2]) ** 2
             x, y, z = r[i - 1][j - 1], r[i - 1][j], r[i][j - 1]
-            lo = min(x, y, z)
+            lo = min(x, min(y, z))
             if lo == inf:
                 soft = inf
             else:
@@ -121,7 +121,7 @@ def main():
         import numba
         import numpy as np
 
-        jitted = numba.njit(cache=False)(soft_dtw_arrays)
+        jitted = numba.njit(cache=False)(soft_dtw)
 
         def sdtw(a, c, gamma):
             return jitted(np.asarray(a), np.asarray(c), gamma)
@@ -151,27 +151,6 @@ def main():
             }
         )
     )
-
-
-def soft_dtw_arrays(a, b, gamma):
-    """soft_dtw on numpy arrays, for numba."""
-    n, m = a.shape[0], b.shape[0]
-    inf = math.inf
-    r = [[inf] * (m + 1) for _ in range(n + 1)]
-    r[0][0] = 0.0
-    for i in range(1, n + 1):
-        for j in range(1, m + 1):
-            cost = (a[i - 1, 0] - b[j - 1, 0]) ** 2 + (a[i - 1, 1] - b[j - 1, 1]) ** 2 + (a[i - 1, 2] - b[j - 1, 2]) ** 2
-            x, y, z = r[i - 1][j - 1], r[i - 1][j], r[i][j - 1]
-            lo = min(x, min(y, z))
-            if lo == inf:
-                soft = inf
-            else:
-                soft = lo - gamma * math.log(
-                    math.exp(-(x - lo) / gamma) + math.exp(-(y - lo) / gamma) + math.exp(-(z - lo) / gamma)
-                )
-            r[i][j] = cost + soft
-    return r[n][m]
 
 
 if __name__ == "__main__":
