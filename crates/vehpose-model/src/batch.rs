@@ -461,6 +461,12 @@ impl<'c> Layout<'c> {
         }
     }
 
+    /// Scales vehicle feature rows and appends their token windows to `out`.
+    fn push_vehicle_rows(&self, rows: &mut [f64], out: &mut Vec<f32>) {
+        self.scale_vehicle_rows(rows);
+        push_windows(rows, self.veh_ch, self.veh_width, &self.veh_starts, out);
+    }
+
     /// Self-attention queries per sample: pedestrian tokens (+ `K · L` center tokens).
     fn self_queries(&self) -> usize {
         self.n_tok + if self.centers { self.k_n * self.l_n } else { 0 }
@@ -606,14 +612,7 @@ impl BatchBuffers {
         for (k, &veh_id) in veh_ids.iter().enumerate().take(k_n) {
             if lay.branch {
                 for rows in inputs.groups[k].iter_mut() {
-                    lay.scale_vehicle_rows(rows);
-                    push_windows(
-                        rows,
-                        lay.veh_ch,
-                        lay.veh_width,
-                        &lay.veh_starts,
-                        &mut self.veh_windows,
-                    );
+                    lay.push_vehicle_rows(rows, &mut self.veh_windows);
                 }
                 let code = lay.identity_code(veh_id);
                 for g in 0..g_n {
@@ -624,15 +623,7 @@ impl BatchBuffers {
                 }
             }
             if lay.centers {
-                let rows = &mut inputs.center_rows[k];
-                lay.scale_vehicle_rows(rows);
-                push_windows(
-                    rows,
-                    lay.veh_ch,
-                    lay.veh_width,
-                    &lay.veh_starts,
-                    &mut self.center_windows,
-                );
+                lay.push_vehicle_rows(&mut inputs.center_rows[k], &mut self.center_windows);
                 let code = lay.identity_code(veh_id);
                 for (l, tp) in lay.tpe.iter().enumerate() {
                     let tok = (s * k_n + k) * l_n + l;

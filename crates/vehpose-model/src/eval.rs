@@ -313,6 +313,12 @@ pub fn forecast(
     Ok(out)
 }
 
+/// Every joint and corner of a window.
+fn window_points(w: &ObservedWindow) -> impl Iterator<Item = &[f64; 3]> {
+    let joints = w.pedestrians.iter().flatten().flatten();
+    joints.chain(w.vehicles.iter().flatten().flatten())
+}
+
 /// Refuses window `i` when it cannot be forecast: no pedestrian, a track of another length
 /// than `t_in`, a non-finite coordinate, or coordinates no street holds.
 fn check_window(i: usize, w: &ObservedWindow, t_in: usize, source: &std::path::Path) -> Result<()> {
@@ -332,14 +338,7 @@ fn check_window(i: usize, w: &ObservedWindow, t_in: usize, source: &std::path::P
             w.vehicles[k].len()
         ));
     }
-    let finite = w
-        .pedestrians
-        .iter()
-        .flatten()
-        .flatten()
-        .chain(w.vehicles.iter().flatten().flatten())
-        .flatten()
-        .all(|v| v.is_finite());
+    let finite = window_points(w).flatten().all(|v| v.is_finite());
     if !finite {
         return bad("holds a NaN or infinite coordinate".into());
     }
@@ -352,12 +351,7 @@ fn check_window(i: usize, w: &ObservedWindow, t_in: usize, source: &std::path::P
              {MAX_COORDINATE_M} m are not a street's"
         ));
     }
-    let spread = w
-        .pedestrians
-        .iter()
-        .flatten()
-        .flatten()
-        .chain(w.vehicles.iter().flatten().flatten())
+    let spread = window_points(w)
         .flat_map(|c| (0..3).map(move |a| (c[a] - o[a]).abs()))
         .fold(0.0f64, f64::max);
     if spread > MAX_SPREAD_M {
