@@ -12,7 +12,7 @@ pub mod staging;
 pub use error::{Error, Result};
 pub use geometry::{BOX_EDGES, CornerGrouping, VehicleBox};
 pub use scene::{BoxTrack, PedestrianTrack, Scene, Split, VehicleTrack};
-pub use skeleton::{BONES, BodyPart, JOINT_NAMES, Joint, NUM_JOINTS, Pose};
+pub use skeleton::{BONES, BodyPart, JOINT_NAMES, Joint, NUM_JOINTS, Pose, Skeleton};
 pub mod forecast;
 pub mod format;
 pub mod import;

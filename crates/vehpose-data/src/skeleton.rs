@@ -1,5 +1,12 @@
-//! The 15-joint skeleton of SPEC §1 (the MRT/TBIFormer joint order) and its 5 body parts,
-//! the grouping used by the Temporal Body Partition Module (paper §3.2, TBIFormer).
+//! The 15-joint skeletons of a scene set and their 5 body parts, the grouping used by the
+//! Temporal Body Partition Module (paper §3.2, TBIFormer).
+//!
+//! Two skeletons exist (SPEC §1 and §2a), both with 15 joints and the pelvis first, so every
+//! buffer keeps its shape; what differs is which joint each index is. [`Skeleton`] names
+//! them; [`Joint`], [`JOINT_NAMES`] and [`BONES`] are the SPEC §1 (MRT) one's, which the
+//! synthetic scenes, the lift and most importers write.
+
+use serde::{Deserialize, Serialize};
 
 /// Number of joints of every pose in vehpose.
 pub const NUM_JOINTS: usize = 15;
@@ -163,6 +170,129 @@ impl BodyPart {
     }
 }
 
+/// The joint layout of a scene set. Every importer says which one it writes; segmentation,
+/// training, metrics, figures and the viewer follow the set's; a run trained on one refuses
+/// samples of the other.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Skeleton {
+    /// SPEC §1: the MRT/TBIFormer order with a head-top joint (synthetic scenes, the lift,
+    /// MRT arrays, BVH, the SMPL → MRT map). Sets written before skeletons were recorded
+    /// are this one.
+    #[default]
+    Mrt,
+    /// SPEC §2a: Waymo-3DSkelMo's 15 SMPL joints (right side first, spine3, no head joint),
+    /// on which the paper's numbers are.
+    Skelmo,
+}
+
+/// Joint names of [`Skeleton::Skelmo`] in storage order (SPEC §2a).
+pub const SKELMO_JOINT_NAMES: [&str; NUM_JOINTS] = [
+    "pelvis",
+    "right_hip",
+    "right_knee",
+    "right_ankle",
+    "left_hip",
+    "left_knee",
+    "left_ankle",
+    "spine3",
+    "neck",
+    "right_shoulder",
+    "right_elbow",
+    "right_wrist",
+    "left_shoulder",
+    "left_elbow",
+    "left_wrist",
+];
+
+/// The bones of [`Skeleton::Skelmo`] as (parent, child): legs from the pelvis, the spine
+/// pelvis → spine3 → neck, the arms from the neck (SMPL's collars are not kept).
+pub const SKELMO_BONES: [(usize, usize); NUM_JOINTS - 1] = [
+    (0, 1),
+    (1, 2),
+    (2, 3),
+    (0, 4),
+    (4, 5),
+    (5, 6),
+    (0, 7),
+    (7, 8),
+    (8, 9),
+    (9, 10),
+    (10, 11),
+    (8, 12),
+    (12, 13),
+    (13, 14),
+];
+
+impl Skeleton {
+    /// Both skeletons.
+    pub const ALL: [Skeleton; 2] = [Skeleton::Mrt, Skeleton::Skelmo];
+
+    /// The name used in manifests, reports and on the command line (`mrt`, `skelmo`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Skeleton::Mrt => "mrt",
+            Skeleton::Skelmo => "skelmo",
+        }
+    }
+
+    /// A skeleton by [`name`](Self::name).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    /// Joint names in storage order (the prefixes of the native format's columns).
+    pub const fn joint_names(self) -> &'static [&'static str; NUM_JOINTS] {
+        match self {
+            Skeleton::Mrt => &JOINT_NAMES,
+            Skeleton::Skelmo => &SKELMO_JOINT_NAMES,
+        }
+    }
+
+    /// Index of the joint called `name`.
+    pub fn joint(self, name: &str) -> Option<usize> {
+        self.joint_names().iter().position(|n| *n == name)
+    }
+
+    /// The bones as (parent, child), parents before children.
+    pub const fn bones(self) -> &'static [(usize, usize); NUM_JOINTS - 1] {
+        match self {
+            Skeleton::Mrt => &BONES,
+            Skeleton::Skelmo => &SKELMO_BONES,
+        }
+    }
+
+    /// The joints of a body part of the TBPM (paper §3.2): for 3DSkelMo the trunk is
+    /// pelvis, spine3 and neck (SPEC §2a), the limbs are by side.
+    pub const fn part_joints(self, part: BodyPart) -> [usize; 3] {
+        match self {
+            Skeleton::Mrt => part.joints(),
+            Skeleton::Skelmo => match part {
+                BodyPart::Trunk => [0, 7, 8],
+                BodyPart::LeftArm => [12, 13, 14],
+                BodyPart::RightArm => [9, 10, 11],
+                BodyPart::LeftLeg => [4, 5, 6],
+                BodyPart::RightLeg => [1, 2, 3],
+            },
+        }
+    }
+
+    /// (left hip, right hip, left shoulder, right shoulder): the joints that give a body
+    /// its facing direction.
+    pub const fn hips_and_shoulders(self) -> [usize; 4] {
+        match self {
+            Skeleton::Mrt => [1, 4, 9, 12],
+            Skeleton::Skelmo => [4, 1, 12, 9],
+        }
+    }
+}
+
+impl std::fmt::Display for Skeleton {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// A 3D pose: 15 joints × (x, y, z) in metres, world frame (z up).
 pub type Pose = [[f64; 3]; NUM_JOINTS];
 
@@ -202,5 +332,48 @@ mod tests {
         assert_eq!(all, (0..NUM_JOINTS).collect::<Vec<_>>());
         assert_eq!(BodyPart::LeftLeg.joints(), [1, 2, 3]);
         assert_eq!(BodyPart::Trunk.joints(), [0, 7, 8]);
+    }
+
+    #[test]
+    fn each_skeleton_is_a_tree_whose_parts_and_sides_follow_the_names() {
+        for sk in Skeleton::ALL {
+            let names = sk.joint_names();
+            assert_eq!(names[ROOT], "pelvis");
+            assert_eq!(Skeleton::from_name(sk.name()), Some(sk));
+            // Parents come before children and every non-root joint is a child once.
+            let mut seen = vec![false; NUM_JOINTS];
+            seen[ROOT] = true;
+            for &(p, c) in sk.bones() {
+                assert!(seen[p] && !seen[c], "{sk}: bone ({p}, {c})");
+                seen[c] = true;
+            }
+            assert!(seen.iter().all(|&s| s));
+            let mut all: Vec<usize> = BodyPart::ALL
+                .iter()
+                .flat_map(|&p| sk.part_joints(p))
+                .collect();
+            all.sort();
+            assert_eq!(all, (0..NUM_JOINTS).collect::<Vec<_>>());
+            for part in BodyPart::ALL {
+                let side = part.name().split('_').next().unwrap();
+                for j in sk.part_joints(part) {
+                    if part != BodyPart::Trunk {
+                        assert!(
+                            names[j].starts_with(side),
+                            "{sk}: {} in {}",
+                            names[j],
+                            part.name()
+                        );
+                    }
+                }
+            }
+            let [lh, rh, ls, rs] = sk.hips_and_shoulders();
+            assert_eq!(
+                [names[lh], names[rh], names[ls], names[rs]],
+                ["left_hip", "right_hip", "left_shoulder", "right_shoulder"]
+            );
+        }
+        assert_eq!(Skeleton::Skelmo.joint("spine3"), Some(7));
+        assert_eq!(Skeleton::Mrt.joint("spine3"), None);
     }
 }

@@ -148,6 +148,7 @@ fn import_lines(text: &str) -> Import {
     Import {
         scenes: vec![scene],
         report,
+        skeleton: vehpose_data::Skeleton::Mrt,
     }
 }
 

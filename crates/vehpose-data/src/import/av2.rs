@@ -21,6 +21,7 @@ use super::columns::{
 use super::{Class, Import, ImportReport, Observation, check_increasing, scene_from_observations};
 use crate::error::{Error, Result};
 use crate::geometry::VehicleBox;
+use crate::skeleton::Skeleton;
 use arrow::array::{Float64Array, Int64Array, RecordBatch, StringArray};
 use arrow::ipc::reader::FileReader;
 use std::collections::{BTreeSet, HashMap, HashSet};
@@ -234,7 +235,11 @@ pub fn import(logs: &[std::path::PathBuf]) -> Result<Import> {
     for s in &scenes {
         report.count(s);
     }
-    Ok(Import { scenes, report })
+    Ok(Import {
+        scenes,
+        report,
+        skeleton: Skeleton::Mrt,
+    })
 }
 
 /// The columns of one batch of an annotations file, checked and cast.

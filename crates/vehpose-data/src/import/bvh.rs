@@ -34,6 +34,7 @@
 use super::{Import, ImportReport, y_up_to_z_up};
 use crate::error::{Error, Result};
 use crate::scene::{PedestrianTrack, Scene, US_PER_S};
+use crate::skeleton::Skeleton;
 use crate::skeleton::{NUM_JOINTS, Pose};
 use std::path::{Path, PathBuf};
 
@@ -556,5 +557,9 @@ pub fn import(files: &[PathBuf], opts: &BvhOptions, one_scene: Option<&str>) -> 
     for s in &scenes {
         report.count(s);
     }
-    Ok(Import { scenes, report })
+    Ok(Import {
+        scenes,
+        report,
+        skeleton: Skeleton::Mrt,
+    })
 }

@@ -29,6 +29,7 @@ use crate::error::{Error, Result};
 use crate::format::{Manifest, WriteOptions, write_scenes};
 use crate::geometry::VehicleBox;
 use crate::scene::{BOX_CYCLIST, BOX_PEDESTRIAN, BoxTrack, Scene, VehicleTrack};
+use crate::skeleton::Skeleton;
 use std::collections::{BTreeMap, HashMap};
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -38,6 +39,8 @@ use std::path::{Path, PathBuf};
 pub struct Import {
     pub scenes: Vec<Scene>,
     pub report: ImportReport,
+    /// The joint layout of the scenes' poses (written into the set's manifest).
+    pub skeleton: Skeleton,
 }
 
 /// Counts of an import, printed by `vehpose import`.

@@ -13,6 +13,7 @@
 use super::{Import, ImportReport, y_up_to_z_up};
 use crate::error::{Error, Result};
 use crate::scene::{PedestrianTrack, Scene, US_PER_S};
+use crate::skeleton::Skeleton;
 use crate::skeleton::{JOINT_NAMES, NUM_JOINTS, POSE_VALUES, Pose};
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
@@ -228,5 +229,9 @@ pub fn import(files: &[PathBuf], opts: &MrtOptions) -> Result<Import> {
     for s in &scenes {
         report.count(s);
     }
-    Ok(Import { scenes, report })
+    Ok(Import {
+        scenes,
+        report,
+        skeleton: Skeleton::Mrt,
+    })
 }

@@ -25,6 +25,7 @@ use crate::error::{Error, Result};
 use crate::format::SceneSet;
 use crate::geometry::VehicleBox;
 use crate::scene::{PedestrianTrack, Scene};
+use crate::skeleton::Skeleton;
 use arrow::array::{Array, AsArray, RecordBatch};
 use arrow::datatypes::DataType;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -407,7 +408,11 @@ pub fn import(segments: &[SegmentFiles], skeletons: Option<&Path>) -> Result<Imp
     for s in &scenes {
         report.count(s);
     }
-    Ok(Import { scenes, report })
+    Ok(Import {
+        scenes,
+        report,
+        skeleton: Skeleton::Mrt,
+    })
 }
 
 /// Puts the skeleton tracks of the native set at `dir` into the scenes of the same id (see

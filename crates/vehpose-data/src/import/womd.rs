@@ -21,6 +21,7 @@ use super::{Class, Import, ImportReport, Observation, check_increasing, scene_fr
 use crate::error::{Error, Result};
 use crate::geometry::VehicleBox;
 use crate::scene::US_PER_S;
+use crate::skeleton::Skeleton;
 use prost::Message;
 use std::path::Path;
 
@@ -267,5 +268,9 @@ pub fn import(files: &[std::path::PathBuf]) -> Result<Import> {
     for s in &scenes {
         report.count(s);
     }
-    Ok(Import { scenes, report })
+    Ok(Import {
+        scenes,
+        report,
+        skeleton: Skeleton::Mrt,
+    })
 }
