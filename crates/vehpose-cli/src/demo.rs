@@ -123,8 +123,8 @@ fn demo_data(a: &DemoArgs, plan: &DemoPlan) -> Result<std::path::PathBuf> {
         scenes_dir.display()
     );
     let write = WriteOptions {
-        scenes_per_shard: 16,
         overwrite: true,
+        ..WriteOptions::default()
     };
     crate::run_synth(&plan.synth_config(a.seed), &scenes_dir, write)?;
     println!("\n== inspect {}", scenes_dir.display());

@@ -134,6 +134,10 @@ struct SynthArgs {
     /// clear; the others always stop to look.
     #[arg(long, default_value_t = SynthConfig::default().rolling_prob)]
     rolling: f64,
+    /// The skeleton the bodies are written in (made in the SPEC §1 one; for `skelmo` the
+    /// head top is dropped and spine3 put on the pelvis–neck line).
+    #[arg(long, value_enum, default_value_t = options::SkeletonArg::Mrt)]
+    skeleton: options::SkeletonArg,
     #[command(flatten)]
     output: OutputArgs,
 }
@@ -156,6 +160,7 @@ impl OutputArgs {
         WriteOptions {
             scenes_per_shard: self.scenes_per_shard,
             overwrite: self.overwrite,
+            ..WriteOptions::default()
         }
     }
 }
@@ -315,7 +320,11 @@ fn synth(a: &SynthArgs) -> Result<()> {
         rolling_prob: a.rolling,
         ..SynthConfig::default()
     };
-    run_synth(&cfg, &a.output.out, a.output.write_options())
+    let opts = WriteOptions {
+        skeleton: a.skeleton.into(),
+        ..a.output.write_options()
+    };
+    run_synth(&cfg, &a.output.out, opts)
 }
 
 /// Generates the synthetic scene set `cfg` into `out` and prints its interaction statistics.
@@ -514,6 +523,10 @@ fn model(a: &ModelArgs) -> Result<()> {
                 let base = match a.protocol {
                     options::ProtocolArg::Paper => ModelConfig::paper(v),
                     options::ProtocolArg::Native10Hz => ModelConfig::native(v),
+                    options::ProtocolArg::Skelmo => ModelConfig {
+                        skeleton: vehpose_data::Skeleton::Skelmo,
+                        ..ModelConfig::paper(v)
+                    },
                 };
                 ModelConfig { grouping, ..base }
             })

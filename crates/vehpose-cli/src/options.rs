@@ -27,6 +27,24 @@ impl From<SplitArg> for Split {
     }
 }
 
+/// `--skeleton`: the joint layout of the poses written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SkeletonArg {
+    /// SPEC §1: the MRT/TBIFormer order, with head top.
+    Mrt,
+    /// Waymo-3DSkelMo's 15 SMPL joints (spine3, no head; the paper's numbers).
+    Skelmo,
+}
+
+impl From<SkeletonArg> for vehpose_data::Skeleton {
+    fn from(s: SkeletonArg) -> Self {
+        match s {
+            SkeletonArg::Mrt => vehpose_data::Skeleton::Mrt,
+            SkeletonArg::Skelmo => vehpose_data::Skeleton::Skelmo,
+        }
+    }
+}
+
 /// `--preset`: the network sizes a configuration starts from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum PresetArg {
@@ -80,6 +98,9 @@ pub enum ProtocolArg {
     /// 10 Hz, 20 observed → 10 forecast frames.
     #[value(name = "native10hz")]
     Native10Hz,
+    /// Waymo-3DSkelMo's windows: 30 frames at 10 fps, stride 20, each cubic-interpolated
+    /// to 50 observed + 25 forecast frames (≈ 25.5 fps; the paper's numbers).
+    Skelmo,
 }
 
 impl From<ProtocolArg> for Protocol {
@@ -87,6 +108,7 @@ impl From<ProtocolArg> for Protocol {
         match p {
             ProtocolArg::Paper => Protocol::paper(),
             ProtocolArg::Native10Hz => Protocol::native10hz(),
+            ProtocolArg::Skelmo => Protocol::skelmo(),
         }
     }
 }

@@ -37,6 +37,8 @@ pub struct ForecastScene {
     pub fps: f64,
     /// 1-based future frames to show (the paper: 0.2 / 0.6 / 1.0 s).
     pub horizons: Vec<usize>,
+    /// The joint layout of the poses (which joints the bones join).
+    pub skeleton: crate::skeleton::Skeleton,
 }
 
 impl ForecastScene {

@@ -95,6 +95,7 @@ pub use manifest::{
 pub use read::{OpenOptions, SceneSet};
 pub use schema::{
     AGENT_ID, BOX_COLUMNS, BOX_TRACK_SCHEMA, CATEGORY, FRAME_SCHEMA, JOINT_COLUMNS, JOINTS_LIST,
-    PEDESTRIAN_SCHEMA, POSE_VALUES, SCENE_ID, TIMESTAMP_US, Table, VEHICLE_SCHEMA,
+    PEDESTRIAN_SCHEMA, POSE_VALUES, SCENE_ID, TIMESTAMP_US, Table, VEHICLE_SCHEMA, joint_columns,
+    pedestrian_schema,
 };
 pub use write::{COMPRESSION, CREATED_BY, SceneSetWriter, WriteOptions, write_scenes};

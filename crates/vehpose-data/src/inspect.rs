@@ -88,6 +88,8 @@ pub struct Summary {
     pub total_duration_s: f64,
     /// Mean scene duration, seconds.
     pub mean_duration_s: f64,
+    /// The joint layout of the poses.
+    pub skeleton: crate::skeleton::Skeleton,
     /// The manifest's nominal rate (`None` when scenes differ).
     pub nominal_frame_rate_hz: Option<f64>,
     /// Scenes per frame rate, rounded to 0.01 Hz, ascending.
@@ -233,6 +235,7 @@ pub fn summarize(set: &SceneSet) -> Result<Summary> {
         } else {
             total_duration_s / n as f64
         },
+        skeleton: m.skeleton,
         nominal_frame_rate_hz: m.frame_rate_hz,
         frame_rates_hz: rates
             .into_iter()
@@ -275,6 +278,12 @@ impl fmt::Display for Summary {
             f,
             "  duration:           {:.1} s in total, {:.2} s per scene on average",
             self.total_duration_s, self.mean_duration_s
+        )?;
+        writeln!(
+            f,
+            "  skeleton:           {} ({})",
+            self.skeleton,
+            self.skeleton.description()
         )?;
         let rates = if self.frame_rates_hz.is_empty() {
             "-".to_string()

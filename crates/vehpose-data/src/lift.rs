@@ -445,13 +445,23 @@ pub fn lift_scene(scene: &Scene, lib: &MotionLibrary, report: &mut LiftReport) -
 }
 
 /// Lifts every scene of `set` and writes the result as a scene set at `out` (staged: whole
-/// or not at all). The scenes' source becomes `<source>+lift`.
+/// or not at all). The scenes' source becomes `<source>+lift`. The lift's bodies are in the
+/// SPEC §1 skeleton, so a set of another skeleton is refused (one set holds one skeleton).
 pub fn lift_set(
     set: &crate::format::SceneSet,
     lib: &MotionLibrary,
     out: &std::path::Path,
     write: crate::format::WriteOptions,
 ) -> Result<(crate::format::Manifest, LiftReport)> {
+    if set.skeleton() != crate::skeleton::Skeleton::Mrt {
+        return Err(Error::Invalid(format!(
+            "{}: the set's poses are in the {} skeleton, and the lift writes bodies in the {} \
+             skeleton; one scene set holds one skeleton",
+            set.dir().display(),
+            set.skeleton(),
+            crate::skeleton::Skeleton::Mrt
+        )));
+    }
     let mut report = LiftReport {
         cycles: lib.cycles.len(),
         standing_clips: lib.standing.len(),

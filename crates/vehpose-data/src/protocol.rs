@@ -17,6 +17,39 @@ pub struct Protocol {
     pub t_out: usize,
     /// Evaluation horizons as 1-based future frame numbers (frame 5 = 0.2 s at 25 fps).
     pub horizons: Vec<usize>,
+    /// How a window reaches the protocol's frames (left out of the JSON for the default,
+    /// linear resampling of the whole scene).
+    #[serde(default, skip_serializing_if = "WindowResampling::is_scene")]
+    pub resampling: WindowResampling,
+}
+
+/// How the frames of a protocol's windows are made from a scene's.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum WindowResampling {
+    /// The scene is resampled to the protocol's rate (positions linearly, SPEC §3), then cut
+    /// into windows of `T_in + T_out` frames; the stride counts protocol frames.
+    #[default]
+    Scene,
+    /// Waymo-3DSkelMo's way (their `tbiformer_dataset.py`, SPEC §2a): the scene is cut at
+    /// `source_fps` into windows of `source_frames` frames, and each window's coordinates
+    /// (joints, box centers and sizes, unwrapped headings) are interpolated by a not-a-knot
+    /// cubic spline (scipy's `interp1d(kind="cubic")`) onto `T_in + T_out` frames spread
+    /// evenly over the same span, so the protocol's rate is
+    /// `(T_in + T_out − 1) · source_fps / (source_frames − 1)`. The stride counts source
+    /// frames; groups and vehicles are selected on the source frames.
+    Cubic {
+        source_fps: f64,
+        source_frames: usize,
+        /// The stride a segmentation uses unless told otherwise (theirs: 20 frames).
+        default_stride: usize,
+    },
+}
+
+impl WindowResampling {
+    fn is_scene(&self) -> bool {
+        *self == WindowResampling::Scene
+    }
 }
 
 impl Protocol {
@@ -29,6 +62,28 @@ impl Protocol {
             t_in: 50,
             t_out: 25,
             horizons: vec![5, 15, 25],
+            resampling: WindowResampling::Scene,
+        }
+    }
+
+    /// Waymo-3DSkelMo's windows, on which the paper's numbers are (SPEC §2a): 30 frames at
+    /// 10 fps, a new window every 20, each cubic-interpolated to 75 frames (50 observed, 25
+    /// forecast) over its 2.9 s, i.e. 74 / 2.9 ≈ 25.52 fps; horizons frames 5 / 15 / 25
+    /// (0.20 / 0.59 / 0.98 s).
+    pub fn skelmo() -> Self {
+        let (source_fps, source_frames) = (10.0, 30);
+        let (t_in, t_out) = (50, 25);
+        Self {
+            name: "skelmo".into(),
+            fps: (t_in + t_out - 1) as f64 * source_fps / (source_frames - 1) as f64,
+            t_in,
+            t_out,
+            horizons: vec![5, 15, 25],
+            resampling: WindowResampling::Cubic {
+                source_fps,
+                source_frames,
+                default_stride: 20,
+            },
         }
     }
 
@@ -40,6 +95,7 @@ impl Protocol {
             t_in: 20,
             t_out: 10,
             horizons: vec![2, 6, 10],
+            resampling: WindowResampling::Scene,
         }
     }
 
@@ -48,6 +104,7 @@ impl Protocol {
         match name {
             "paper" => Some(Self::paper()),
             "native10hz" => Some(Self::native10hz()),
+            "skelmo" => Some(Self::skelmo()),
             _ => None,
         }
     }
@@ -55,6 +112,32 @@ impl Protocol {
     /// Frames of one window, T_in + T_out.
     pub fn window(&self) -> usize {
         self.t_in + self.t_out
+    }
+
+    /// The rate the scene is put on before it is cut into windows: the protocol's, or for
+    /// [`WindowResampling::Cubic`] the source rate.
+    pub fn scene_fps(&self) -> f64 {
+        match self.resampling {
+            WindowResampling::Scene => self.fps,
+            WindowResampling::Cubic { source_fps, .. } => source_fps,
+        }
+    }
+
+    /// Scene frames one window spans (at [`scene_fps`](Self::scene_fps)).
+    pub fn scene_window(&self) -> usize {
+        match self.resampling {
+            WindowResampling::Scene => self.window(),
+            WindowResampling::Cubic { source_frames, .. } => source_frames,
+        }
+    }
+
+    /// The stride of a segmentation unless told otherwise, in scene frames: non-overlapping
+    /// windows, or the cubic protocol's own.
+    pub fn default_stride(&self) -> usize {
+        match self.resampling {
+            WindowResampling::Scene => self.window(),
+            WindowResampling::Cubic { default_stride, .. } => default_stride,
+        }
     }
 }
 
@@ -86,7 +169,7 @@ pub const MAX_VEHICLES: usize = 4;
 impl SegmentConfig {
     /// The paper's settings for `protocol`.
     pub fn new(protocol: Protocol) -> Self {
-        let stride = protocol.window();
+        let stride = protocol.default_stride();
         Self {
             protocol,
             stride,
@@ -115,6 +198,18 @@ impl SegmentConfig {
         }
         if let Some(h) = p.horizons.iter().find(|&&h| h == 0 || h > p.t_out) {
             return bad(format!("horizon frame {h} is outside 1..={}", p.t_out));
+        }
+        if let WindowResampling::Cubic {
+            source_fps,
+            source_frames,
+            ..
+        } = p.resampling
+            && !(source_fps.is_finite() && source_fps > 0.0 && source_frames >= 4)
+        {
+            return bad(format!(
+                "a cubic protocol needs a positive source rate and at least 4 source frames per \
+                 window (a not-a-knot spline), got {source_fps} Hz and {source_frames}"
+            ));
         }
         if self.stride == 0 {
             return bad("stride must be at least 1 frame".into());

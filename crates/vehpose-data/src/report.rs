@@ -31,12 +31,19 @@ pub struct SegmentationReport {
     pub split_seed: u64,
     pub split_fractions: [f64; 2],
     pub source_manifest_hash: String,
+    /// The joint layout of the scene set's poses (left out for the SPEC §1 one).
+    #[serde(default, skip_serializing_if = "is_mrt")]
+    pub skeleton: crate::skeleton::Skeleton,
     pub scenes_per_split: std::collections::BTreeMap<String, usize>,
     /// Counts at the configured threshold (the written samples) and at every Figure 3
     /// threshold, per condition and split.
     pub counts: Vec<CountRow>,
     /// Notes for the user (scenes too short, scenes without pedestrians, ...).
     pub notes: Vec<String>,
+}
+
+fn is_mrt(s: &crate::skeleton::Skeleton) -> bool {
+    *s == crate::skeleton::Skeleton::Mrt
 }
 
 impl SegmentationReport {

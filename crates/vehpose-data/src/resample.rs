@@ -195,7 +195,7 @@ pub fn resample_scene(scene: &Scene, opts: &ResampleOptions) -> Result<Scene> {
 
 /// Resamples every scene of `set` and writes the result as a new scene set at `out`,
 /// shard by shard in parallel (memory bounded by one shard per worker). Tracks with no
-/// present frame after resampling are dropped.
+/// present frame after resampling are dropped. The output keeps the input's skeleton.
 pub fn resample_set(
     set: &crate::format::SceneSet,
     opts: &ResampleOptions,
@@ -204,6 +204,10 @@ pub fn resample_set(
 ) -> Result<crate::format::Manifest> {
     use rayon::prelude::*;
     opts.validate()?;
+    let write = crate::format::WriteOptions {
+        skeleton: set.skeleton(),
+        ..write
+    };
     let per_shard = write.scenes_per_shard.max(1);
     let writer = crate::format::SceneSetWriter::create(out, write)?;
     let shards = set.len().div_ceil(per_shard);
@@ -221,6 +225,172 @@ pub fn resample_set(
         writer.write_shard(k, &scenes)
     })?;
     writer.finish()
+}
+
+/// The not-a-knot cubic spline through `y` at 0, 1, …, n − 1 (n ≥ 4) evaluated at each
+/// of `xs` (within 0 ..= n − 1): what scipy's `interp1d(kind="cubic")` gives on uniform
+/// knots, the interpolation of Waymo-3DSkelMo's windows (SPEC §2a).
+///
+/// With unit spacing the spline's second derivatives `M` solve
+/// `M[i−1] + 4 M[i] + M[i+1] = 6 (y[i+1] − 2 y[i] + y[i−1])` for the interior knots, and
+/// not-a-knot (one cubic over the first two and over the last two intervals) adds
+/// `M[0] − 2 M[1] + M[2] = 0` and its mirror; substituting those into the first and last
+/// interior equations gives `M[1]` and `M[n−2]` directly, and the rest is tridiagonal.
+///
+/// # Panics
+/// With fewer than 4 values (a protocol is checked for that before it is used).
+pub fn cubic_not_a_knot(y: &[f64], xs: &[f64]) -> Vec<f64> {
+    let n = y.len();
+    assert!(n >= 4, "a not-a-knot cubic spline needs 4 values, got {n}");
+    let d = |i: usize| 6.0 * (y[i + 1] - 2.0 * y[i] + y[i - 1]);
+    let mut m = vec![0.0; n];
+    m[1] = d(1) / 6.0;
+    m[n - 2] = d(n - 2) / 6.0;
+    // Thomas algorithm over M[2] ..= M[n−3] (rows 1 4 1), M[1] and M[n−2] known.
+    let inner = n.saturating_sub(4);
+    if inner > 0 {
+        let mut c = vec![0.0; inner];
+        let mut r = vec![0.0; inner];
+        for k in 0..inner {
+            let i = k + 2;
+            let mut rhs = d(i);
+            if k == 0 {
+                rhs -= m[1];
+            }
+            if k == inner - 1 {
+                rhs -= m[n - 2];
+            }
+            let (prev_c, prev_r) = if k == 0 {
+                (0.0, 0.0)
+            } else {
+                (c[k - 1], r[k - 1])
+            };
+            let denom = 4.0 - prev_c;
+            c[k] = 1.0 / denom;
+            r[k] = (rhs - prev_r) / denom;
+        }
+        for k in (0..inner).rev() {
+            let next = if k + 1 < inner { m[k + 3] } else { 0.0 };
+            m[k + 2] = r[k] - c[k] * next;
+        }
+    }
+    m[0] = 2.0 * m[1] - m[2];
+    m[n - 1] = 2.0 * m[n - 2] - m[n - 3];
+    xs.iter()
+        .map(|&x| {
+            let i = (x.floor().max(0.0) as usize).min(n - 2);
+            let t = x - i as f64;
+            let s = 1.0 - t;
+            s * y[i] + t * y[i + 1] + ((s * s * s - s) * m[i] + (t * t * t - t) * m[i + 1]) / 6.0
+        })
+        .collect()
+}
+
+/// Window `start .. start + source_frames` of `scene` for the pedestrians `peds` and the
+/// vehicles `vehs` (all present throughout), each coordinate interpolated by
+/// [`cubic_not_a_knot`] onto `frames` frames spread evenly over the same span (timestamps
+/// rounded to µs): the frames a cubic protocol's window is read from (SPEC §2a). Joints and
+/// box centers and sizes are interpolated as they are, headings unwrapped first. The tracks
+/// are `peds` and `vehs` in the given order; the scene's box-only tracks are left out.
+///
+/// # Panics
+/// When a track is absent in the window or the window leaves the scene.
+pub fn cubic_window(
+    scene: &Scene,
+    start: usize,
+    source_frames: usize,
+    frames: usize,
+    peds: &[usize],
+    vehs: &[usize],
+) -> Scene {
+    let span = (source_frames - 1) as f64;
+    let xs: Vec<f64> = (0..frames)
+        .map(|k| k as f64 * span / (frames - 1) as f64)
+        .collect();
+    let t0 = scene.timestamps_us[start] as f64;
+    let t1 = scene.timestamps_us[start + source_frames - 1] as f64;
+    let timestamps_us = xs
+        .iter()
+        .map(|x| (t0 + (t1 - t0) * x / span).round() as i64)
+        .collect();
+    let range = start..start + source_frames;
+    let spline = |series: Vec<f64>| cubic_not_a_knot(&series, &xs);
+    let pedestrians = peds
+        .iter()
+        .map(|&p| {
+            let track = &scene.pedestrians[p];
+            let src: Vec<Pose> = track.poses[range.clone()]
+                .iter()
+                .map(|x| x.expect("present in window"))
+                .collect();
+            let mut poses = vec![[[0.0; 3]; crate::skeleton::NUM_JOINTS]; frames];
+            for j in 0..crate::skeleton::NUM_JOINTS {
+                for a in 0..3 {
+                    for (f, v) in spline(src.iter().map(|q| q[j][a]).collect())
+                        .into_iter()
+                        .enumerate()
+                    {
+                        poses[f][j][a] = v;
+                    }
+                }
+            }
+            PedestrianTrack {
+                id: track.id.clone(),
+                poses: poses.into_iter().map(Some).collect(),
+            }
+        })
+        .collect();
+    let vehicles = vehs
+        .iter()
+        .map(|&v| {
+            let track = &scene.vehicles[v];
+            let src: Vec<VehicleBox> = track.boxes[range.clone()]
+                .iter()
+                .map(|x| x.expect("present in window"))
+                .collect();
+            let mut heading = Vec::with_capacity(src.len());
+            for b in &src {
+                let h = match heading.last() {
+                    None => b.heading,
+                    Some(&prev) => prev + crate::geometry::wrap_angle(b.heading - prev),
+                };
+                heading.push(h);
+            }
+            let field = |f: fn(&VehicleBox) -> f64| spline(src.iter().map(f).collect());
+            let (cx, cy, cz) = (
+                field(|b| b.center[0]),
+                field(|b| b.center[1]),
+                field(|b| b.center[2]),
+            );
+            let (l, w, h) = (field(|b| b.length), field(|b| b.width), field(|b| b.height));
+            let yaw = spline(heading);
+            let boxes = (0..frames)
+                .map(|f| {
+                    Some(VehicleBox {
+                        center: [cx[f], cy[f], cz[f]],
+                        length: l[f],
+                        width: w[f],
+                        height: h[f],
+                        heading: crate::geometry::wrap_angle(yaw[f]),
+                    })
+                })
+                .collect();
+            VehicleTrack {
+                id: track.id.clone(),
+                category: track.category.clone(),
+                boxes,
+            }
+        })
+        .collect();
+    Scene {
+        id: scene.id.clone(),
+        source: scene.source.clone(),
+        split: scene.split,
+        timestamps_us,
+        pedestrians,
+        vehicles,
+        box_tracks: Vec::new(),
+    }
 }
 
 #[cfg(test)]

@@ -64,7 +64,7 @@ impl std::fmt::Display for Condition {
 }
 
 use crate::geometry::CORNER_VALUES;
-use crate::skeleton::POSE_VALUES;
+use crate::skeleton::{POSE_VALUES, Skeleton};
 
 /// Folder of the window stores inside a sample folder.
 pub const WINDOWS_DIR: &str = "windows";
@@ -173,7 +173,14 @@ pub struct WindowsIndex {
     pub frames: usize,
     pub windows: usize,
     pub source_manifest_hash: String,
+    /// The joint layout of the poses (the scene set's; left out for the SPEC §1 one).
+    #[serde(default, skip_serializing_if = "is_mrt")]
+    pub skeleton: Skeleton,
     pub shards: Vec<WindowShardEntry>,
+}
+
+fn is_mrt(s: &Skeleton) -> bool {
+    *s == Skeleton::Mrt
 }
 
 /// The index of one condition and split.
@@ -190,6 +197,9 @@ pub struct SampleIndex {
     pub vehicle_radius: f64,
     pub stride: usize,
     pub source_manifest_hash: String,
+    /// The joint layout of the poses (the scene set's; left out for the SPEC §1 one).
+    #[serde(default, skip_serializing_if = "is_mrt")]
+    pub skeleton: Skeleton,
     /// The window store the samples refer to, relative to the sample folder.
     pub windows: String,
     pub file: String,
@@ -300,12 +310,13 @@ pub struct WindowWriter {
 }
 
 impl WindowWriter {
-    /// A writer into `dir` (created) for windows of `frames` frames.
+    /// A writer into `dir` (created) for windows of `frames` frames of poses in `skeleton`.
     pub fn new(
         dir: PathBuf,
         split: Split,
         frames: usize,
         source_manifest_hash: String,
+        skeleton: Skeleton,
         shard_bytes: usize,
     ) -> Result<Self> {
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
@@ -318,6 +329,7 @@ impl WindowWriter {
                 frames,
                 windows: 0,
                 source_manifest_hash,
+                skeleton,
                 shards: Vec::new(),
             },
             shard_bytes: shard_bytes.max(1),
@@ -829,6 +841,12 @@ fn check_index(root: &Path, ipath: &Path, index: &SampleIndex, store: &WindowSto
             w.split, w.source_manifest_hash, index.split, index.source_manifest_hash
         ));
     }
+    if w.skeleton != index.skeleton {
+        return bad(format!(
+            "says its poses are in the {} skeleton, but its window store's are in the {}",
+            index.skeleton, w.skeleton
+        ));
+    }
     if !root.join(REPORT_FILE).is_file() {
         return Ok(());
     }
@@ -844,7 +862,8 @@ fn check_index(root: &Path, ipath: &Path, index: &SampleIndex, store: &WindowSto
         && c.stride == index.stride
         && c.group_radius == index.group_radius
         && c.vehicle_radius == index.vehicle_radius
-        && report.source_manifest_hash == index.source_manifest_hash;
+        && report.source_manifest_hash == index.source_manifest_hash
+        && report.skeleton == index.skeleton;
     if !same || counted != index.count {
         return bad(format!(
             "differs from {}: {} samples ({} in the report), protocol {}, stride {}, radii {} \
@@ -950,6 +969,11 @@ impl SampleSet {
     /// The index read at open.
     pub fn index(&self) -> &SampleIndex {
         &self.index
+    }
+
+    /// The joint layout of the samples' poses.
+    pub fn skeleton(&self) -> Skeleton {
+        self.index.skeleton
     }
 
     /// Number of samples.

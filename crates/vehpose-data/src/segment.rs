@@ -8,12 +8,13 @@
 use crate::error::{Error, Result};
 use crate::samples::{Condition, SampleIndex, SampleWriter, WINDOWS_DIR, WindowData, WindowWriter};
 use crate::scene::{Scene, SceneRoots, Split};
+use crate::skeleton::Skeleton;
 use kiddo::{KdTree, SquaredEuclidean};
 use std::collections::{BTreeMap, BTreeSet};
 
 // The protocol, the settings and the report of a segmentation live in their own modules so
 // that the sample sets can read them without depending on the segmentation itself.
-pub use crate::protocol::{Protocol, SegmentConfig};
+pub use crate::protocol::{Protocol, SegmentConfig, WindowResampling};
 pub use crate::report::{
     CountRow, FIGURE3_THRESHOLDS, REPORT_FILE, SegmentationReport, read_report, table1_csv,
     table1_markdown,
@@ -58,7 +59,7 @@ pub fn scene_groups(scene: &Scene, cfg: &SegmentConfig) -> Vec<Group> {
 
 /// `scene_groups` on the root trajectories alone (what `SceneSet::read_scene_roots` reads).
 pub fn root_groups(scene: &SceneRoots, cfg: &SegmentConfig) -> Vec<Group> {
-    let w = cfg.protocol.window();
+    let w = cfg.protocol.scene_window();
     let n = scene.num_frames();
     let mut out = Vec::new();
     if n < w {
@@ -271,16 +272,22 @@ pub fn build_sample(
     th: f64,
     protocol: &Protocol,
 ) -> Option<Sample> {
-    let vehicles: Vec<usize> = group.selected(th).take(k).collect();
-    if vehicles.len() < k {
+    let selected: Vec<usize> = group.selected(th).take(k).collect();
+    if selected.len() < k {
         return None;
     }
+    let (frames_of, at) =
+        window_frames(scene, group.start, protocol, &group.pedestrians, &selected);
+    let (scene, pedestrians, vehicles) = match &frames_of {
+        Some(w) => (w, (0..group.pedestrians.len()).collect(), (0..k).collect()),
+        None => (scene, group.pedestrians.clone(), selected),
+    };
     let w = protocol.window();
-    let frames = group.start..group.start + w;
-    let last_obs = group.start + protocol.t_in - 1;
-    let offset = scene.mean_root(&group.pedestrians, last_obs);
-    let mut poses = Vec::with_capacity(group.pedestrians.len() * w * crate::skeleton::POSE_VALUES);
-    for &p in &group.pedestrians {
+    let frames = at..at + w;
+    let last_obs = at + protocol.t_in - 1;
+    let offset = scene.mean_root(&pedestrians, last_obs);
+    let mut poses = Vec::with_capacity(pedestrians.len() * w * crate::skeleton::POSE_VALUES);
+    for &p in &pedestrians {
         for f in frames.clone() {
             let pose = scene.pedestrians[p].poses[f].expect("present in window");
             for j in pose {
@@ -304,12 +311,39 @@ pub fn build_sample(
     Some(Sample {
         scene_id: scene.id.clone(),
         start: group.start,
-        pedestrians: scene.pedestrian_ids(&group.pedestrians),
+        pedestrians: scene.pedestrian_ids(&pedestrians),
         vehicles: scene.vehicle_ids(&vehicles),
         poses,
         corners,
         offset,
     })
+}
+
+/// The frames a window starting at scene frame `start` is read from, for protocols that do
+/// not read the scene's own: for [`WindowResampling::Cubic`] the window of `peds` and
+/// `vehs` cubic-interpolated (tracks in that order, frames from 0), with the frame it starts
+/// at; `None` and `start` for protocols on the scene's grid.
+fn window_frames(
+    scene: &Scene,
+    start: usize,
+    protocol: &Protocol,
+    peds: &[usize],
+    vehs: &[usize],
+) -> (Option<Scene>, usize) {
+    match protocol.resampling {
+        WindowResampling::Scene => (None, start),
+        WindowResampling::Cubic { source_frames, .. } => (
+            Some(crate::resample::cubic_window(
+                scene,
+                start,
+                source_frames,
+                protocol.window(),
+                peds,
+                vehs,
+            )),
+            0,
+        ),
+    }
 }
 
 /// A sample as a reference into its window (see `samples`): pedestrians and vehicles by
@@ -351,9 +385,20 @@ pub fn window_samples(
         vehs.dedup();
         let local =
             |all: &[usize], x: usize| all.binary_search(&x).expect("agent of the window") as u32;
+        // Cubic protocols read an interpolated copy whose tracks are `peds` and `vehs`.
+        let (frames_of, at) = window_frames(scene, start, protocol, &peds, &vehs);
+        let (src, src_peds, src_vehs): (&Scene, Vec<usize>, Vec<usize>) = match &frames_of {
+            Some(w) => (w, (0..peds.len()).collect(), (0..vehs.len()).collect()),
+            None => (scene, peds.clone(), vehs.clone()),
+        };
         let mut refs = Vec::new();
         for g in window {
-            let offset = scene.mean_root(&g.pedestrians, start + last_obs);
+            let members: Vec<usize> = g
+                .pedestrians
+                .iter()
+                .map(|&p| src_peds[local(&peds, p) as usize])
+                .collect();
+            let offset = src.mean_root(&members, at + last_obs);
             let pedestrians: Vec<u32> = g.pedestrians.iter().map(|&p| local(&peds, p)).collect();
             let selected: Vec<u32> = g
                 .selected(th)
@@ -372,10 +417,9 @@ pub fn window_samples(
                 });
             }
         }
-        out.push((
-            WindowData::from_scene(scene, start, protocol.window(), &peds, &vehs),
-            refs,
-        ));
+        let mut data = WindowData::from_scene(src, at, protocol.window(), &src_peds, &src_vehs);
+        data.start = start;
+        out.push((data, refs));
     }
     out
 }
@@ -496,15 +540,15 @@ pub fn segment_set(
     let mut sinks = if opts.counts_only {
         SampleSinks::default()
     } else {
-        SampleSinks::create(staging.path(), cfg, hash, opts.shard_bytes)?
+        SampleSinks::create(staging.path(), cfg, hash, set.skeleton(), opts.shard_bytes)?
     };
     let mut tally = Tally::new(cfg.vehicle_radius);
-    let resample = crate::resample::ResampleOptions::new(cfg.protocol.fps);
+    let resample = crate::resample::ResampleOptions::new(cfg.protocol.scene_fps());
     let work = |i: usize| segment_scene(set, i, cfg, opts.counts_only, &assigned, &resample);
     let threads = rayon::current_num_threads();
     crate::parallel::ordered_map(set.len(), threads, 2 * threads, work, |r| {
         let scene = r?;
-        tally.add(&scene, cfg.protocol.window(), cfg.max_vehicles);
+        tally.add(&scene, cfg.protocol.scene_window(), cfg.max_vehicles);
         sinks.push(scene.split, scene.samples)
     })?;
     sinks.finish()?;
@@ -517,6 +561,7 @@ pub fn segment_set(
         split_seed: opts.split_seed,
         split_fractions: opts.split_fractions,
         source_manifest_hash: hash.clone(),
+        skeleton: set.skeleton(),
         scenes_per_split: tally.scenes_per_split,
         counts,
         notes,
@@ -561,7 +606,7 @@ fn segment_scene(
     let p = &cfg.protocol;
     if counts_only {
         let roots = set.read_scene_roots(i)?;
-        if !needs_resampling(&roots.timestamps_us, p.fps) {
+        if !needs_resampling(&roots.timestamps_us, p.scene_fps()) {
             return Ok(SceneSegments {
                 split: scene_split(assigned, &roots.id, roots.split),
                 frames: roots.num_frames(),
@@ -573,7 +618,7 @@ fn segment_scene(
     }
     let scene = set.read_scene(i)?;
     let split = scene_split(assigned, &scene.id, scene.split);
-    let scene = if needs_resampling(&scene.timestamps_us, p.fps) {
+    let scene = if needs_resampling(&scene.timestamps_us, p.scene_fps()) {
         crate::resample::resample_scene(&scene, resample)?
     } else {
         scene
@@ -608,6 +653,7 @@ impl SampleSinks {
         dir: &std::path::Path,
         cfg: &SegmentConfig,
         hash: &str,
+        skeleton: Skeleton,
         shard_bytes: usize,
     ) -> Result<Self> {
         let p = &cfg.protocol;
@@ -617,7 +663,14 @@ impl SampleSinks {
             let rel = format!("{WINDOWS_DIR}/{}", split.as_str());
             sinks.windows.insert(
                 split,
-                WindowWriter::new(dir.join(&rel), split, frames, hash.to_owned(), shard_bytes)?,
+                WindowWriter::new(
+                    dir.join(&rel),
+                    split,
+                    frames,
+                    hash.to_owned(),
+                    skeleton,
+                    shard_bytes,
+                )?,
             );
             for np in 1..=cfg.max_peds {
                 for k in 0..=cfg.max_vehicles {
@@ -634,6 +687,7 @@ impl SampleSinks {
                         vehicle_radius: cfg.vehicle_radius,
                         stride: cfg.stride,
                         source_manifest_hash: hash.to_owned(),
+                        skeleton,
                         windows: rel.clone(),
                         file: "samples.safetensors".into(),
                         sha256: None,
@@ -738,13 +792,13 @@ impl Tally {
     /// Notes for the user about the `n_scenes` scenes: none long enough for protocol `p`,
     /// some too short, some without pedestrians.
     fn notes(&self, n_scenes: usize, p: &Protocol) -> Vec<String> {
-        let frames = p.window();
+        let (frames, fps) = (p.scene_window(), p.scene_fps());
         let mut notes = Vec::new();
         if self.too_short == n_scenes {
             notes.push(format!(
                 "no scene is long enough for the protocol: it needs {frames} frames at {} Hz ({:.1} s), the longest scene has {}",
-                p.fps,
-                (frames - 1) as f64 / p.fps,
+                fps,
+                (frames - 1) as f64 / fps,
                 self.longest
             ));
         } else if self.too_short > 0 {
@@ -807,6 +861,7 @@ mod tests {
             t_in: 3,
             t_out: 2,
             horizons: vec![1, 2],
+            resampling: Default::default(),
         }
     }
 

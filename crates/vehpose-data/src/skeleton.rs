@@ -236,6 +236,14 @@ impl Skeleton {
         }
     }
 
+    /// What the skeleton is, in a few words (for reports).
+    pub const fn description(self) -> &'static str {
+        match self {
+            Skeleton::Mrt => "SPEC §1: MRT/TBIFormer order, with head top",
+            Skeleton::Skelmo => "Waymo-3DSkelMo: 15 SMPL joints, spine3, no head joint",
+        }
+    }
+
     /// A skeleton by [`name`](Self::name).
     pub fn from_name(name: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|s| s.name() == name)
@@ -283,6 +291,33 @@ impl Skeleton {
         match self {
             Skeleton::Mrt => [1, 4, 9, 12],
             Skeleton::Skelmo => [4, 1, 12, 9],
+        }
+    }
+}
+
+/// Where [`Skeleton::from_mrt`] puts 3DSkelMo's spine3 on the pelvis → neck line: SMPL's
+/// mean shape has spine3 about 0.31 m above the pelvis and the neck 0.51 m.
+pub const SPINE3_FRACTION: f64 = 0.6;
+
+impl Skeleton {
+    /// An SPEC §1 pose in this skeleton's layout: the same joints reordered, and for
+    /// 3DSkelMo the head top dropped and spine3 placed at [`SPINE3_FRACTION`] of the way
+    /// from the pelvis to the neck. For synthetic scenes and tests in the other skeleton;
+    /// real 3DSkelMo poses come from SMPL (`vehpose import skelmo`).
+    pub fn from_mrt(self, pose: &Pose) -> Pose {
+        match self {
+            Skeleton::Mrt => *pose,
+            Skeleton::Skelmo => std::array::from_fn(|j| match SKELMO_JOINT_NAMES[j] {
+                "spine3" => {
+                    let (p, n) = (pose[Joint::Pelvis.index()], pose[Joint::Neck.index()]);
+                    std::array::from_fn(|a| p[a] + SPINE3_FRACTION * (n[a] - p[a]))
+                }
+                name => {
+                    pose[Skeleton::Mrt
+                        .joint(name)
+                        .expect("a joint of both skeletons")]
+                }
+            }),
         }
     }
 }
@@ -341,7 +376,7 @@ mod tests {
             assert_eq!(names[ROOT], "pelvis");
             assert_eq!(Skeleton::from_name(sk.name()), Some(sk));
             // Parents come before children and every non-root joint is a child once.
-            let mut seen = vec![false; NUM_JOINTS];
+            let mut seen = [false; NUM_JOINTS];
             seen[ROOT] = true;
             for &(p, c) in sk.bones() {
                 assert!(seen[p] && !seen[c], "{sk}: bone ({p}, {c})");
@@ -374,6 +409,16 @@ mod tests {
             );
         }
         assert_eq!(Skeleton::Skelmo.joint("spine3"), Some(7));
+        // The conversion moves each named joint to its place and puts spine3 on the spine.
+        let pose: Pose = std::array::from_fn(|j| [j as f64, 0.0, j as f64 * 0.1]);
+        assert_eq!(Skeleton::Mrt.from_mrt(&pose), pose);
+        let sk = Skeleton::Skelmo.from_mrt(&pose);
+        for (j, name) in SKELMO_JOINT_NAMES.iter().enumerate() {
+            match Skeleton::Mrt.joint(name) {
+                Some(m) => assert_eq!(sk[j], pose[m], "{name}"),
+                None => assert!((sk[j][0] - SPINE3_FRACTION * 7.0).abs() < 1e-12),
+            }
+        }
         assert_eq!(Skeleton::Mrt.joint("spine3"), None);
     }
 }

@@ -176,6 +176,7 @@ fn a_new_importer_is_a_function_to_an_import_written_with_write_import() {
         t_in: 6,
         t_out: 4,
         horizons: vec![2, 4],
+        resampling: Default::default(),
     };
     let mut cfg = SegmentConfig::new(protocol);
     cfg.stride = 5;

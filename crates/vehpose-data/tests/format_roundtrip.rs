@@ -511,3 +511,77 @@ fn random_scene_sets_round_trip_exactly() {
         }
     }
 }
+
+/// A set's skeleton names its pedestrian columns and is recorded in the manifest; a folder
+/// without a manifest is recognised by its column names; a file whose columns contradict
+/// the manifest, or two files of different skeletons, are refused by name.
+#[test]
+fn the_skeleton_names_the_columns_and_travels_with_the_set() {
+    use vehpose_data::Skeleton;
+    let tmp = tempfile::tempdir().unwrap();
+    let (mrt, skelmo) = (tmp.path().join("mrt"), tmp.path().join("skelmo"));
+    let with = |skeleton| WriteOptions {
+        skeleton,
+        ..opts(2)
+    };
+    write_scenes(&mrt, &scenes(), with(Skeleton::Mrt)).unwrap();
+    write_scenes(&skelmo, &scenes(), with(Skeleton::Skelmo)).unwrap();
+    let manifest = std::fs::read_to_string(skelmo.join(MANIFEST_FILE)).unwrap();
+    assert!(manifest.contains("\"skeleton\": \"skelmo\""), "{manifest}");
+    // The SPEC §1 skeleton is the default, left out so older manifests read unchanged.
+    assert!(
+        !std::fs::read_to_string(mrt.join(MANIFEST_FILE))
+            .unwrap()
+            .contains("skeleton")
+    );
+    let set = SceneSet::open(&skelmo).unwrap();
+    assert_eq!(set.skeleton(), Skeleton::Skelmo);
+    assert_eq!(set.read_all().unwrap(), scenes());
+    assert_eq!(SceneSet::open(&mrt).unwrap().skeleton(), Skeleton::Mrt);
+    let shard = "pedestrians/part-00000.parquet";
+    let file = std::fs::File::open(skelmo.join(shard)).unwrap();
+    let reader = parquet::file::reader::SerializedFileReader::new(file).unwrap();
+    use parquet::file::reader::FileReader;
+    let names: Vec<String> = reader
+        .metadata()
+        .file_metadata()
+        .schema_descr()
+        .columns()
+        .iter()
+        .map(|c| c.name().to_string())
+        .collect();
+    assert!(names.contains(&"spine3_z".to_string()), "{names:?}");
+    assert!(!names.contains(&"head_top_z".to_string()));
+
+    // Without a manifest: the column names say which skeleton.
+    std::fs::remove_file(skelmo.join(MANIFEST_FILE)).unwrap();
+    assert_eq!(
+        SceneSet::open(&skelmo).unwrap().skeleton(),
+        Skeleton::Skelmo
+    );
+    // One MRT file among skelmo files: refused, naming both.
+    std::fs::copy(
+        mrt.join("pedestrians/part-00001.parquet"),
+        skelmo.join("pedestrians/part-00001.parquet"),
+    )
+    .unwrap();
+    let Err(e) = SceneSet::open(&skelmo) else {
+        panic!("a set of two skeletons opened");
+    };
+    let e = e.to_string();
+    assert!(
+        e.contains("part-00001.parquet") && e.contains("one skeleton"),
+        "{e}"
+    );
+
+    // A manifest that says skelmo over MRT columns.
+    let text = std::fs::read_to_string(mrt.join(MANIFEST_FILE)).unwrap();
+    let text = text.replacen("\"counts\"", "\"skeleton\": \"skelmo\",\n  \"counts\"", 1);
+    std::fs::write(mrt.join(MANIFEST_FILE), text).unwrap();
+    let set = SceneSet::open(&mrt).unwrap();
+    let Err(e) = set.read_scene(0) else {
+        panic!("columns contradicting the manifest were read");
+    };
+    let e = e.to_string();
+    assert!(e.contains("mrt skeleton") && e.contains("skelmo"), "{e}");
+}

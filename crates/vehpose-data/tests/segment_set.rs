@@ -19,6 +19,7 @@ fn tiny() -> Protocol {
         t_in: 4,
         t_out: 2,
         horizons: vec![1, 2],
+        resampling: Default::default(),
     }
 }
 

@@ -331,6 +331,7 @@ fn sample_yaw(cfg: &ModelConfig, raw: &RawBatch<'_>, s: usize) -> f64 {
                 &raw.pedestrians[s * per..(s + 1) * per],
                 raw.persons,
                 cfg.t_in,
+                cfg.skeleton,
             )
         }
     }
@@ -561,7 +562,7 @@ impl BatchBuffers {
                 }
             }
             for part in BodyPart::ALL {
-                let js = part.joints();
+                let js = cfg.skeleton.part_joints(part);
                 let seq: Vec<f64> = (0..cfg.n_in())
                     .flat_map(|k| js.iter().flat_map(move |&j| (0..3).map(move |c| (k, j, c))))
                     .map(|(k, j, c)| coef[k * J3 + j * 3 + c])
@@ -777,11 +778,22 @@ mod tests {
     use crate::config::Variant;
     use rand_chacha::ChaCha8Rng;
 
+    /// The parts take their joints from the run's skeleton (for 3DSkelMo the right limbs
+    /// come first in storage order, so left arm = joints 12..14).
     #[test]
     fn body_partition_on_a_known_input() {
+        for skeleton in vehpose_data::Skeleton::ALL {
+            body_partition_of(skeleton);
+        }
+    }
+
+    fn body_partition_of(skeleton: vehpose_data::Skeleton) {
         // One pedestrian whose only motion is a jump at displacement step t0 = 3 of joint j by
         // (j·3 + c + 1) mm in coordinate c: DCT coefficient k of (j, c) = C[k, t0]·value.
-        let cfg = ModelConfig::tiny(Variant::Tbiformer);
+        let cfg = ModelConfig {
+            skeleton,
+            ..ModelConfig::tiny(Variant::Tbiformer)
+        };
         let (t_in, kernel, l_n) = (cfg.t_in, cfg.kernel, cfg.tokens_per_part());
         let t0 = 3;
         let val = |j: usize, c: usize| (j * 3 + c + 1) as f64 * 1e-3;
@@ -809,13 +821,13 @@ mod tests {
         for (a, part) in BodyPart::ALL.iter().enumerate() {
             for l in 0..l_n {
                 for tap in 0..kernel {
-                    for (mi, &j) in part.joints().iter().enumerate() {
+                    for (mi, &j) in skeleton.part_joints(*part).iter().enumerate() {
                         for c in 0..3 {
                             let got = w[((a * l_n + l) * kernel + tap) * 9 + mi * 3 + c] as f64;
                             let want = m.at(l + tap, t0) * val(j, c);
                             assert!(
                                 (got - want).abs() < 1e-6,
-                                "part {a} l {l} tap {tap} joint {j} c {c}: {got} vs {want}"
+                                "{skeleton} part {a} l {l} tap {tap} joint {j} c {c}: {got} vs {want}"
                             );
                         }
                     }

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 use vehpose_data::geometry::CornerGrouping;
-use vehpose_data::skeleton::NUM_BODY_PARTS;
+use vehpose_data::skeleton::{NUM_BODY_PARTS, Skeleton};
 
 use crate::error::ConfigError;
 use crate::inputs::{InputFrame, InputScale, VehicleInput};
@@ -142,6 +142,10 @@ pub struct ModelConfig {
     /// it comes), through a small MLP, max-pooled over the vehicles. Any variant that sees
     /// vehicles; not in the paper.
     pub vehicle_context: bool,
+    /// The joint layout of the poses the network reads and writes: it picks the joints of
+    /// each TBPM body part and the facing joints. Taken from the training samples when the
+    /// run is created; runs written before it was recorded are the SPEC §1 skeleton's.
+    pub skeleton: Skeleton,
 }
 
 impl Default for ModelConfig {
@@ -175,6 +179,7 @@ impl ModelConfig {
             input_scale: None,
             decoder_reads_vehicles: false,
             vehicle_context: false,
+            skeleton: Skeleton::Mrt,
         }
     }
 

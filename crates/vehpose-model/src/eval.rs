@@ -32,6 +32,26 @@ pub struct Evaluation {
     pub constant_velocity: MetricReport,
 }
 
+/// Refuses poses of another skeleton than the network's: its body parts and facing joints
+/// would be other joints, and the forecasts silently wrong.
+pub(crate) fn check_skeleton(
+    cfg: &crate::config::ModelConfig,
+    skeleton: vehpose_data::Skeleton,
+    source: &std::path::Path,
+) -> Result<()> {
+    if skeleton == cfg.skeleton {
+        return Ok(());
+    }
+    Err(Error::config(
+        source,
+        format!(
+            "its poses are in the {skeleton} skeleton, but the network was trained on the {} \
+             skeleton (one run reads one skeleton; train a run on samples of this one)",
+            cfg.skeleton
+        ),
+    ))
+}
+
 /// Runs `model` (on a device without autodiff, e.g. `model.valid()`) over the samples at
 /// `indices` of `set` in batches of `batch_size`, with identities in input order, and scores
 /// its forecasts and the baselines at the 1-based `horizons` of the set's protocol.
@@ -58,6 +78,7 @@ pub fn evaluate_with(
     device: &Device,
 ) -> Result<Evaluation> {
     let cfg = model.config();
+    check_skeleton(cfg, set.skeleton(), set.dir())?;
     let protocol = &set.index().protocol;
     let (t_in, t_out) = (cfg.t_in, cfg.t_out);
     if protocol.t_in != t_in || protocol.t_out != t_out {

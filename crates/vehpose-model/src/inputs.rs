@@ -17,7 +17,7 @@
 //! coefficients reach the first layers at comparable sizes.
 
 use serde::{Deserialize, Serialize};
-use vehpose_data::skeleton::{Joint, NUM_JOINTS, ROOT};
+use vehpose_data::skeleton::{NUM_JOINTS, ROOT, Skeleton};
 
 use crate::error::ConfigError;
 
@@ -260,18 +260,17 @@ impl InputScaleFit {
 /// z up); the mean of the unit facings is used, or the first pedestrian's when they cancel
 /// out; 0 when no skeleton gives a direction (degenerate input).
 ///
-/// `poses` is `[P, T_in, 15, 3]`.
-pub fn facing_yaw(poses: &[f32], persons: usize, t_in: usize) -> f64 {
-    const LEFT_HIP: usize = Joint::LeftHip.index();
-    const RIGHT_HIP: usize = Joint::RightHip.index();
-    const LEFT_SHOULDER: usize = Joint::LeftShoulder.index();
-    const RIGHT_SHOULDER: usize = Joint::RightShoulder.index();
+/// `poses` is `[P, T_in, 15, 3]` in `skeleton`'s joint order.
+pub fn facing_yaw(poses: &[f32], persons: usize, t_in: usize, skeleton: Skeleton) -> f64 {
+    let [left_hip, right_hip, left_shoulder, right_shoulder] = skeleton.hips_and_shoulders();
     let j3 = NUM_JOINTS * 3;
     let facing = |p: usize| -> Option<[f64; 2]> {
         let o = (p * t_in + t_in - 1) * j3;
         let at = |j: usize, a: usize| poses[o + j * 3 + a] as f64;
-        let ax = at(LEFT_HIP, 0) - at(RIGHT_HIP, 0) + at(LEFT_SHOULDER, 0) - at(RIGHT_SHOULDER, 0);
-        let ay = at(LEFT_HIP, 1) - at(RIGHT_HIP, 1) + at(LEFT_SHOULDER, 1) - at(RIGHT_SHOULDER, 1);
+        let across = |a: usize| {
+            at(left_hip, a) - at(right_hip, a) + at(left_shoulder, a) - at(right_shoulder, a)
+        };
+        let (ax, ay) = (across(0), across(1));
         let (fx, fy) = (ay, -ax);
         let n = fx.hypot(fy);
         (n > 1e-6).then(|| [fx / n, fy / n])
@@ -413,17 +412,13 @@ pub fn vehicle_context(root: &[[f64; 3]], corners: &[[[f64; 3]; 8]], t_out: usiz
 mod tests {
     use super::*;
 
-    /// One frame of a body facing `yaw`: hips and shoulders 0.3 m apart across it.
-    fn body(yaw: f64) -> Vec<f32> {
+    /// One frame of a body facing `yaw` in `skeleton`'s joint order: hips and shoulders
+    /// 0.3 m apart across it.
+    fn body_in(yaw: f64, skeleton: Skeleton) -> Vec<f32> {
         let mut p = vec![0f32; NUM_JOINTS * 3];
         let left = [-(yaw.sin()), yaw.cos()]; // +90° from the facing
-        for (j, side) in [
-            (Joint::LeftHip, 1.0),
-            (Joint::RightHip, -1.0),
-            (Joint::LeftShoulder, 1.0),
-            (Joint::RightShoulder, -1.0),
-        ] {
-            let j = j.index();
+        let [lh, rh, ls, rs] = skeleton.hips_and_shoulders();
+        for (j, side) in [(lh, 1.0), (rh, -1.0), (ls, 1.0), (rs, -1.0)] {
             p[j * 3] = (0.15 * side * left[0]) as f32;
             p[j * 3 + 1] = (0.15 * side * left[1]) as f32;
             p[j * 3 + 2] = 1.0;
@@ -431,19 +426,36 @@ mod tests {
         p
     }
 
+    fn body(yaw: f64) -> Vec<f32> {
+        body_in(yaw, Skeleton::Mrt)
+    }
+
+    /// The facing joints follow the skeleton: a 3DSkelMo body read as an MRT one (left and
+    /// right swapped) faces backwards.
+    #[test]
+    fn facing_reads_the_joints_of_the_skeleton() {
+        let sk = body_in(0.4, Skeleton::Skelmo);
+        assert!((facing_yaw(&sk, 1, 1, Skeleton::Skelmo) - 0.4).abs() < 1e-5);
+        let wrong = facing_yaw(&sk, 1, 1, Skeleton::Mrt);
+        assert!(
+            (wrong - (0.4 - std::f64::consts::PI)).abs() < 1e-5,
+            "{wrong}"
+        );
+    }
+
     #[test]
     fn facing_follows_the_hips_and_shoulders() {
         for yaw in [0.0, 0.7, 2.5, -1.9] {
-            let got = facing_yaw(&body(yaw), 1, 1);
+            let got = facing_yaw(&body(yaw), 1, 1, Skeleton::Mrt);
             let d = (got - yaw).rem_euclid(std::f64::consts::TAU);
             assert!(d.min(std::f64::consts::TAU - d) < 1e-5, "{yaw} → {got}");
         }
         // Two people facing opposite ways cancel out: the first one's facing wins.
         let mut two = body(0.3);
         two.extend(body(0.3 + std::f64::consts::PI));
-        assert!((facing_yaw(&two, 2, 1) - 0.3).abs() < 1e-5);
+        assert!((facing_yaw(&two, 2, 1, Skeleton::Mrt) - 0.3).abs() < 1e-5);
         // No skeleton: 0.
-        assert_eq!(facing_yaw(&[0.0; 45], 1, 1), 0.0);
+        assert_eq!(facing_yaw(&[0.0; 45], 1, 1, Skeleton::Mrt), 0.0);
     }
 
     #[test]
@@ -451,7 +463,7 @@ mod tests {
         let mut p: Vec<f64> = body(1.2).into_iter().map(f64::from).collect();
         rotate_z(&mut p, -1.2);
         let p: Vec<f32> = p.into_iter().map(|v| v as f32).collect();
-        assert!(facing_yaw(&p, 1, 1).abs() < 1e-5);
+        assert!(facing_yaw(&p, 1, 1, Skeleton::Mrt).abs() < 1e-5);
     }
 
     #[test]

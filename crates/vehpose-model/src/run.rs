@@ -166,6 +166,7 @@ impl RunSpec {
         let cfg_path = config.unwrap_or(Path::new("(no configuration file)"));
         let preset = overrides.preset.or(file.preset).unwrap_or(Preset::Paper);
         let mut model = preset.model(variant, &protocol);
+        model.skeleton = set.skeleton();
         if !file.model.is_empty() {
             let mut table = toml::Table::try_from(&model)
                 .map_err(|e| Error::config(cfg_path, e.to_string()))?;
@@ -180,6 +181,12 @@ impl RunSpec {
                     return Err(Error::config(
                         cfg_path,
                         "[model] input_scale is fitted on the training split (set standardize = true), not written by hand",
+                    ));
+                }
+                if key == "skeleton" {
+                    return Err(Error::config(
+                        cfg_path,
+                        "[model] skeleton is the training samples' (the scene set's), not chosen in the file",
                     ));
                 }
                 if !table.contains_key(&key) && !matches!(key.as_str(), "dct_in" | "dct_out") {
@@ -592,6 +599,9 @@ fn open_training_sets(spec: &RunSpec) -> Result<(SampleSet, SampleSet)> {
     let cond = spec.condition;
     let train_set = SampleSet::open(&spec.samples, cond, Split::Train)?;
     let val_set = SampleSet::open(&spec.samples, cond, Split::Validation)?;
+    for set in [&train_set, &val_set] {
+        crate::eval::check_skeleton(&spec.model, set.skeleton(), set.dir())?;
+    }
     if train_set.is_empty() {
         return Err(Error::config(
             train_set.dir(),

@@ -53,6 +53,7 @@ pub fn scene_windows(dir: &Path, spec: &RunSpec, frame: Option<i64>) -> Result<S
         .index()
         .clone();
     let set = SceneSet::open(dir)?;
+    crate::eval::check_skeleton(&spec.model, set.skeleton(), dir)?;
     let t_in = spec.model.t_in;
     let protocol = Protocol {
         name: "observed".into(),
@@ -60,6 +61,7 @@ pub fn scene_windows(dir: &Path, spec: &RunSpec, frame: Option<i64>) -> Result<S
         t_in,
         t_out: 0,
         horizons: vec![],
+        resampling: Default::default(),
     };
     let mut cfg = SegmentConfig::new(protocol.clone());
     cfg.stride = 1;
@@ -317,6 +319,7 @@ pub fn forecast_scenes(
             vehicles,
             fps: spec.protocol.fps,
             horizons: spec.protocol.horizons.clone(),
+            skeleton: spec.model.skeleton,
         });
     }
     Ok((indices, scenes))

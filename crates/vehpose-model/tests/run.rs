@@ -557,3 +557,78 @@ fn swapped_vehicles_keep_where_they_were_relative_to_their_pedestrians() {
     let d1 = center(&away.corners, t_in - 1);
     assert!((d1 - d0 - 42.0).abs() < 1e-3, "{d0} → {d1}");
 }
+
+/// A scene set in the 3DSkelMo skeleton goes through segmentation, training and evaluation
+/// with its skeleton recorded at each step; the run then refuses the other skeleton's
+/// samples and scenes, naming them.
+#[test]
+fn a_skelmo_set_trains_and_evaluates_and_the_other_skeleton_is_refused() {
+    use vehpose_data::Skeleton;
+    use vehpose_model::scene_forecast::scene_windows;
+    let _turn = backend_lock();
+    let tmp = tempfile::tempdir().unwrap();
+    let scenes = tmp.path().join("scenes");
+    let cfg = SynthConfig {
+        scenes: 6,
+        seed: 3,
+        fps: 10.0,
+        duration_s: 8.0,
+        ..SynthConfig::default()
+    };
+    let write = WriteOptions {
+        skeleton: Skeleton::Skelmo,
+        ..WriteOptions::default()
+    };
+    generate_set(&cfg, &scenes, write).unwrap();
+    let set = SceneSet::open(&scenes).unwrap();
+    assert_eq!(set.skeleton(), Skeleton::Skelmo);
+    let out = tmp.path().join("samples");
+    let mut seg = SegmentConfig::new(Protocol::native10hz());
+    seg.stride = 10;
+    let report = segment_set(&set, &seg, &out, &SegmentSetOptions::default()).unwrap();
+    assert_eq!(report.skeleton, Skeleton::Skelmo);
+    let test = SampleSet::open(&out, COND, Split::Test).unwrap();
+    assert_eq!(test.skeleton(), Skeleton::Skelmo);
+
+    let overrides = SpecOverrides {
+        preset: Some(Preset::Tiny),
+        epochs: Some(1),
+        seed: Some(0),
+        grouping: None,
+    };
+    let mut spec = RunSpec::resolve(&out, COND, Variant::Full, None, &overrides).unwrap();
+    assert_eq!(spec.model.skeleton, Skeleton::Skelmo);
+    spec.train.batch_size = 8;
+    spec.train.max_batches = Some(2);
+    spec.train.max_validation = Some(16);
+    let run = tmp.path().join("run");
+    create_run(&run, &spec, false).unwrap();
+    train_silently(&run).unwrap();
+    let model = load_run_model(&run, false, &inference_device()).unwrap();
+    assert_eq!(model.config().skeleton, Skeleton::Skelmo);
+    let idx: Vec<usize> = (0..test.len()).collect();
+    let ev = evaluate(&model, &test, &idx, &[2, 6, 10], 16, &inference_device()).unwrap();
+    assert!(ev.model.overall.jpe.is_finite());
+
+    // The SPEC §1 samples of the other tests, given to this run.
+    let mrt = SampleSet::open(samples(), COND, Split::Test).unwrap();
+    let Err(e) = evaluate(&model, &mrt, &[0], &[2], 1, &inference_device()) else {
+        panic!("a run of the 3DSkelMo skeleton evaluated SPEC §1 samples");
+    };
+    let e = e.to_string();
+    assert!(e.contains("mrt skeleton") && e.contains("skelmo"), "{e}");
+    let mrt_scenes = samples().parent().unwrap().join("scenes");
+    let spec = RunSpec::load(&run).unwrap();
+    let Err(e) = scene_windows(&mrt_scenes, &spec, None) else {
+        panic!("a run of the 3DSkelMo skeleton cut windows of SPEC §1 scenes");
+    };
+    let e = e.to_string();
+    assert!(e.contains("scenes") && e.contains("mrt skeleton"), "{e}");
+    // And a run of the SPEC §1 samples refuses the 3DSkelMo ones.
+    let mrt_model = spec_for_mrt().model.init(&inference_device());
+    assert!(evaluate(&mrt_model, &test, &[0], &[2], 1, &inference_device()).is_err());
+}
+
+fn spec_for_mrt() -> RunSpec {
+    spec(Variant::Tbiformer, 1, 0)
+}

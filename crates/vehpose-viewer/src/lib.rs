@@ -229,6 +229,13 @@ fn check_scene(
             scene.fps, first.fps
         )));
     }
+    if scene.skeleton != first.skeleton {
+        return Err(Error::Invalid(format!(
+            "sample {index}: poses in the {} skeleton, the first sample's are in the {} (one \
+             page draws one skeleton)",
+            scene.skeleton, first.skeleton
+        )));
+    }
     check_tracks(index, "observed", &scene.observed, t_in, None)?;
     let persons = scene.observed.len();
     check_tracks(index, "ground truth", &scene.truth, t_out, Some(persons))?;
@@ -314,7 +321,12 @@ fn set_meta(
         t_in,
         t_out,
         horizons,
-        bones: vehpose_data::BONES.iter().map(|&(a, b)| [a, b]).collect(),
+        bones: first
+            .skeleton
+            .bones()
+            .iter()
+            .map(|&(a, b)| [a, b])
+            .collect(),
         box_edges: vehpose_data::BOX_EDGES
             .iter()
             .map(|&(a, b)| [a, b])

@@ -60,6 +60,7 @@ fn scene(title: &str) -> ForecastScene {
         vehicles: vec![(0..20).map(|t| car(-6.0 + 0.8 * t as f64, 4.0)).collect()],
         fps: 10.0,
         horizons: vec![2, 6, 10],
+        skeleton: Default::default(),
     }
 }
 

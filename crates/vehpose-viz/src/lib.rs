@@ -517,7 +517,8 @@ fn draw_perspective(s: &ForecastScene, h: usize, area: &Area<'_>, path: &Path) -
         }
     }
     let bones = |pose: &[[f64; 3]; 15], style: ShapeStyle| -> Vec<PathElement<(f64, f64, f64)>> {
-        vehpose_data::BONES
+        s.skeleton
+            .bones()
             .iter()
             .map(|&(a, b)| PathElement::new(vec![to3(&pose[a]), to3(&pose[b])], style))
             .collect()
@@ -643,7 +644,7 @@ fn draw_top(s: &ForecastScene, h: usize, area: &Area<'_>, path: &Path) -> Result
                 .draw_series(LineSeries::new(fut, colour.stroke_width(2)))
                 .map_err(|e| draw_err(path, e))?;
             chart
-                .draw_series(vehpose_data::BONES.iter().map(|&(a, b)| {
+                .draw_series(s.skeleton.bones().iter().map(|&(a, b)| {
                     PathElement::new(
                         vec![xy(&track[h - 1][a]), xy(&track[h - 1][b])],
                         colour.stroke_width(2),

@@ -31,6 +31,7 @@ fn report() -> SegmentationReport {
         split_seed: 0,
         split_fractions: [0.7, 0.15],
         source_manifest_hash: "sha256:test".into(),
+        skeleton: Default::default(),
         scenes_per_split: Default::default(),
         counts,
         notes: vec![],

@@ -49,6 +49,7 @@ fn scene() -> ForecastScene {
         vehicles: vec![(0..30).map(|t| car(4.0 - 0.3 * t as f64, 3.0)).collect()],
         fps: 10.0,
         horizons: vec![2, 6, 10],
+        skeleton: Default::default(),
     }
 }
 

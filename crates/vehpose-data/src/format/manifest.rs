@@ -4,6 +4,7 @@
 
 use crate::error::{Error, Result};
 use crate::scene::Split;
+use crate::skeleton::Skeleton;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::io::Read;
@@ -136,6 +137,10 @@ pub struct Manifest {
     /// aside) is within 1 % of their mean, rounded to 0.001 Hz; `None` when scenes differ
     /// (or no scene has a rate).
     pub frame_rate_hz: Option<f64>,
+    /// The joint layout of every pose in the set (left out of the JSON for the SPEC §1
+    /// skeleton, so sets written before skeletons were recorded read as that one).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub skeleton: Skeleton,
     pub counts: Counts,
     /// `sha256:<hex>` of the data files' bytes, concatenated in manifest order (shard by
     /// shard: pedestrians, vehicles, frames, box tracks where present).
@@ -152,6 +157,7 @@ impl Manifest {
         scenes: Vec<SceneEntry>,
         mut counts: Counts,
         content_hash: String,
+        skeleton: Skeleton,
     ) -> Self {
         counts.scenes = scenes.len() as u64;
         let frame_rate_hz = nominal_frame_rate(scenes.iter().filter_map(|s| s.frame_rate_hz));
@@ -159,6 +165,7 @@ impl Manifest {
             format: FORMAT_NAME.to_string(),
             version: FORMAT_VERSION,
             frame_rate_hz,
+            skeleton,
             counts,
             content_hash,
             shards,

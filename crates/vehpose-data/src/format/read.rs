@@ -6,13 +6,13 @@ use super::manifest::{
     content_hash,
 };
 use super::schema::{
-    AGENT_ID, BOX_COLUMNS, JOINT_COLUMNS, JOINTS_LIST, JointColumns, Layout, POSE_VALUES, SCENE_ID,
-    TIMESTAMP_US, Table, resolve,
+    AGENT_ID, BOX_COLUMNS, JOINTS_LIST, JointColumns, Layout, POSE_VALUES, SCENE_ID, TIMESTAMP_US,
+    Table, joint_columns, resolve,
 };
 use crate::error::{Error, Result};
 use crate::geometry::VehicleBox;
 use crate::scene::{BoxTrack, PedestrianTrack, Scene, SceneRoots, US_PER_S, VehicleTrack};
-use crate::skeleton::{NUM_JOINTS, Pose, ROOT};
+use crate::skeleton::{NUM_JOINTS, Pose, ROOT, Skeleton};
 use arrow::array::{Array, ArrayRef, AsArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use arrow::compute::cast;
 use arrow::datatypes::{DataType, Float64Type, Int64Type};
@@ -317,7 +317,13 @@ impl SceneSet {
         };
         let mut set = SceneSet {
             dir: dir.to_path_buf(),
-            manifest: Manifest::new(vec![], vec![], Counts::default(), String::new()),
+            manifest: Manifest::new(
+                vec![],
+                vec![],
+                Counts::default(),
+                String::new(),
+                Skeleton::default(),
+            ),
             files,
             locations: vec![],
             native: false,
@@ -340,9 +346,36 @@ impl SceneSet {
             })
             .collect();
         let hash = content_hash(dir, shards.iter().flat_map(ShardFiles::iter))?;
-        set.manifest = Manifest::new(shards, entries, counts, hash);
+        let skeleton = set.scanned_skeleton(&by_table[0])?;
+        set.manifest = Manifest::new(shards, entries, counts, hash, skeleton);
         set.locations = locations;
         Ok(set)
+    }
+
+    /// The skeleton that the column names of a folder's pedestrians files give (all scanned
+    /// already): one for all of them, the SPEC §1 one where none names its joints.
+    fn scanned_skeleton(&self, peds: &[(usize, String)]) -> Result<Skeleton> {
+        let mut seen: Option<(Skeleton, usize)> = None;
+        for &(fi, _) in peds {
+            let Some(sk) = self.load(fi)?.layout.skeleton() else {
+                continue;
+            };
+            match seen {
+                Some((first, other)) if first != sk => {
+                    return Err(Error::schema(
+                        &self.files[fi].path,
+                        format!(
+                            "its joint columns are those of the {sk} skeleton, but {} holds the \
+                             {first} skeleton's: one scene set has one skeleton",
+                            self.files[other].path.display()
+                        ),
+                    ));
+                }
+                Some(_) => {}
+                None => seen = Some((sk, fi)),
+            }
+        }
+        Ok(seen.map(|(sk, _)| sk).unwrap_or_default())
     }
 
     /// The data files of a folder without manifest, per table (in [`Table::ALL`] order): the
@@ -409,6 +442,12 @@ impl SceneSet {
             )?;
         }
         Ok(())
+    }
+
+    /// The joint layout of the set's poses: the manifest's, or for a folder without one
+    /// what its pedestrians files' column names say.
+    pub fn skeleton(&self) -> Skeleton {
+        self.manifest.skeleton
     }
 
     /// The manifest (read from `manifest.json`, or built by the scan).
@@ -550,6 +589,19 @@ impl SceneSet {
             .map_err(|e| fmt_err(&f.path, format!("not a readable Parquet file: {e}")))?;
         check_column_chunks(&f.path, &file, meta.metadata())?;
         let layout = resolve(&f.path, f.table, meta.schema())?;
+        if self.native
+            && let Some(sk) = layout.skeleton()
+            && sk != self.manifest.skeleton
+        {
+            return Err(Error::schema(
+                &f.path,
+                format!(
+                    "its joint columns are those of the {sk} skeleton, but {MANIFEST_FILE} says \
+                     the set holds the {} skeleton",
+                    self.manifest.skeleton
+                ),
+            ));
+        }
         let groups = meta.metadata().row_groups();
         if let Some(n) = f.expected_row_groups
             && groups.len() != n
@@ -667,8 +719,9 @@ impl SceneSet {
         let mut columns = None;
         if roots_only
             && table == Table::Pedestrians
-            && let Some(JointColumns::Flat(idx)) = &layout.joints
+            && let Some(JointColumns::Flat(idx, skeleton)) = &layout.joints
         {
+            let skeleton = *skeleton;
             let root = &idx[ROOT * 3..ROOT * 3 + 3];
             let mut selected = layout.key_columns();
             selected.extend_from_slice(root);
@@ -676,7 +729,10 @@ impl SceneSet {
             selected.dedup();
             // Column positions in the projected batch.
             let pos = |c: usize| selected.binary_search(&c).expect("selected column");
-            layout.joints = Some(JointColumns::Flat(root.iter().map(|&c| pos(c)).collect()));
+            layout.joints = Some(JointColumns::Flat(
+                root.iter().map(|&c| pos(c)).collect(),
+                skeleton,
+            ));
             columns = Some(selected);
         }
         let frames_path = self.frames_hint(fi);
@@ -1267,9 +1323,9 @@ enum JointData {
 
 fn joint_data(path: &Path, batch: &RecordBatch, cols: &JointColumns) -> Result<JointData> {
     match cols {
-        JointColumns::Flat(idx) => Ok(JointData::Flat(
+        JointColumns::Flat(idx, skeleton) => Ok(JointData::Flat(
             idx.iter()
-                .zip(JOINT_COLUMNS.iter())
+                .zip(joint_columns(*skeleton))
                 .map(|(&i, name)| float64s(path, name, batch.column(i)))
                 .collect::<Result<_>>()?,
         )),
@@ -1332,6 +1388,7 @@ fn decode_pedestrians<P: PedValue>(
     accs: &mut [SceneAcc<P>],
 ) -> Result<()> {
     let keys = KeyColumns::of(path, batch, true)?;
+    let names = joint_columns(layout.skeleton().unwrap_or_default());
     let joints = joint_data(
         path,
         batch,
@@ -1361,7 +1418,7 @@ fn decode_pedestrians<P: PedValue>(
                     return Err(non_finite(
                         path,
                         &record,
-                        &format!("column `{}`", JOINT_COLUMNS[c]),
+                        &format!("column `{}`", names[c]),
                         v[c],
                     ));
                 }
@@ -1370,7 +1427,7 @@ fn decode_pedestrians<P: PedValue>(
             JointData::Flat(cols) => complete_row(
                 P::VALUES,
                 |c| get(&cols[c], r),
-                &|c| format!("column `{}`", JOINT_COLUMNS[c]),
+                &|c| format!("column `{}`", names[c]),
                 path,
                 &record,
                 "pose",
@@ -1391,7 +1448,7 @@ fn decode_pedestrians<P: PedValue>(
                     complete_row(
                         P::VALUES,
                         |c| get(values, start + c),
-                        &|c| format!("column `{JOINTS_LIST}` value {c} ({})", JOINT_COLUMNS[c]),
+                        &|c| format!("column `{JOINTS_LIST}` value {c} ({})", names[c]),
                         path,
                         &record,
                         "pose",

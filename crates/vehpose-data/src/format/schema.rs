@@ -4,7 +4,7 @@
 //! list column).
 
 use crate::error::{Error, Result};
-use crate::skeleton::{JOINT_NAMES, NUM_JOINTS};
+use crate::skeleton::{NUM_JOINTS, Skeleton};
 use arrow::datatypes::{DataType, Field, Schema, SchemaRef, TimeUnit};
 use std::path::Path;
 use std::sync::{Arc, LazyLock};
@@ -27,14 +27,27 @@ pub const BOX_COLUMNS: [&str; 7] = [
 ];
 const AXES: [&str; 3] = ["x", "y", "z"];
 
-/// The 45 joint coordinate column names, joint-major (`pelvis_x`, `pelvis_y`, `pelvis_z`,
-/// `left_hip_x`, ...).
-pub static JOINT_COLUMNS: LazyLock<Vec<String>> = LazyLock::new(|| {
-    JOINT_NAMES
+/// The 45 joint coordinate column names of the SPEC §1 skeleton, joint-major (`pelvis_x`,
+/// `pelvis_y`, `pelvis_z`, `left_hip_x`, ...); [`joint_columns`] gives any skeleton's.
+pub static JOINT_COLUMNS: LazyLock<Vec<String>> = LazyLock::new(|| columns_of(Skeleton::Mrt));
+static SKELMO_JOINT_COLUMNS: LazyLock<Vec<String>> = LazyLock::new(|| columns_of(Skeleton::Skelmo));
+
+fn columns_of(skeleton: Skeleton) -> Vec<String> {
+    skeleton
+        .joint_names()
         .iter()
         .flat_map(|j| AXES.iter().map(move |a| format!("{j}_{a}")))
         .collect()
-});
+}
+
+/// The 45 joint coordinate column names of `skeleton`, joint-major: the columns name the
+/// joints, so a file says which skeleton it holds.
+pub fn joint_columns(skeleton: Skeleton) -> &'static [String] {
+    match skeleton {
+        Skeleton::Mrt => &JOINT_COLUMNS,
+        Skeleton::Skelmo => &SKELMO_JOINT_COLUMNS,
+    }
+}
 
 /// The tables of a scene set. `BoxTracks` (road users with a box but no skeleton) is
 /// optional: a shard without the file has no such tracks, so sets written before it
@@ -78,16 +91,30 @@ impl Table {
     }
 }
 
-/// Schema the writer uses for the pedestrians table: no nulls (an absent pose is no row).
-pub static PEDESTRIAN_SCHEMA: LazyLock<SchemaRef> = LazyLock::new(|| {
+/// Schema the writer uses for the pedestrians table of the SPEC §1 skeleton: no nulls (an
+/// absent pose is no row); [`pedestrian_schema`] gives any skeleton's.
+pub static PEDESTRIAN_SCHEMA: LazyLock<SchemaRef> =
+    LazyLock::new(|| pedestrian_schema_of(Skeleton::Mrt));
+static SKELMO_PEDESTRIAN_SCHEMA: LazyLock<SchemaRef> =
+    LazyLock::new(|| pedestrian_schema_of(Skeleton::Skelmo));
+
+fn pedestrian_schema_of(skeleton: Skeleton) -> SchemaRef {
     let mut fields = key_fields(true);
     fields.extend(
-        JOINT_COLUMNS
+        joint_columns(skeleton)
             .iter()
             .map(|c| Field::new(c, DataType::Float64, false)),
     );
     Arc::new(Schema::new(fields))
-});
+}
+
+/// The pedestrians table's schema for `skeleton`.
+pub fn pedestrian_schema(skeleton: Skeleton) -> SchemaRef {
+    match skeleton {
+        Skeleton::Mrt => PEDESTRIAN_SCHEMA.clone(),
+        Skeleton::Skelmo => SKELMO_PEDESTRIAN_SCHEMA.clone(),
+    }
+}
 
 /// Schema the writer uses for the vehicles table.
 pub static VEHICLE_SCHEMA: LazyLock<SchemaRef> = LazyLock::new(|| {
@@ -123,8 +150,9 @@ fn key_fields(agent: bool) -> Vec<Field> {
 /// Where the joint coordinates of a pedestrians file are.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum JointColumns {
-    /// 45 columns `<joint>_<axis>`, by column index, joint-major.
-    Flat(Vec<usize>),
+    /// 45 columns `<joint>_<axis>` of the skeleton whose joints they name, by column index,
+    /// joint-major.
+    Flat(Vec<usize>, Skeleton),
     /// One `joints` list column (fixed-size or variable, 45 values per row).
     List(usize),
 }
@@ -145,6 +173,15 @@ pub struct Layout {
 }
 
 impl Layout {
+    /// The skeleton a pedestrians file's column names give (`None` for other tables and for
+    /// the `joints` list layout, whose values carry no names).
+    pub fn skeleton(&self) -> Option<Skeleton> {
+        match &self.joints {
+            Some(JointColumns::Flat(_, sk)) => Some(*sk),
+            _ => None,
+        }
+    }
+
     /// The key columns (scene id, timestamp, agent id): what a scan needs to read.
     pub fn key_columns(&self) -> Vec<usize> {
         let mut v = vec![self.scene_id, self.timestamp];
@@ -212,57 +249,59 @@ pub fn resolve(path: &Path, table: Table, schema: &Schema) -> Result<Layout> {
     Ok(layout)
 }
 
+/// The joint columns of a pedestrians file: the 45 `<joint>_<axis>` columns of one skeleton
+/// (which one the names say), or one `joints` list column.
 fn resolve_joints(path: &Path, schema: &Schema) -> Result<JointColumns> {
-    let found: Vec<Option<usize>> = JOINT_COLUMNS
-        .iter()
-        .map(|c| schema.index_of(c).ok())
+    let found_of = |sk: Skeleton| -> Vec<Option<usize>> {
+        joint_columns(sk)
+            .iter()
+            .map(|c| schema.index_of(c).ok())
+            .collect()
+    };
+    let present_of = |f: &[Option<usize>]| f.iter().filter(|c| c.is_some()).count();
+    let complete: Vec<Skeleton> = Skeleton::ALL
+        .into_iter()
+        .filter(|&sk| present_of(&found_of(sk)) == POSE_VALUES)
         .collect();
-    let present = found.iter().filter(|c| c.is_some()).count();
+    if complete.len() > 1 {
+        return Err(Error::schema(
+            path,
+            format!(
+                "holds the joint columns of more than one skeleton ({}): which joints the \
+                 values are is ambiguous",
+                complete
+                    .iter()
+                    .map(|s| s.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        ));
+    }
+    // The skeleton the columns are closest to (the SPEC §1 one on a tie), for the errors.
+    let skeleton = complete.first().copied().unwrap_or_else(|| {
+        Skeleton::ALL
+            .into_iter()
+            .rev()
+            .max_by_key(|&sk| present_of(&found_of(sk)))
+            .expect("two skeletons")
+    });
+    let names = joint_columns(skeleton);
+    let found = found_of(skeleton);
+    let present = present_of(&found);
     if present == 0 {
         if let Ok(i) = schema.index_of(JOINTS_LIST) {
-            let field = schema.field(i);
-            let item = match field.data_type() {
-                DataType::FixedSizeList(item, n) => {
-                    if *n as usize != POSE_VALUES {
-                        return Err(Error::schema(
-                            path,
-                            format!(
-                                "column `{JOINTS_LIST}` is a fixed-size list of {n} values; \
-                                 expected {POSE_VALUES} ({NUM_JOINTS} joints × x, y, z)"
-                            ),
-                        ));
-                    }
-                    item
-                }
-                DataType::List(item) | DataType::LargeList(item) => item,
-                other => {
-                    return Err(Error::schema(
-                        path,
-                        format!(
-                            "column `{JOINTS_LIST}`: expected a list of {POSE_VALUES} Float64, \
-                             found {other}"
-                        ),
-                    ));
-                }
-            };
-            if !is_float_type(item.data_type()) {
-                return Err(Error::schema(
-                    path,
-                    format!(
-                        "column `{JOINTS_LIST}`: expected list items Float64 (or Float32), found {}",
-                        item.data_type()
-                    ),
-                ));
-            }
-            return Ok(JointColumns::List(i));
+            return joints_list(path, schema, i);
         }
         return Err(Error::schema(
             path,
             format!(
                 "no joint columns: expected the {POSE_VALUES} columns {}, ... {} \
-                 ({NUM_JOINTS} joints × x, y, z) or one `{JOINTS_LIST}` list column",
-                JOINT_COLUMNS[0],
-                JOINT_COLUMNS[POSE_VALUES - 1]
+                 ({NUM_JOINTS} joints × x, y, z; or those of the {} skeleton, {}, ...) or one \
+                 `{JOINTS_LIST}` list column",
+                names[0],
+                names[POSE_VALUES - 1],
+                Skeleton::Skelmo,
+                joint_columns(Skeleton::Skelmo)[21],
             ),
         ));
     }
@@ -270,7 +309,7 @@ fn resolve_joints(path: &Path, schema: &Schema) -> Result<JointColumns> {
         let complete = (0..NUM_JOINTS)
             .filter(|j| found[j * 3..j * 3 + 3].iter().all(Option::is_some))
             .count();
-        let missing: Vec<&str> = JOINT_COLUMNS
+        let missing: Vec<&str> = names
             .iter()
             .zip(&found)
             .filter(|(_, f)| f.is_none())
@@ -279,8 +318,8 @@ fn resolve_joints(path: &Path, schema: &Schema) -> Result<JointColumns> {
         return Err(Error::schema(
             path,
             format!(
-                "found {complete} of {NUM_JOINTS} joints ({present} of {POSE_VALUES} coordinate \
-                 columns); missing column{} {}",
+                "found {complete} of {NUM_JOINTS} joints of the {skeleton} skeleton ({present} of \
+                 {POSE_VALUES} coordinate columns); missing column{} {}",
                 if missing.len() > 1 { "s" } else { "" },
                 missing
                     .iter()
@@ -294,7 +333,46 @@ fn resolve_joints(path: &Path, schema: &Schema) -> Result<JointColumns> {
     for &i in &cols {
         check_type(path, schema.field(i), is_float_type, "Float64 (or Float32)")?;
     }
-    Ok(JointColumns::Flat(cols))
+    Ok(JointColumns::Flat(cols, skeleton))
+}
+
+/// The `joints` list column at `i`, checked: a list of 45 floats per row.
+fn joints_list(path: &Path, schema: &Schema, i: usize) -> Result<JointColumns> {
+    let field = schema.field(i);
+    let item = match field.data_type() {
+        DataType::FixedSizeList(item, n) => {
+            if *n as usize != POSE_VALUES {
+                return Err(Error::schema(
+                    path,
+                    format!(
+                        "column `{JOINTS_LIST}` is a fixed-size list of {n} values; \
+                         expected {POSE_VALUES} ({NUM_JOINTS} joints × x, y, z)"
+                    ),
+                ));
+            }
+            item
+        }
+        DataType::List(item) | DataType::LargeList(item) => item,
+        other => {
+            return Err(Error::schema(
+                path,
+                format!(
+                    "column `{JOINTS_LIST}`: expected a list of {POSE_VALUES} Float64, \
+                     found {other}"
+                ),
+            ));
+        }
+    };
+    if !is_float_type(item.data_type()) {
+        return Err(Error::schema(
+            path,
+            format!(
+                "column `{JOINTS_LIST}`: expected list items Float64 (or Float32), found {}",
+                item.data_type()
+            ),
+        ));
+    }
+    Ok(JointColumns::List(i))
 }
 
 fn check_type(path: &Path, field: &Field, ok: fn(&DataType) -> bool, expected: &str) -> Result<()> {
@@ -353,7 +431,10 @@ mod tests {
     fn writer_schemas_resolve() {
         let p = Path::new("x.parquet");
         let l = resolve(p, Table::Pedestrians, &PEDESTRIAN_SCHEMA).unwrap();
-        assert_eq!(l.joints, Some(JointColumns::Flat((3..48).collect())));
+        assert_eq!(
+            l.joints,
+            Some(JointColumns::Flat((3..48).collect(), Skeleton::Mrt))
+        );
         let l = resolve(p, Table::Vehicles, &VEHICLE_SCHEMA).unwrap();
         assert_eq!(l.category, Some(3));
         assert_eq!(l.boxes, Some([4, 5, 6, 7, 8, 9, 10]));

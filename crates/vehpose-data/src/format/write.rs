@@ -4,12 +4,12 @@
 
 use super::manifest::{Counts, MANIFEST_FILE, Manifest, SceneEntry, ShardFiles, content_hash};
 use super::schema::{
-    BOX_TRACK_SCHEMA, FRAME_SCHEMA, JOINT_COLUMNS, PEDESTRIAN_SCHEMA, Table, VEHICLE_SCHEMA,
+    BOX_TRACK_SCHEMA, FRAME_SCHEMA, POSE_VALUES, Table, VEHICLE_SCHEMA, pedestrian_schema,
 };
 use crate::error::{Error, Result};
 use crate::geometry::VehicleBox;
 use crate::scene::Scene;
-use crate::skeleton::NUM_JOINTS;
+use crate::skeleton::{NUM_JOINTS, Skeleton};
 use crate::staging::{OutputKind, StagedDir};
 use arrow::array::{ArrayRef, Float64Array, Int64Array, StringArray, StringBuilder};
 use arrow::datatypes::SchemaRef;
@@ -38,6 +38,9 @@ pub struct WriteOptions {
     /// Replace an existing scene set at the target (default `false`: a non-empty target is
     /// an error). A non-empty folder without `manifest.json` is never replaced.
     pub overwrite: bool,
+    /// The joint layout of the scenes' poses (default: the SPEC §1 skeleton): it names the
+    /// pedestrians table's columns and is recorded in the manifest.
+    pub skeleton: Skeleton,
 }
 
 impl Default for WriteOptions {
@@ -45,6 +48,7 @@ impl Default for WriteOptions {
         WriteOptions {
             scenes_per_shard: 16,
             overwrite: false,
+            skeleton: Skeleton::Mrt,
         }
     }
 }
@@ -78,6 +82,7 @@ pub struct SceneSetWriter {
     staged: StagedDir,
     /// Shard index → record; `None` while the shard is being written.
     shards: Mutex<BTreeMap<usize, Option<ShardRecord>>>,
+    skeleton: Skeleton,
 }
 
 impl SceneSetWriter {
@@ -94,6 +99,7 @@ impl SceneSetWriter {
         Ok(SceneSetWriter {
             staged,
             shards: Mutex::new(BTreeMap::new()),
+            skeleton: opts.skeleton,
         })
     }
 
@@ -118,7 +124,7 @@ impl SceneSetWriter {
             }
             shards.insert(index, None);
         }
-        let result = write_shard_files(self.staged.path(), index, scenes);
+        let result = write_shard_files(self.staged.path(), index, scenes, self.skeleton);
         let mut shards = self.shards.lock().expect("shard table lock");
         match result {
             Ok(record) => {
@@ -163,7 +169,7 @@ impl SceneSetWriter {
             });
         }
         let hash = content_hash(self.staged.path(), files.iter().flat_map(ShardFiles::iter))?;
-        let manifest = Manifest::new(files, scenes, counts, hash);
+        let manifest = Manifest::new(files, scenes, counts, hash, self.skeleton);
         let mpath = self.staged.path().join(MANIFEST_FILE);
         write_synced(&mpath, &manifest.to_json_bytes())?;
         self.staged.publish()?;
@@ -355,7 +361,12 @@ impl TableWriter {
     }
 }
 
-fn write_shard_files(staging: &Path, index: usize, scenes: &[Scene]) -> Result<ShardRecord> {
+fn write_shard_files(
+    staging: &Path,
+    index: usize,
+    scenes: &[Scene],
+    skeleton: Skeleton,
+) -> Result<ShardRecord> {
     let with_boxes = scenes.iter().any(|s| !s.box_tracks.is_empty());
     let files = ShardFiles {
         pedestrians: Some(shard_file(Table::Pedestrians, index)),
@@ -366,7 +377,7 @@ fn write_shard_files(staging: &Path, index: usize, scenes: &[Scene]) -> Result<S
     let open = |rel: &Option<String>, schema: &SchemaRef| {
         TableWriter::create(staging.join(rel.as_deref().expect("native shard")), schema)
     };
-    let mut peds = open(&files.pedestrians, &PEDESTRIAN_SCHEMA)?;
+    let mut peds = open(&files.pedestrians, &pedestrian_schema(skeleton))?;
     let mut vehs = open(&files.vehicles, &VEHICLE_SCHEMA)?;
     let mut frames = open(&files.frames, &FRAME_SCHEMA)?;
     let mut boxes = match &files.box_tracks {
@@ -448,9 +459,7 @@ fn pedestrian_columns(scene: &Scene) -> (Vec<ArrayRef>, usize) {
         .sum();
     let mut ts = Vec::with_capacity(rows);
     let mut agent = StringBuilder::with_capacity(rows, rows * 8);
-    let mut coords: Vec<Vec<f64>> = (0..JOINT_COLUMNS.len())
-        .map(|_| Vec::with_capacity(rows))
-        .collect();
+    let mut coords: Vec<Vec<f64>> = (0..POSE_VALUES).map(|_| Vec::with_capacity(rows)).collect();
     for track in &scene.pedestrians {
         for (f, pose) in track.poses.iter().enumerate() {
             if let Some(pose) = pose {

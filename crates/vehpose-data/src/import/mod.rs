@@ -147,6 +147,7 @@ pub fn write_import(out: &Path, import: &Import, overwrite: bool) -> Result<Mani
         &scenes,
         WriteOptions {
             overwrite,
+            skeleton: import.skeleton,
             ..Default::default()
         },
     )

@@ -91,6 +91,7 @@ pub use encounter::{Encounter, EncounterOutcome, simulate_encounter};
 use crate::error::{Error, Result};
 use crate::format::{SceneSetWriter, WriteOptions};
 use crate::scene::Scene;
+use crate::skeleton::Skeleton;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -468,7 +469,8 @@ pub(crate) fn build_world(cfg: &SynthConfig, seed: u64) -> (sim::World, Vec<f64>
 /// Shards of `opts.scenes_per_shard` scenes are generated and written in parallel (rayon),
 /// shard `k` holding scenes `k · scenes_per_shard ..`, so memory stays bounded by a few
 /// shards whatever the set size; the files are byte-identical for the same parameters,
-/// whatever the thread count. On any error nothing is left at `out`.
+/// whatever the thread count. On any error nothing is left at `out`. The bodies are made in
+/// the SPEC §1 skeleton and written in `opts.skeleton` ([`Skeleton::from_mrt`]).
 pub fn generate_set(cfg: &SynthConfig, out: &Path, opts: WriteOptions) -> Result<InteractionStats> {
     cfg.validate()?;
     if opts.scenes_per_shard == 0 {
@@ -476,6 +478,7 @@ pub fn generate_set(cfg: &SynthConfig, out: &Path, opts: WriteOptions) -> Result
     }
     let per = opts.scenes_per_shard;
     let shards = cfg.scenes.div_ceil(per);
+    let skeleton = opts.skeleton;
     let writer = SceneSetWriter::create(out, opts)?;
     let per_shard = (0..shards)
         .into_par_iter()
@@ -483,8 +486,17 @@ pub fn generate_set(cfg: &SynthConfig, out: &Path, opts: WriteOptions) -> Result
             let mut stats = InteractionStats::default();
             let scenes: Vec<Scene> = (k * per..((k + 1) * per).min(cfg.scenes))
                 .map(|i| {
-                    let (scene, st) = generate_scene(cfg, i);
+                    let (mut scene, st) = generate_scene(cfg, i);
                     stats.merge(&st);
+                    if skeleton != Skeleton::Mrt {
+                        for p in scene
+                            .pedestrians
+                            .iter_mut()
+                            .flat_map(|t| t.poses.iter_mut().flatten())
+                        {
+                            *p = skeleton.from_mrt(p);
+                        }
+                    }
                     scene
                 })
                 .collect();
