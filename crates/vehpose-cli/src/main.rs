@@ -16,6 +16,7 @@ use vehpose_data::staging::write_file_atomic;
 use vehpose_data::synth::{SynthConfig, generate_set};
 
 mod demo;
+mod export;
 mod import;
 mod options;
 mod training;
@@ -95,6 +96,8 @@ enum Command {
     /// Give every box-only pedestrian of a real driving log a motion-capture body that
     /// follows its track.
     Lift(import::LiftArgs),
+    /// Write a sample set in another program's format (the TBIFormer reference's arrays).
+    Export(export::ExportArgs),
 }
 
 /// Defaults come from the library ([`SynthConfig::default`]), shown by `--help`.
@@ -287,6 +290,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Synth(a) => synth(&a),
         Command::Import(a) => import::import(&a),
         Command::Lift(a) => import::lift(&a),
+        Command::Export(a) => export::export(&a),
         Command::Inspect(a) => inspect(&a.path, a.json),
         Command::Resample(a) => resample(&a),
         Command::Segment(a) => segment(&a),

@@ -13,6 +13,7 @@ pub use error::{Error, Result};
 pub use geometry::{BOX_EDGES, CornerGrouping, VehicleBox};
 pub use scene::{BoxTrack, PedestrianTrack, Scene, Split, VehicleTrack};
 pub use skeleton::{BONES, BodyPart, JOINT_NAMES, Joint, NUM_JOINTS, Pose, Skeleton};
+pub mod export;
 pub mod forecast;
 pub mod format;
 pub mod import;

@@ -396,3 +396,75 @@ fn empty_inputs_give_clear_messages_and_valid_outputs() {
         r.notes
     );
 }
+
+/// The TBIFormer export: one array per split of the reference's shape, each sample centred
+/// on its group's mean pelvis (+0.9 m) with y up, the vehicles under the same transform,
+/// their augmentation 109 copies per sample with the original first; the folder is
+/// replaced only with `overwrite`.
+#[test]
+fn the_tbiformer_export_writes_the_references_arrays() {
+    use vehpose_data::export::{ExportOptions, export_tbiformer};
+    let tmp = tempfile::tempdir().unwrap();
+    let scenes: Vec<Scene> = (0..6)
+        .map(|i| scene(&format!("s{i}"), 12, &[0.0, 1.0, 2.5], &[3.0, 40.0]))
+        .collect();
+    let dir = tmp.path().join("scenes");
+    write_scenes(&dir, &scenes, WriteOptions::default()).unwrap();
+    let set = SceneSet::open(&dir).unwrap();
+    let samples = tmp.path().join("samples");
+    let opts = SegmentSetOptions {
+        split_fractions: [0.5, 0.25],
+        ..SegmentSetOptions::default()
+    };
+    segment_set(&set, &cfg(), &samples, &opts).unwrap();
+    let c = Condition { np: 2, k: 1 };
+    let train = SampleSet::open(&samples, c, Split::Train).unwrap();
+    let out = tmp.path().join("export");
+    let report = export_tbiformer(&samples, c, &out, &ExportOptions::default()).unwrap();
+    assert_eq!(report.files.len(), 6);
+    let read = |name: &str| -> (Vec<u64>, Vec<f32>) {
+        let bytes = std::fs::read(out.join(name)).unwrap();
+        let npy = npyz::NpyFile::new(&bytes[..]).unwrap();
+        let shape = npy.shape().to_vec();
+        (shape, npy.into_vec::<f32>().unwrap())
+    };
+    let (shape, poses) = read("train_2_6_15.npy");
+    assert_eq!(shape, vec![train.len() as u64, 2, 6, 45]);
+    let (vshape, corners) = read("train_2_6_vehicles_1.npy");
+    assert_eq!(vshape, vec![train.len() as u64, 1, 6, 8, 3]);
+    for (i, sample) in poses.chunks_exact(2 * 6 * 45).enumerate() {
+        // The mean pelvis: x 0, height (y after the swap) 0.9, depth (z) 0.
+        let mut mean = [0.0f64; 3];
+        for q in sample.chunks_exact(45) {
+            for a in 0..3 {
+                mean[a] += q[a] as f64 / 12.0;
+            }
+        }
+        assert!(mean[0].abs() < 1e-5 && (mean[1] - 0.9).abs() < 1e-5 && mean[2].abs() < 1e-5);
+        // Pelvis → joint 8 is +0.4 m up in the scenes (z), so +0.4 on y here.
+        let s = train.get(i).unwrap();
+        assert!(((sample[8 * 3 + 1] - sample[1]) - (s.poses[8 * 3 + 2] - s.poses[2])).abs() < 1e-6);
+        // A corner keeps its place relative to the pelvis, axes swapped.
+        let k0 = &corners[i * 6 * 24..];
+        for a in 0..3 {
+            let want = s.corners[[0, 2, 1][a]] - s.poses[[0, 2, 1][a]];
+            assert!(((k0[a] - sample[a]) - want).abs() < 1e-5, "axis {a}");
+        }
+    }
+    // Augmented: 109 copies per sample, the original first.
+    let again = tmp.path().join("export");
+    assert!(export_tbiformer(&samples, c, &again, &ExportOptions::default()).is_err());
+    let aug = ExportOptions {
+        augment: Some(1),
+        overwrite: true,
+    };
+    export_tbiformer(&samples, c, &again, &aug).unwrap();
+    let (ashape, apos) = read("train_2_6_15.npy");
+    assert_eq!(ashape[0], 109 * train.len() as u64);
+    assert_eq!(&apos[..2 * 6 * 45], &poses[..2 * 6 * 45]);
+    assert!(
+        std::fs::read_to_string(out.join("export.json"))
+            .unwrap()
+            .contains("\"augment_seed\": 1")
+    );
+}
