@@ -124,6 +124,7 @@ fn demo_data(a: &DemoArgs, plan: &DemoPlan) -> Result<std::path::PathBuf> {
     );
     let write = WriteOptions {
         overwrite: true,
+        skeleton: a.skeleton.into(),
         ..WriteOptions::default()
     };
     crate::run_synth(&plan.synth_config(a.seed), &scenes_dir, write)?;

@@ -223,6 +223,10 @@ struct DemoArgs {
     /// replaced, nothing else). An earlier demo's folder needs no flag.
     #[arg(long)]
     overwrite: bool,
+    /// The skeleton of the synthetic scenes (`skelmo`: Waymo-3DSkelMo's joints, to try the
+    /// chain the paper's data takes).
+    #[arg(long, value_enum, default_value_t = options::SkeletonArg::Mrt)]
+    skeleton: options::SkeletonArg,
 }
 
 fn main() {

@@ -48,6 +48,10 @@ pub struct SceneWindows {
 /// every group of N_p pedestrians present over them (KD-tree groups and the group radius of
 /// the run's samples, as in segmentation, paper Eq. 1) with its K nearest vehicles within
 /// the samples' vehicle radius (SPEC §4, on the observed frames only: the future is unknown).
+/// The scenes are resampled linearly at the run's rate; for a run of the cubic `skelmo`
+/// protocol that is the same frame spacing as its training windows, but a linear rather than
+/// a cubic interpolation of the 10 fps source (the window's end is not known yet to fit a
+/// spline over it).
 pub fn scene_windows(dir: &Path, spec: &RunSpec, frame: Option<i64>) -> Result<SceneWindows> {
     let index = SampleSet::open(&spec.samples, spec.condition, Split::Train)?
         .index()
@@ -310,7 +314,7 @@ pub fn forecast_scenes(
                 "{split} sample {i}: scene {}, frames {}–{}, {}",
                 key.scene,
                 key.start,
-                key.start + t - 1,
+                key.start + spec.protocol.scene_window() - 1,
                 spec.condition
             ),
             observed: tracks(&observed, p, t_in),
