@@ -77,21 +77,35 @@ fn cfg() -> SegmentConfig {
     }
 }
 
-#[test]
-fn samples_are_written_read_back_and_counted() {
-    let tmp = tempfile::tempdir().unwrap();
+/// Six scenes of 12 frames with three pedestrians and two parked vehicles at `dir/scenes`,
+/// segmented with [`cfg`] (half train, a quarter validation) into `dir/samples`.
+fn segmented(
+    dir: &std::path::Path,
+) -> (
+    std::path::PathBuf,
+    vehpose_data::report::SegmentationReport,
+    SceneSet,
+    Vec<Scene>,
+) {
     let scenes: Vec<Scene> = (0..6)
         .map(|i| scene(&format!("s{i}"), 12, &[0.0, 1.0, 2.5], &[3.0, 40.0]))
         .collect();
-    let dir = tmp.path().join("scenes");
-    write_scenes(&dir, &scenes, WriteOptions::default()).unwrap();
-    let set = SceneSet::open(&dir).unwrap();
-    let out = tmp.path().join("samples");
+    let scene_dir = dir.join("scenes");
+    write_scenes(&scene_dir, &scenes, WriteOptions::default()).unwrap();
+    let set = SceneSet::open(&scene_dir).unwrap();
+    let out = dir.join("samples");
     let opts = SegmentSetOptions {
         split_fractions: [0.5, 0.25],
         ..SegmentSetOptions::default()
     };
     let report = segment_set(&set, &cfg(), &out, &opts).unwrap();
+    (out, report, set, scenes)
+}
+
+#[test]
+fn samples_are_written_read_back_and_counted() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (out, report, set, scenes) = segmented(tmp.path());
     // 12 frames, windows of 6 with stride 6 → 2 windows per scene; 3 pedestrians give
     // 3 singles, the pairs {0,1}, {1,2} (2's nearest is 1) and one triple per window.
     // One vehicle (x = 3, ~5 m away) is within 15 m, the other (x = 40) is not.
@@ -405,18 +419,7 @@ fn empty_inputs_give_clear_messages_and_valid_outputs() {
 fn the_tbiformer_export_writes_the_references_arrays() {
     use vehpose_data::export::{ExportOptions, export_tbiformer};
     let tmp = tempfile::tempdir().unwrap();
-    let scenes: Vec<Scene> = (0..6)
-        .map(|i| scene(&format!("s{i}"), 12, &[0.0, 1.0, 2.5], &[3.0, 40.0]))
-        .collect();
-    let dir = tmp.path().join("scenes");
-    write_scenes(&dir, &scenes, WriteOptions::default()).unwrap();
-    let set = SceneSet::open(&dir).unwrap();
-    let samples = tmp.path().join("samples");
-    let opts = SegmentSetOptions {
-        split_fractions: [0.5, 0.25],
-        ..SegmentSetOptions::default()
-    };
-    segment_set(&set, &cfg(), &samples, &opts).unwrap();
+    let (samples, ..) = segmented(tmp.path());
     let c = Condition { np: 2, k: 1 };
     let train = SampleSet::open(&samples, c, Split::Train).unwrap();
     let out = tmp.path().join("export");

@@ -31,25 +31,38 @@ fn backend_lock() -> std::sync::MutexGuard<'static, ()> {
     LOCK.lock().unwrap_or_else(|e| e.into_inner())
 }
 
+/// Six synthetic scenes of 8 s at 10 Hz in `skeleton` at `dir/scenes`, segmented at the
+/// native protocol (stride 10) into `dir/samples`; returns the sample folder.
+fn synth_samples(dir: &Path, skeleton: vehpose_data::Skeleton) -> PathBuf {
+    let scenes = dir.join("scenes");
+    let cfg = SynthConfig {
+        scenes: 6,
+        seed: 3,
+        fps: 10.0,
+        duration_s: 8.0,
+        ..SynthConfig::default()
+    };
+    let write = WriteOptions {
+        skeleton,
+        ..WriteOptions::default()
+    };
+    generate_set(&cfg, &scenes, write).unwrap();
+    let set = SceneSet::open(&scenes).unwrap();
+    assert_eq!(set.skeleton(), skeleton);
+    let out = dir.join("samples");
+    let mut seg = SegmentConfig::new(Protocol::native10hz());
+    seg.stride = 10;
+    let report = segment_set(&set, &seg, &out, &SegmentSetOptions::default()).unwrap();
+    assert_eq!(report.skeleton, skeleton);
+    out
+}
+
 /// A sample folder shared by the tests of this file (built once).
 fn samples() -> &'static Path {
     static DIR: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
     &DIR.get_or_init(|| {
         let tmp = tempfile::tempdir().unwrap();
-        let scenes = tmp.path().join("scenes");
-        let cfg = SynthConfig {
-            scenes: 6,
-            seed: 3,
-            fps: 10.0,
-            duration_s: 8.0,
-            ..SynthConfig::default()
-        };
-        generate_set(&cfg, &scenes, WriteOptions::default()).unwrap();
-        let set = SceneSet::open(&scenes).unwrap();
-        let out = tmp.path().join("samples");
-        let mut seg = SegmentConfig::new(Protocol::native10hz());
-        seg.stride = 10;
-        segment_set(&set, &seg, &out, &SegmentSetOptions::default()).unwrap();
+        let out = synth_samples(tmp.path(), vehpose_data::Skeleton::Mrt);
         (tmp, out)
     })
     .1
@@ -567,26 +580,7 @@ fn a_skelmo_set_trains_and_evaluates_and_the_other_skeleton_is_refused() {
     use vehpose_model::scene_forecast::scene_windows;
     let _turn = backend_lock();
     let tmp = tempfile::tempdir().unwrap();
-    let scenes = tmp.path().join("scenes");
-    let cfg = SynthConfig {
-        scenes: 6,
-        seed: 3,
-        fps: 10.0,
-        duration_s: 8.0,
-        ..SynthConfig::default()
-    };
-    let write = WriteOptions {
-        skeleton: Skeleton::Skelmo,
-        ..WriteOptions::default()
-    };
-    generate_set(&cfg, &scenes, write).unwrap();
-    let set = SceneSet::open(&scenes).unwrap();
-    assert_eq!(set.skeleton(), Skeleton::Skelmo);
-    let out = tmp.path().join("samples");
-    let mut seg = SegmentConfig::new(Protocol::native10hz());
-    seg.stride = 10;
-    let report = segment_set(&set, &seg, &out, &SegmentSetOptions::default()).unwrap();
-    assert_eq!(report.skeleton, Skeleton::Skelmo);
+    let out = synth_samples(tmp.path(), Skeleton::Skelmo);
     let test = SampleSet::open(&out, COND, Split::Test).unwrap();
     assert_eq!(test.skeleton(), Skeleton::Skelmo);
 
