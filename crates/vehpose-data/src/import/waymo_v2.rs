@@ -456,25 +456,17 @@ fn join_skeletons(dir: &Path, scenes: &mut [Scene], report: &mut ImportReport) -
                     poses[g] = Some(*pose);
                 }
             }
-            let before = scene.box_tracks.len();
-            scene.box_tracks.retain(|b| b.id != track.id);
-            if scene.box_tracks.len() == before {
-                report.notes.push(format!(
-                    "scene {:?}: skeleton track {:?} has no lidar box track",
-                    sk.id, track.id
-                ));
-            }
-            if scene.vehicles.iter().any(|v| v.id == track.id) {
-                return Err(Error::record(
-                    dir,
-                    format!("scene {:?}, pedestrian {:?}", sk.id, track.id),
-                    "this id is a vehicle track of the segment",
-                ));
-            }
-            scene.pedestrians.push(PedestrianTrack {
-                id: track.id,
-                poses,
-            });
+            let record = format!("scene {:?}, pedestrian {:?}", sk.id, track.id);
+            add_skeleton_track(
+                scene,
+                PedestrianTrack {
+                    id: track.id,
+                    poses,
+                },
+                dir,
+                &record,
+                report,
+            )?;
         }
     }
     if unmatched > 0 {
@@ -483,5 +475,34 @@ fn join_skeletons(dir: &Path, scenes: &mut [Scene], report: &mut ImportReport) -
             dir.display()
         ));
     }
+    Ok(())
+}
+
+/// Puts `track` (on `scene`'s time base) into `scene` as a pedestrian with a skeleton: the
+/// box-only track of the same id is dropped (a note when there is none), and an id that is a
+/// vehicle track of the scene is an error naming `path` and `record`.
+pub(crate) fn add_skeleton_track(
+    scene: &mut Scene,
+    track: PedestrianTrack,
+    path: &Path,
+    record: &str,
+    report: &mut ImportReport,
+) -> Result<()> {
+    let before = scene.box_tracks.len();
+    scene.box_tracks.retain(|b| b.id != track.id);
+    if scene.box_tracks.len() == before {
+        report.notes.push(format!(
+            "scene {:?}: skeleton track {:?} has no lidar box track",
+            scene.id, track.id
+        ));
+    }
+    if scene.vehicles.iter().any(|v| v.id == track.id) {
+        return Err(Error::record(
+            path,
+            record,
+            "this id is a vehicle track of the segment",
+        ));
+    }
+    scene.pedestrians.push(track);
     Ok(())
 }
