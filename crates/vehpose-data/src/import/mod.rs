@@ -1,7 +1,8 @@
 //! Importers of real data into the scene model (SPEC §2): Waymo Open Dataset v2 perception
 //! Parquet ([`waymo_v2`]), Waymo Open Motion `Scenario` TFRecords ([`womd`]), Argoverse 2
 //! sensor logs ([`av2`]), MRT/TBIFormer `.npy` arrays ([`mrt`]), BVH motion capture
-//! ([`bvh`]), and the SMPL 24-joint layout ([`smpl`]).
+//! ([`bvh`]), the SMPL 24-joint layout ([`smpl`]), and Waymo-3DSkelMo's SMPL motion files
+//! joined with their Waymo v2 segments ([`skelmo`]).
 //!
 //! Every importer reads all of its input and checks it before anything is written: a bad
 //! value gives an [`Error`] naming the file, the record and the problem, and
@@ -21,6 +22,7 @@ pub mod av2;
 pub mod bvh;
 mod columns;
 pub mod mrt;
+pub mod skelmo;
 pub mod smpl;
 pub mod waymo_v2;
 pub mod womd;
