@@ -2,12 +2,13 @@
 //! (motion-capture bodies for the box-only pedestrians of real logs).
 
 use anyhow::{Context, Result, bail};
-use clap::{Args, Subcommand};
+use clap::{Args, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::time::Instant;
 use vehpose_data::format::{SceneSet, WriteOptions};
 use vehpose_data::import::bvh::{BvhOptions, CMU_UNIT_M};
 use vehpose_data::import::mrt::MrtOptions;
+use vehpose_data::import::skelmo::{self, BetasChoice, MotionFps, SkelmoOptions};
 use vehpose_data::import::waymo_v2::SegmentFiles;
 use vehpose_data::import::{Import, av2, bvh, files_in, mrt, waymo_v2, womd, write_import};
 use vehpose_data::lift::{MotionLibrary, lift_set};
@@ -47,6 +48,35 @@ enum Source {
         /// laser_object_id, 15 joints in the world frame), joined by track id.
         #[arg(long)]
         skeletons: Option<PathBuf>,
+        #[command(flatten)]
+        output: Output,
+    },
+    /// Waymo-3DSkelMo motion (SMPL per pedestrian, SPEC §2a) → 15 joints by SMPL forward
+    /// kinematics, joined with the vehicles of the same segments' Waymo v2 Parquet; one
+    /// scene per segment (split from `training/` / `validation/`).
+    Skelmo {
+        /// The authors' `final_10fps/` (or `final_30fps/`) folder holding `training/` and
+        /// `validation/` with `<context_name>/<object_id>.npz`; a folder that holds
+        /// `<context_name>/` folders directly is accepted too (no split).
+        #[arg(long)]
+        motion: PathBuf,
+        /// The SMPL model `.npz` that `smplx` loads (e.g. SMPL_NEUTRAL.npz; dense
+        /// J_regressor).
+        #[arg(long)]
+        smpl_model: PathBuf,
+        /// The Waymo v2 dataset folder holding `vehicle_pose/` and `lidar_box/` of the same
+        /// segments.
+        #[arg(long)]
+        waymo_v2: PathBuf,
+        /// Which files --motion holds: 10 (`final_10fps`, poses on the segments' 10 Hz
+        /// frames) or 30 (`final_30fps`, poses at `30fps_timestamps`, between the vehicles'
+        /// frames; `vehpose resample --fps 30` then fills the vehicles in).
+        #[arg(long, value_enum, default_value_t = FpsArg::Ten)]
+        fps: FpsArg,
+        /// Body shape of the joints: zero (the mean shape, as the authors do) or the
+        /// files' stored betas.
+        #[arg(long, value_enum, default_value_t = BetasArg::Zero)]
+        betas: BetasArg,
         #[command(flatten)]
         output: Output,
     },
@@ -96,6 +126,22 @@ enum Source {
         #[command(flatten)]
         output: Output,
     },
+}
+
+/// `import skelmo --fps`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum FpsArg {
+    #[value(name = "10")]
+    Ten,
+    #[value(name = "30")]
+    Thirty,
+}
+
+/// `import skelmo --betas`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum BetasArg {
+    Zero,
+    Stored,
 }
 
 #[derive(Args, Debug)]
@@ -161,6 +207,29 @@ pub fn import(a: &ImportArgs) -> Result<()> {
                 bail!("no input: give dataset folders or --vehicle-pose (and --lidar-box) files");
             }
             (waymo_v2::import(&segments, skeletons.as_deref())?, output)
+        }
+        Source::Skelmo {
+            motion,
+            smpl_model,
+            waymo_v2,
+            fps,
+            betas,
+            output,
+        } => {
+            let opts = SkelmoOptions {
+                fps: match fps {
+                    FpsArg::Ten => MotionFps::Ten,
+                    FpsArg::Thirty => MotionFps::Thirty,
+                },
+                betas: match betas {
+                    BetasArg::Zero => BetasChoice::Zero,
+                    BetasArg::Stored => BetasChoice::Stored,
+                },
+            };
+            (
+                skelmo::import_dirs(motion, smpl_model, waymo_v2, &opts)?,
+                output,
+            )
         }
         Source::Womd { inputs, output } => (womd::import(&expand(inputs, ".tfrecord")?)?, output),
         Source::Av2 { logs, output } => (av2::import(logs)?, output),

@@ -407,6 +407,9 @@ enum Data {
     I(Vec<i64>),
 }
 
+/// The arrays of an `.npz`: (name, shape, values).
+type Arrays = Vec<(&'static str, Vec<u64>, Data)>;
+
 fn write_npz(path: &Path, arrays: &[(&str, Vec<u64>, Data)]) {
     std::fs::create_dir_all(path.parent().unwrap()).unwrap();
     let mut npz = npyz::npz::NpzWriter::create(path).unwrap();
@@ -440,9 +443,7 @@ fn write_npz(path: &Path, arrays: &[(&str, Vec<u64>, Data)]) {
 }
 
 /// A good motion file of 3 frames at seg_train's frames 0..2, with `edit` applied.
-fn motion(
-    edit: impl FnOnce(&mut Vec<(&'static str, Vec<u64>, Data)>),
-) -> Vec<(&'static str, Vec<u64>, Data)> {
+fn motion(edit: impl FnOnce(&mut Arrays)) -> Arrays {
     let mut a = vec![
         ("trans", vec![3, 3], Data::F(vec![1.0; 9])),
         ("root_orient", vec![3, 3], Data::F(vec![0.0; 9])),
@@ -458,7 +459,7 @@ fn motion(
     a
 }
 
-fn set(a: &mut [(&'static str, Vec<u64>, Data)], key: &str, shape: Vec<u64>, data: Data) {
+fn set(a: &mut Arrays, key: &str, shape: Vec<u64>, data: Data) {
     let e = a.iter_mut().find(|e| e.0 == key).unwrap();
     e.1 = shape;
     e.2 = data;
@@ -613,37 +614,17 @@ fn model_errors_name_the_file_and_key() {
     let missing = tmp.path().join("nope/SMPL_NEUTRAL.npz");
     let e = SmplModel::load(&missing).unwrap_err().to_string();
     expect(&e, &[&missing.display().to_string(), "SMPL model file"]);
-    // A model with a NaN in v_template, and one whose J_regressor has the wrong width.
-    let good = |edit: &dyn Fn(&mut Vec<(&'static str, Vec<u64>, Data)>)| {
-        let mut kt: Vec<i64> = vec![4294967295, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12];
-        kt.extend([13, 14, 16, 17, 18, 19, 20, 21]);
-        kt.extend(0..24);
-        let mut a = vec![
-            ("v_template", vec![5, 3], Data::F(vec![0.1; 15])),
-            ("shapedirs", vec![5, 3, 10], Data::F(vec![0.0; 150])),
-            ("J_regressor", vec![24, 5], Data::F(vec![0.2; 120])),
-            ("kintree_table", vec![2, 24], Data::I(kt)),
-        ];
-        edit(&mut a);
-        a
-    };
+    // A good small model, one with a NaN in v_template, one whose J_regressor has the
+    // wrong width and one with a bad kinematic tree.
     let p = tmp.path().join("ok.npz");
-    write_npz(&p, &good(&|_| {}));
+    write_npz(&p, &model_arrays(|_| {}));
     assert!(SmplModel::load(&p).is_ok());
     let p = tmp.path().join("nan.npz");
     let mut vt = vec![0.1; 15];
     vt[4] = f64::NAN;
-    let vt = std::cell::RefCell::new(Some(vt));
     write_npz(
         &p,
-        &good(&|a| {
-            set(
-                a,
-                "v_template",
-                vec![5, 3],
-                Data::F(vt.borrow_mut().take().unwrap()),
-            )
-        }),
+        &model_arrays(|a| set(a, "v_template", vec![5, 3], Data::F(vt))),
     );
     let e = SmplModel::load(&p).unwrap_err().to_string();
     expect(
@@ -657,7 +638,7 @@ fn model_errors_name_the_file_and_key() {
     let p = tmp.path().join("wide.npz");
     write_npz(
         &p,
-        &good(&|a| set(a, "J_regressor", vec![24, 6], Data::F(vec![0.2; 144]))),
+        &model_arrays(|a| set(a, "J_regressor", vec![24, 6], Data::F(vec![0.2; 144]))),
     );
     let e = SmplModel::load(&p).unwrap_err().to_string();
     expect(
@@ -672,7 +653,7 @@ fn model_errors_name_the_file_and_key() {
     let p = tmp.path().join("tree.npz");
     write_npz(
         &p,
-        &good(&|a| {
+        &model_arrays(|a| {
             let kt = vec![-1i64; 48];
             set(a, "kintree_table", vec![2, 24], Data::I(kt))
         }),
@@ -750,4 +731,19 @@ fn a_30fps_timestamp_outside_the_segment_names_the_frame() {
             "missing",
         ],
     );
+}
+
+/// A small valid SMPL-shaped model (5 vertices, the real tree), with `edit` applied.
+fn model_arrays(edit: impl FnOnce(&mut Arrays)) -> Arrays {
+    let mut kt: Vec<i64> = vec![4294967295, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12];
+    kt.extend([13, 14, 16, 17, 18, 19, 20, 21]);
+    kt.extend(0..24);
+    let mut a = vec![
+        ("v_template", vec![5, 3], Data::F(vec![0.1; 15])),
+        ("shapedirs", vec![5, 3, 10], Data::F(vec![0.0; 150])),
+        ("J_regressor", vec![24, 5], Data::F(vec![0.2; 120])),
+        ("kintree_table", vec![2, 24], Data::I(kt)),
+    ];
+    edit(&mut a);
+    a
 }

@@ -1157,9 +1157,9 @@ mod tests {
         let r = rodrigues([0.3, -0.2, 0.5]);
         let rt: Mat3 = std::array::from_fn(|i| std::array::from_fn(|j| r[j][i]));
         let i = mat_mul(&r, &rt);
-        for a in 0..3 {
-            for b in 0..3 {
-                assert!((i[a][b] - f64::from(u8::from(a == b))).abs() < 1e-12);
+        for (a, row) in i.iter().enumerate() {
+            for (b, v) in row.iter().enumerate() {
+                assert!((v - f64::from(u8::from(a == b))).abs() < 1e-12);
             }
         }
         assert_eq!(rodrigues([0.0; 3])[1], [0.0, 1.0, 0.0]);
