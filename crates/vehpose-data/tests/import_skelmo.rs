@@ -747,3 +747,38 @@ fn model_arrays(edit: impl FnOnce(&mut Arrays)) -> Arrays {
     edit(&mut a);
     a
 }
+
+#[test]
+fn at_30fps_waymo_timestamps_must_be_the_segments_own_frames() {
+    // ped1's 30 fps times join the time base; ped2 claims one of them as a Waymo frame.
+    let tmp = tempfile::tempdir().unwrap();
+    let wd = waymo_dir(tmp.path());
+    let root = tmp.path().join("motion");
+    let t30 = vec![frame(0), frame(0) + 33_333, frame(1)];
+    let ok = motion(|a| a.push(("30fps_timestamps", vec![3], Data::I(t30.clone()))));
+    write_npz(&root.join("training/seg_train/ped1.npz"), &ok);
+    let file = root.join("training/seg_train/ped2.npz");
+    let bad = motion(|a| {
+        let ts = vec![frame(0), frame(0) + 33_333, frame(1)];
+        set(a, "waymo_timestamps", vec![3], Data::I(ts));
+        a.push(("30fps_timestamps", vec![3], Data::I(t30)));
+    });
+    write_npz(&file, &bad);
+    let o = opts(MotionFps::Thirty, BetasChoice::Zero);
+    let e = skelmo::import_dirs(&root, &model_path(), &wd, &o)
+        .unwrap_err()
+        .to_string();
+    expect(
+        &e,
+        &[
+            &file.display().to_string(),
+            "key `waymo_timestamps`, frame 1",
+            "matches no frame",
+            "(4 frames,",
+        ],
+    );
+    // Without ped2 the import goes through: 4 segment frames + 1 in-between time.
+    std::fs::remove_file(&file).unwrap();
+    let imp = skelmo::import_dirs(&root, &model_path(), &wd, &o).unwrap();
+    assert_eq!(imp.scenes[0].num_frames(), 5);
+}

@@ -191,9 +191,20 @@ impl Npz {
                 std::io::Error::new(e.kind(), format!("cannot open the {what}: {e}")),
             )
         })?;
-        let zip = npyz::zip::ZipArchive::new(BufReader::new(file)).map_err(|e| Error::Format {
-            path: path.to_path_buf(),
-            message: format!("not a readable .npz (zip) archive: {e}"),
+        let zip = npyz::zip::ZipArchive::new(BufReader::new(file)).map_err(|e| {
+            let pkl = path.extension().is_some_and(|x| x == "pkl");
+            Error::Format {
+                path: path.to_path_buf(),
+                message: format!(
+                    "the {what} is not a readable .npz (zip) archive: {e}{}",
+                    if pkl {
+                        " (a .pkl model must first be saved as .npz with numpy, its \
+                         J_regressor dense)"
+                    } else {
+                        ""
+                    }
+                ),
+            }
         })?;
         Ok(Npz {
             path: path.to_path_buf(),
@@ -959,22 +970,23 @@ pub fn import(
     report.files += files.len() + 1;
     report.records += motions.iter().map(|(m, _)| m.len()).sum::<usize>();
     let (motions, poses): (Vec<Motion>, Vec<Vec<Pose>>) = motions.into_iter().unzip();
+    // The segments' own (10 Hz) frames, before 30 fps times join the time bases.
+    let segment_frames: HashMap<String, BTreeSet<i64>> = scenes
+        .iter()
+        .map(|(id, s)| (id.clone(), s.timestamps_us.iter().copied().collect()))
+        .collect();
     for ((f, m), poses) in files.iter().zip(&motions).zip(poses) {
-        let scene = scenes
-            .get_mut(&f.context)
-            .expect("every context has a scene");
-        let segment_frames: HashMap<i64, usize> = scene
-            .timestamps_us
-            .iter()
-            .enumerate()
-            .map(|(k, &t)| (t, k))
-            .collect();
-        let span = match (scene.timestamps_us.first(), scene.timestamps_us.last()) {
-            (Some(&a), Some(&b)) => format!("{} frames, {a}..{b} µs", scene.timestamps_us.len()),
+        let (Some(scene), Some(frames)) =
+            (scenes.get_mut(&f.context), segment_frames.get(&f.context))
+        else {
+            continue; // unreachable: every context got a scene above
+        };
+        let span = match (frames.first(), frames.last()) {
+            (Some(&a), Some(&b)) => format!("{} frames, {a}..{b} µs", frames.len()),
             _ => "no frames".to_string(),
         };
         for (i, t) in m.waymo_timestamps.iter().enumerate() {
-            if !segment_frames.contains_key(t) {
+            if !frames.contains(t) {
                 return Err(Error::record(
                     &f.path,
                     format!("key `waymo_timestamps`, frame {i}"),
@@ -1006,8 +1018,8 @@ pub fn import(
         }
         if m.timestamps_30fps.is_some() {
             let (a, b) = (
-                scene.timestamps_us.first().copied().unwrap_or(0),
-                scene.timestamps_us.last().copied().unwrap_or(0),
+                frames.first().copied().unwrap_or(0),
+                frames.last().copied().unwrap_or(0),
             );
             if let Some(i) = times.iter().position(|t| !(a..=b).contains(t)) {
                 return Err(Error::record(
@@ -1078,8 +1090,10 @@ pub fn import(
     }
     let scenes: Vec<Scene> = scenes.into_values().collect();
     for s in &scenes {
-        s.validate()
-            .map_err(|d| Error::record(&model.path, format!("scene {:?}", s.id), d.to_string()))?;
+        s.validate().map_err(|d| Error::Scene {
+            scene: s.id.clone(),
+            message: d.to_string(),
+        })?;
         report.count(s);
     }
     Ok(Import {
