@@ -43,15 +43,19 @@
 //! [`waymo_v2`](super::waymo_v2)); the pedestrian of object id X replaces the box-only track
 //! of id X.
 //!
-//! Time base at 10 fps ([`MotionFps::Ten`]): the segment's frames. Pose `t` lands on the
-//! frame whose timestamp equals `waymo_timestamps[t]` **exactly** (to the µs): the authors
+//! Time base at 10 fps ([`MotionFps::Ten`]): the segment's frames. Row `t` of `trans`,
+//! `root_orient` and `pose_body` (one row per `waymo_timestamps` entry, as the authors'
+//! `tbiformer_dataset.py` pairs them) lands on the frame whose timestamp equals
+//! `waymo_timestamps[t]` **exactly** (to the µs): the authors
 //! copy Waymo's integer timestamps and join by exact equality themselves
 //! (`np.intersect1d`, `in`), so any difference is a pairing error, and it is reported with
 //! the file and the frame index.
 //!
 //! Time base at 30 fps ([`MotionFps::Thirty`]): the union of the segment's 10 Hz frames and
-//! every pedestrian's `30fps_timestamps` (poses land on their own timestamps; those equal to
-//! a segment frame share it). Vehicles and box tracks are present at the segment frames only
+//! every pedestrian's `30fps_timestamps` (the authors' `fps30_timestamps[1:-1]`; one row of
+//! the arrays per entry). Poses land on their own timestamps; those equal to a segment frame
+//! share it, and pedestrians whose in-between times differ add frames of their own (the
+//! time base is then not regular until resampled). Vehicles and box tracks are present at the segment frames only
 //! and absent at the frames between; `vehpose resample --fps 30` interpolates them (the
 //! gaps, ~67 ms, are far below [`MAX_GAP_S`](crate::resample::MAX_GAP_S)). Nothing is
 //! interpolated here. A 30 fps timestamp outside the segment's first..last frame is an
