@@ -305,16 +305,15 @@ impl Npz {
 
     fn require(&mut self, key: &str) -> Result<Array> {
         self.get(key)?.ok_or_else(|| {
+            let mut held: Vec<&str> = self
+                .zip
+                .file_names()
+                .map(|n| n.trim_end_matches(".npy"))
+                .collect();
+            held.sort_unstable();
             self.err(
                 key,
-                format!(
-                    "missing (the archive holds: {})",
-                    self.zip
-                        .file_names()
-                        .map(|n| n.trim_end_matches(".npy").to_string())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
+                format!("missing (the archive holds: {})", held.join(", ")),
             )
         })
     }
@@ -962,15 +961,17 @@ pub fn import(
         s.split = split;
         scenes.insert(ctx.to_string(), s);
     }
-    // Motion and joints, read in parallel; order kept.
-    let motions: Vec<(Motion, Vec<Pose>)> = files
+    // Motion and joints, read in parallel; order kept, and the first bad file in that
+    // order is the one reported.
+    let motions: Vec<Result<(Motion, Vec<Pose>)>> = files
         .par_iter()
         .map(|f| {
             let m = read_motion(&f.path, opts)?;
             let poses = motion_poses(model, &m);
             Ok((m, poses))
         })
-        .collect::<Result<_>>()?;
+        .collect();
+    let motions: Vec<(Motion, Vec<Pose>)> = motions.into_iter().collect::<Result<_>>()?;
     report.files += files.len() + 1;
     report.records += motions.iter().map(|(m, _)| m.len()).sum::<usize>();
     let (motions, poses): (Vec<Motion>, Vec<Vec<Pose>>) = motions.into_iter().unzip();
