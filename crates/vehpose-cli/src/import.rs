@@ -53,7 +53,8 @@ enum Source {
     },
     /// Waymo-3DSkelMo motion (SMPL per pedestrian, SPEC §2a) → 15 joints by SMPL forward
     /// kinematics, joined with the vehicles of the same segments' Waymo v2 Parquet; one
-    /// scene per segment (split from `training/` / `validation/`).
+    /// scene per segment (`validation/` is the test split; `training/` gets none, for
+    /// `vehpose segment --split` to divide into train and validation).
     Skelmo {
         /// The authors' `final_10fps/` (or `final_30fps/`) folder holding `training/` and
         /// `validation/` with `<context_name>/<object_id>.npz`; a folder that holds

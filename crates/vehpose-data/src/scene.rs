@@ -115,7 +115,7 @@ impl SceneRoots {
 pub struct Scene {
     /// Unique id of the scene in its set (e.g. a Waymo segment name).
     pub id: String,
-    /// Where it came from (`synthetic`, `waymo-v2`, `womd`, `av2`, ...).
+    /// Where it came from (`synthetic`, `waymo-v2`, `waymo-3dskelmo`, `womd`, `av2`, ...).
     pub source: String,
     /// The split the scene is assigned to, if any.
     pub split: Option<Split>,

@@ -120,6 +120,17 @@ fn waymo_v2_skeletons_join_by_track_id() {
     );
     assert_eq!(imp.report.pedestrians, 1);
     assert_eq!(imp.report.box_pedestrians, 0);
+    assert_eq!(imp.skeleton, vehpose_data::Skeleton::Mrt);
+    // Skeletons of the 3DSkelMo layout make an import of that skeleton.
+    let skelmo = tmp.path().join("skelmo-skeletons");
+    let opts = vehpose_data::format::WriteOptions {
+        skeleton: vehpose_data::Skeleton::Skelmo,
+        ..Default::default()
+    };
+    let set = vehpose_data::format::SceneSet::open(&skdir).unwrap();
+    vehpose_data::format::write_scenes(&skelmo, &set.read_all().unwrap(), opts).unwrap();
+    let imp = waymo_v2::import(&segs, Some(&skelmo)).unwrap();
+    assert_eq!(imp.skeleton, vehpose_data::Skeleton::Skelmo);
 }
 
 fn expect_record_error(e: Error, file: &Path, record: &str, message: &str) {

@@ -269,8 +269,10 @@ fn import_10fps_joins_skeletons_with_the_segments_vehicles() {
     assert_eq!(ids, ["seg_train", "seg_val"]);
     let (tr, va) = (&imp.scenes[0], &imp.scenes[1]);
     assert_eq!(tr.source, skelmo::SOURCE);
-    assert_eq!(tr.split, Some(Split::Train));
-    assert_eq!(va.split, Some(Split::Validation));
+    // Their validation is what the paper reports on: our test; training is left to
+    // segmentation's train/validation split.
+    assert_eq!(tr.split, None);
+    assert_eq!(va.split, Some(Split::Test));
     assert_eq!(tr.timestamps_us, (0..4).map(frame).collect::<Vec<_>>());
     assert_eq!(va.timestamps_us, (0..3).map(frame).collect::<Vec<_>>());
     let peds: Vec<&str> = tr.pedestrians.iter().map(|p| p.id.as_str()).collect();
@@ -327,9 +329,11 @@ fn import_10fps_joins_skeletons_with_the_segments_vehicles() {
     write_import(&out, &imp, false).unwrap();
     let set = SceneSet::open(&out).unwrap();
     assert_eq!(set.len(), 2);
+    assert_eq!(set.skeleton(), Skeleton::Skelmo);
     let back = set.read_scene(0).unwrap();
     assert_eq!(back.id, "seg_train");
-    assert_eq!(back.split, Some(Split::Train));
+    assert_eq!(back.split, None);
+    assert_eq!(set.read_scene(1).unwrap().split, Some(Split::Test));
     assert_eq!(back.pedestrians.len(), 2);
     let b0 = back.pedestrians[0].poses[0].unwrap();
     assert!(close3(b0[0], p0[0], 1e-6));

@@ -48,7 +48,7 @@ pub struct Import {
 /// Counts of an import, printed by `vehpose import`.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ImportReport {
-    /// The source (`waymo-v2`, `womd`, `av2`, `mrt`, `bvh`).
+    /// The source (`waymo-v2`, `waymo-3dskelmo`, `womd`, `av2`, `mrt`, `bvh`).
     pub source: String,
     /// Input files read.
     pub files: usize,

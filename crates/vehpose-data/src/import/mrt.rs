@@ -28,13 +28,13 @@ pub struct MrtOptions {
 }
 
 /// Bytes read to find an `.npy` header's shape (format 1.0 headers are at most 64 KiB).
-const HEADER_LIMIT: u64 = 70_000;
+pub(crate) const HEADER_LIMIT: u64 = 70_000;
 
 /// The `shape` tuple of an `.npy` header, read without multiplying it: npyz 0.9 multiplies
 /// the shape unchecked when it parses the header (an overflow panic in debug builds), so a
 /// shape whose product overflows is refused before npyz sees it. `None` when the header is
 /// not readable this way (npyz then reports what is wrong).
-fn declared_shape(head: &[u8]) -> Option<Vec<u64>> {
+pub(crate) fn declared_shape(head: &[u8]) -> Option<Vec<u64>> {
     let text = String::from_utf8_lossy(head.get(10..)?);
     let after = &text[text.find("'shape'")? + "'shape'".len()..];
     let open = after.find('(')?;

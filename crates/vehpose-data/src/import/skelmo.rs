@@ -37,8 +37,10 @@
 //! # Scenes
 //!
 //! One scene per segment that has motion files, id = the context (segment) name, source
-//! [`SOURCE`], split from the folder: `training` → [`Split::Train`], `validation` →
-//! [`Split::Validation`] (the authors' split; `vehpose segment` may assign its own later).
+//! [`SOURCE`], split from the folder: `validation` → [`Split::Test`] (what the paper reports
+//! on), `training` → none, so that `vehpose segment` divides those scenes into train and
+//! validation by its `--split` fractions (`--split 0.85,0.15` puts none of them in test;
+//! a scene's own split always wins over the assigned one).
 //! Vehicles and the box-only pedestrians and cyclists are the segment's (see
 //! [`waymo_v2`](super::waymo_v2)); the pedestrian of object id X replaces the box-only track
 //! of id X.
@@ -135,24 +137,6 @@ struct Array {
     values: Values,
 }
 
-/// The `shape` tuple of an `.npy` header, read before npyz parses the header (npyz 0.9
-/// multiplies the shape unchecked, an overflow panic in debug builds). `None` when it is not
-/// readable this way (npyz then says what is wrong).
-fn declared_shape(bytes: &[u8]) -> Option<Vec<u64>> {
-    let head = bytes.get(..bytes.len().min(70_000))?;
-    let text = String::from_utf8_lossy(head.get(10..)?);
-    let after = &text[text.find("'shape'")? + "'shape'".len()..];
-    let open = after.find('(')?;
-    let close = after.find(')')?;
-    after
-        .get(open + 1..close)?
-        .split(',')
-        .map(str::trim)
-        .filter(|d| !d.is_empty())
-        .map(|d| d.trim_end_matches('L').parse::<u64>().ok())
-        .collect()
-}
-
 /// A C-order copy of the Fortran-order `values` of `shape`.
 fn fortran_to_c<T: Copy>(values: Vec<T>, shape: &[usize]) -> Vec<T> {
     if shape.len() < 2 || values.is_empty() {
@@ -237,7 +221,8 @@ impl Npz {
             };
         let bytes = read.map_err(|e| self.err(key, format!("cannot read the entry: {e}")))?;
         let fail = |m: String| self.err(key, m);
-        if let Some(shape) = declared_shape(&bytes) {
+        let head = &bytes[..bytes.len().min(super::mrt::HEADER_LIMIT as usize)];
+        if let Some(shape) = super::mrt::declared_shape(head) {
             let n = shape.iter().try_fold(1u64, |n, &d| n.checked_mul(d));
             if n.is_none_or(|n| n > bytes.len() as u64) {
                 return Err(fail(format!(
@@ -596,7 +581,8 @@ impl SmplModel {
     }
 }
 
-/// The 15 joints of [`Skeleton::Skelmo`] of 24 SMPL joints.
+/// The 15 joints of [`Skeleton::Skelmo`] of 24 SMPL joints (also
+/// [`smpl::smpl24_to`](super::smpl::smpl24_to)).
 pub fn skelmo_pose(smpl: &[[f64; 3]; SMPL_JOINTS]) -> Pose {
     std::array::from_fn(|k| smpl[SMPL_OF_SKELMO[k]])
 }
@@ -635,16 +621,16 @@ fn subdirs(dir: &Path) -> Result<Vec<PathBuf>> {
 /// The motion files under `root` (see the module docs), sorted by split, context and object
 /// id. An error when there are none.
 pub fn find_motion_files(root: &Path) -> Result<Vec<MotionFile>> {
-    let splits = [
-        ("training", Split::Train),
-        ("validation", Split::Validation),
-    ];
+    // The authors train on `training` and report on `validation` (the paper's numbers):
+    // the latter is our test split; the former gets none, so that segmentation divides it
+    // into train and validation by `--split` (e.g. 0.85,0.15 leaves no test scene there).
+    let splits = [("training", None), ("validation", Some(Split::Test))];
     let mut contexts: Vec<(Option<Split>, PathBuf)> = Vec::new();
     if splits.iter().any(|(n, _)| root.join(n).is_dir()) {
         for (name, split) in splits {
             let d = root.join(name);
             if d.is_dir() {
-                contexts.extend(subdirs(&d)?.into_iter().map(|c| (Some(split), c)));
+                contexts.extend(subdirs(&d)?.into_iter().map(|c| (split, c)));
             }
         }
     } else {

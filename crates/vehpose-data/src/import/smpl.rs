@@ -1,5 +1,7 @@
-//! The SMPL 24-joint layout (Waymo-3DSkelMo-like skeletons, most SMPL/SMPL-X fitting
-//! outputs) → our 15 joints.
+//! The SMPL 24-joint layout (Waymo-3DSkelMo, most SMPL/SMPL-X fitting outputs) → the 15
+//! joints of either skeleton ([`smpl24_to`]): Waymo-3DSkelMo's own
+//! ([`Skeleton::Skelmo`], the authors' keep-and-reorder, [`super::skelmo::SMPL_OF_SKELMO`])
+//! or the SPEC §1 one, as follows.
 //!
 //! SMPL joints: 0 pelvis, 1 left hip, 2 right hip, 3 spine1, 4 left knee, 5 right knee,
 //! 6 spine2, 7 left ankle, 8 right ankle, 9 spine3, 10 left foot, 11 right foot, 12 neck,
@@ -24,7 +26,7 @@
 //! unchanged (convert y-up SMPL output with [`y_up_to_z_up`](super::y_up_to_z_up) first,
 //! and put it into the Waymo world frame before writing the native format).
 
-use crate::skeleton::Pose;
+use crate::skeleton::{Pose, Skeleton};
 
 /// Number of SMPL body joints.
 pub const SMPL_JOINTS: usize = 24;
@@ -59,6 +61,15 @@ pub fn smpl24_to_pose(joints: &[[f64; 3]; SMPL_JOINTS], opts: &SmplOptions) -> P
     pose
 }
 
+/// One SMPL 24-joint pose in `skeleton`'s 15 joints (`opts` only matters for the SPEC §1
+/// skeleton's head top).
+pub fn smpl24_to(skeleton: Skeleton, joints: &[[f64; 3]; SMPL_JOINTS], opts: &SmplOptions) -> Pose {
+    match skeleton {
+        Skeleton::Mrt => smpl24_to_pose(joints, opts),
+        Skeleton::Skelmo => super::skelmo::skelmo_pose(joints),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -86,5 +97,15 @@ mod tests {
             },
         );
         assert_eq!(p[8], [0.0, 0.0, 1.6]);
+        // Both skeletons from one SMPL pose: every shared joint name lands on the same SMPL
+        // joint.
+        let mrt = smpl24_to(Skeleton::Mrt, &j, &SmplOptions::default());
+        let skelmo = smpl24_to(Skeleton::Skelmo, &j, &SmplOptions::default());
+        for (k, name) in Skeleton::Skelmo.joint_names().iter().enumerate() {
+            match Skeleton::Mrt.joint(name) {
+                Some(m) => assert_eq!(skelmo[k], mrt[m], "{name}"),
+                None => assert_eq!(skelmo[k], j[9], "spine3 is SMPL joint 9"),
+            }
+        }
     }
 }

@@ -402,22 +402,24 @@ pub fn import(segments: &[SegmentFiles], skeletons: Option<&Path>) -> Result<Imp
             ));
         }
     }
-    if let Some(dir) = skeletons {
-        join_skeletons(dir, &mut scenes, &mut report)?;
-    }
+    // The poses are the joined set's, so its skeleton is the import's.
+    let skeleton = match skeletons {
+        Some(dir) => join_skeletons(dir, &mut scenes, &mut report)?,
+        None => Skeleton::Mrt,
+    };
     for s in &scenes {
         report.count(s);
     }
     Ok(Import {
         scenes,
         report,
-        skeleton: Skeleton::Mrt,
+        skeleton,
     })
 }
 
 /// Puts the skeleton tracks of the native set at `dir` into the scenes of the same id (see
-/// the module docs).
-fn join_skeletons(dir: &Path, scenes: &mut [Scene], report: &mut ImportReport) -> Result<()> {
+/// the module docs); returns the set's skeleton.
+fn join_skeletons(dir: &Path, scenes: &mut [Scene], report: &mut ImportReport) -> Result<Skeleton> {
     let set = SceneSet::open(dir)?;
     let mut by_id: HashMap<String, usize> = HashMap::new();
     for (k, s) in scenes.iter().enumerate() {
@@ -475,7 +477,7 @@ fn join_skeletons(dir: &Path, scenes: &mut [Scene], report: &mut ImportReport) -
             dir.display()
         ));
     }
-    Ok(())
+    Ok(set.skeleton())
 }
 
 /// Puts `track` (on `scene`'s time base) into `scene` as a pedestrian with a skeleton: the
