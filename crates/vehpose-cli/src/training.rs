@@ -501,7 +501,8 @@ pub struct PredictArgs {
     #[arg(long)]
     pub input: PathBuf,
     /// With a scene set: the last observed frame of each scene (default: its last frame;
-    /// negative counts from the end).
+    /// negative counts from the end), at the run's rate (a scene at another rate is
+    /// resampled to it first).
     #[arg(long, allow_hyphen_values = true)]
     pub frame: Option<i64>,
     /// Output JSON file with one forecast `[P][T_out][15][3]` per window.

@@ -840,7 +840,7 @@ impl Tally {
 }
 
 /// Whether a scene's time base differs from a regular grid at `fps` (then it is resampled).
-fn needs_resampling(timestamps_us: &[i64], fps: f64) -> bool {
+pub fn needs_resampling(timestamps_us: &[i64], fps: f64) -> bool {
     let step = 1e6 / fps;
     timestamps_us
         .windows(2)

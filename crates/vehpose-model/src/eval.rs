@@ -297,7 +297,7 @@ pub type Forecast = Vec<Vec<[[f64; 3]; NUM_JOINTS]>>;
 /// One observed window in world coordinates, as another program gives it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ObservedWindow {
-    /// `[P][T_in][15][3]`, metres, z up, joints in the MRT order.
+    /// `[P][T_in][15][3]`, metres, z up, joints in the run's skeleton's order.
     pub pedestrians: Vec<Vec<[[f64; 3]; NUM_JOINTS]>>,
     /// `[K][T_in][8][3]` box corners in the Waymo order (may be empty).
     #[serde(default)]

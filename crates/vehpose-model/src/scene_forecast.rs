@@ -11,9 +11,10 @@ use vehpose_data::format::SceneSet;
 use vehpose_data::geometry::CORNER_VALUES;
 use vehpose_data::metrics::jpe_at;
 use vehpose_data::protocol::{Protocol, SegmentConfig};
+use vehpose_data::resample::{ResampleOptions, resample_scene};
 use vehpose_data::samples::SampleSet;
 use vehpose_data::scene::Split;
-use vehpose_data::segment::{build_sample, scene_groups};
+use vehpose_data::segment::{build_sample, needs_resampling, scene_groups};
 use vehpose_data::skeleton::POSE_VALUES;
 use vehpose_data::{PedestrianTrack, Scene, VehicleTrack};
 
@@ -48,10 +49,11 @@ pub struct SceneWindows {
 /// every group of N_p pedestrians present over them (KD-tree groups and the group radius of
 /// the run's samples, as in segmentation, paper Eq. 1) with its K nearest vehicles within
 /// the samples' vehicle radius (SPEC §4, on the observed frames only: the future is unknown).
-/// The scenes are resampled linearly at the run's rate; for a run of the cubic `skelmo`
-/// protocol that is the same frame spacing as its training windows, but a linear rather than
-/// a cubic interpolation of the 10 fps source (the window's end is not known yet to fit a
-/// spline over it).
+/// A scene at another rate than the run's is first resampled to it (SPEC §3, as segmentation
+/// does), so the window spans the time the network was trained on and `frame` counts frames
+/// at the run's rate; for a run of the cubic `skelmo` protocol that is the same frame spacing
+/// as its training windows, but a linear rather than a cubic interpolation of the 10 fps
+/// source (the window's end is not known yet to fit a spline over it).
 pub fn scene_windows(dir: &Path, spec: &RunSpec, frame: Option<i64>) -> Result<SceneWindows> {
     let index = SampleSet::open(&spec.samples, spec.condition, Split::Train)?
         .index()
@@ -59,9 +61,10 @@ pub fn scene_windows(dir: &Path, spec: &RunSpec, frame: Option<i64>) -> Result<S
     let set = SceneSet::open(dir)?;
     crate::eval::check_skeleton(&spec.model, set.skeleton(), dir)?;
     let t_in = spec.model.t_in;
+    let fps = spec.protocol.fps;
     let protocol = Protocol {
         name: "observed".into(),
-        fps: spec.protocol.fps,
+        fps,
         t_in,
         t_out: 0,
         horizons: vec![],
@@ -76,6 +79,11 @@ pub fn scene_windows(dir: &Path, spec: &RunSpec, frame: Option<i64>) -> Result<S
     let mut out = SceneWindows::default();
     for i in 0..set.len() {
         let scene = set.read_scene(i)?;
+        let scene = if needs_resampling(&scene.timestamps_us, fps) {
+            resample_scene(&scene, &ResampleOptions::new(fps))?
+        } else {
+            scene
+        };
         let n = scene.num_frames();
         let end = match frame {
             None => n as i64 - 1,

@@ -626,3 +626,45 @@ fn a_skelmo_set_trains_and_evaluates_and_the_other_skeleton_is_refused() {
 fn spec_for_mrt() -> RunSpec {
     spec(Variant::Tbiformer, 1, 0)
 }
+
+/// Observed windows of a scene set at another rate than the run's are cut after resampling
+/// it to the run's rate: a 20 Hz copy of the 10 Hz scenes gives the same windows (before,
+/// T_in frames at 20 Hz spanned half the time the network was trained on). The copy may
+/// give a few more: resampling bridges one-frame dropouts, so some groups are complete there.
+#[test]
+fn windows_of_scenes_at_another_rate_are_cut_at_the_runs() {
+    use vehpose_data::resample::{ResampleOptions, resample_set};
+    use vehpose_model::scene_forecast::scene_windows;
+    let scenes = samples().parent().unwrap().join("scenes");
+    let tmp = tempfile::tempdir().unwrap();
+    let fast = tmp.path().join("scenes-20hz");
+    let set = SceneSet::open(&scenes).unwrap();
+    resample_set(
+        &set,
+        &ResampleOptions::new(20.0),
+        &fast,
+        WriteOptions::default(),
+    )
+    .unwrap();
+    let spec = spec(Variant::Full, 1, 0);
+    let a = scene_windows(&scenes, &spec, None).unwrap();
+    let b = scene_windows(&fast, &spec, None).unwrap();
+    assert!(a.windows.len() > 50 && b.windows.len() >= a.windows.len());
+    let key = |s: &vehpose_model::scene_forecast::WindowSource| {
+        (s.scene.clone(), s.timestamp_us, s.pedestrians.clone())
+    };
+    let in_b: std::collections::HashMap<_, _> = b.sources.iter().map(key).zip(&b.windows).collect();
+    for (source, x) in a.sources.iter().zip(&a.windows) {
+        let y = in_b[&key(source)];
+        for (p, q) in x
+            .pedestrians
+            .iter()
+            .flatten()
+            .zip(y.pedestrians.iter().flatten())
+        {
+            for (j, k) in p.iter().zip(q) {
+                assert!((0..3).all(|c| (j[c] - k[c]).abs() < 1e-9), "{j:?} vs {k:?}");
+            }
+        }
+    }
+}
