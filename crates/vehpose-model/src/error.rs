@@ -51,6 +51,10 @@ pub enum Error {
         backend: &'static str,
         compiled: String,
     },
+    /// A frame given to the streaming forecaster cannot be used (out of order, a duplicate
+    /// id, a value that is not finite).
+    #[error("stream frame at {timestamp_us} µs: {message}")]
+    Frame { timestamp_us: i64, message: String },
     /// An input (JSON observation, sample) does not have the shape the model needs.
     #[error("{path}: {record}: {message}")]
     Input {

@@ -31,6 +31,7 @@ pub mod predict;
 pub mod reliance;
 pub mod run;
 pub mod scene_forecast;
+pub mod stream;
 pub mod summary;
 pub mod train;
 pub mod trpe;

@@ -44,68 +44,67 @@ pub struct SceneWindows {
     pub skipped: Vec<String>,
 }
 
-/// The observed windows of the scene set `dir` for the run `spec`: in each scene, the `T_in`
-/// frames ending at `frame` (the last frame when `None`; negative counts from the end),
-/// every group of N_p pedestrians present over them (KD-tree groups and the group radius of
-/// the run's samples, as in segmentation, paper Eq. 1) with its K nearest vehicles within
-/// the samples' vehicle radius (SPEC §4, on the observed frames only: the future is unknown).
-/// A scene at another rate than the run's is first resampled to it (SPEC §3, as segmentation
-/// does), so the window spans the time the network was trained on and `frame` counts frames
-/// at the run's rate; for a run of the cubic `skelmo` protocol that is the same frame spacing
-/// as its training windows, but a linear rather than a cubic interpolation of the 10 fps
-/// source (the window's end is not known yet to fit a spline over it).
-pub fn scene_windows(dir: &Path, spec: &RunSpec, frame: Option<i64>) -> Result<SceneWindows> {
-    let index = SampleSet::open(&spec.samples, spec.condition, Split::Train)?
-        .index()
-        .clone();
-    let set = SceneSet::open(dir)?;
-    crate::eval::check_skeleton(&spec.model, set.skeleton(), dir)?;
-    let t_in = spec.model.t_in;
-    let fps = spec.protocol.fps;
-    let protocol = Protocol {
-        name: "observed".into(),
-        fps,
-        t_in,
-        t_out: 0,
-        horizons: vec![],
-        resampling: Default::default(),
-    };
-    let mut cfg = SegmentConfig::new(protocol.clone());
-    cfg.stride = 1;
-    cfg.group_radius = index.group_radius;
-    cfg.vehicle_radius = index.vehicle_radius;
-    cfg.max_peds = spec.condition.np;
-    cfg.max_vehicles = spec.condition.k;
-    let mut out = SceneWindows::default();
-    for i in 0..set.len() {
-        let scene = set.read_scene(i)?;
-        let scene = if needs_resampling(&scene.timestamps_us, fps) {
-            resample_scene(&scene, &ResampleOptions::new(fps))?
-        } else {
-            scene
+/// How a run's observed windows are cut from `T_in` frames of a scene: every group of N_p
+/// pedestrians present over them (KD-tree groups and the group radius of the run's samples,
+/// as in segmentation, paper Eq. 1) with its K nearest vehicles within the samples' vehicle
+/// radius (SPEC §4, on the observed frames only: the future is unknown). Shared by
+/// [`scene_windows`] and the streaming forecaster, so both cut the same windows.
+#[derive(Debug, Clone)]
+pub struct WindowCutter {
+    cfg: SegmentConfig,
+    condition: vehpose_data::samples::Condition,
+}
+
+/// One cut window and the ids of its agents (pedestrians in group order, vehicles nearest
+/// first).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CutWindow {
+    pub window: ObservedWindow,
+    pub pedestrians: Vec<String>,
+    pub vehicles: Vec<String>,
+}
+
+impl WindowCutter {
+    /// The cutter of the run `spec` (its radii are read from its training samples' index).
+    pub fn new(spec: &RunSpec) -> Result<Self> {
+        let index = SampleSet::open(&spec.samples, spec.condition, Split::Train)?
+            .index()
+            .clone();
+        let protocol = Protocol {
+            name: "observed".into(),
+            fps: spec.protocol.fps,
+            t_in: spec.model.t_in,
+            t_out: 0,
+            horizons: vec![],
+            resampling: Default::default(),
         };
-        let n = scene.num_frames();
-        let end = match frame {
-            None => n as i64 - 1,
-            Some(f) if f < 0 => n as i64 + f,
-            Some(f) => f,
-        };
-        if end < t_in as i64 - 1 || end >= n as i64 {
-            out.skipped.push(format!(
-                "{}: scene {} has {n} frames, no {t_in} observed frames end at frame {end}; skipped",
-                dir.display(),
-                scene.id
-            ));
-            continue;
-        }
-        let end = end as usize;
-        let crop = crop(&scene, end + 1 - t_in..end + 1);
-        for g in scene_groups(&crop, &cfg)
+        let mut cfg = SegmentConfig::new(protocol);
+        cfg.stride = 1;
+        cfg.group_radius = index.group_radius;
+        cfg.vehicle_radius = index.vehicle_radius;
+        cfg.max_peds = spec.condition.np;
+        cfg.max_vehicles = spec.condition.k;
+        Ok(Self {
+            cfg,
+            condition: spec.condition,
+        })
+    }
+
+    /// Observed frames of a window.
+    pub fn t_in(&self) -> usize {
+        self.cfg.protocol.t_in
+    }
+
+    /// The windows of `crop`, a scene of exactly `T_in` frames at the run's rate.
+    pub fn cut(&self, crop: &Scene) -> Vec<CutWindow> {
+        let (t_in, c) = (self.t_in(), self.condition);
+        let mut out = Vec::new();
+        for g in scene_groups(crop, &self.cfg)
             .iter()
-            .filter(|g| g.pedestrians.len() == spec.condition.np)
+            .filter(|g| g.pedestrians.len() == c.np)
         {
             let Some(sample) =
-                build_sample(&crop, g, spec.condition.k, index.vehicle_radius, &protocol)
+                build_sample(crop, g, c.k, self.cfg.vehicle_radius, &self.cfg.protocol)
             else {
                 continue;
             };
@@ -131,16 +130,64 @@ pub fn scene_windows(dir: &Path, spec: &RunSpec, frame: Option<i64>) -> Result<S
                         .collect()
                 })
                 .collect();
-            out.windows.push(ObservedWindow {
-                pedestrians,
-                vehicles,
+            out.push(CutWindow {
+                window: ObservedWindow {
+                    pedestrians,
+                    vehicles,
+                },
+                pedestrians: sample.pedestrians,
+                vehicles: sample.vehicles,
             });
+        }
+        out
+    }
+}
+
+/// The observed windows of the scene set `dir` for the run `spec`: in each scene, the `T_in`
+/// frames ending at `frame` (the last frame when `None`; negative counts from the end), cut
+/// by the run's [`WindowCutter`].
+/// A scene at another rate than the run's is first resampled to it (SPEC §3, as segmentation
+/// does), so the window spans the time the network was trained on and `frame` counts frames
+/// at the run's rate; for a run of the cubic `skelmo` protocol that is the same frame spacing
+/// as its training windows, but a linear rather than a cubic interpolation of the 10 fps
+/// source (the window's end is not known yet to fit a spline over it).
+pub fn scene_windows(dir: &Path, spec: &RunSpec, frame: Option<i64>) -> Result<SceneWindows> {
+    let cutter = WindowCutter::new(spec)?;
+    let set = SceneSet::open(dir)?;
+    crate::eval::check_skeleton(&spec.model, set.skeleton(), dir)?;
+    let t_in = cutter.t_in();
+    let fps = spec.protocol.fps;
+    let mut out = SceneWindows::default();
+    for i in 0..set.len() {
+        let scene = set.read_scene(i)?;
+        let scene = if needs_resampling(&scene.timestamps_us, fps) {
+            resample_scene(&scene, &ResampleOptions::new(fps))?
+        } else {
+            scene
+        };
+        let n = scene.num_frames();
+        let end = match frame {
+            None => n as i64 - 1,
+            Some(f) if f < 0 => n as i64 + f,
+            Some(f) => f,
+        };
+        if end < t_in as i64 - 1 || end >= n as i64 {
+            out.skipped.push(format!(
+                "{}: scene {} has {n} frames, no {t_in} observed frames end at frame {end}; skipped",
+                dir.display(),
+                scene.id
+            ));
+            continue;
+        }
+        let end = end as usize;
+        for cut in cutter.cut(&crop(&scene, end + 1 - t_in..end + 1)) {
+            out.windows.push(cut.window);
             out.sources.push(WindowSource {
                 scene: scene.id.clone(),
                 frame: end,
                 timestamp_us: scene.timestamps_us[end],
-                pedestrians: sample.pedestrians,
-                vehicles: sample.vehicles,
+                pedestrians: cut.pedestrians,
+                vehicles: cut.vehicles,
             });
         }
     }

@@ -668,3 +668,190 @@ fn windows_of_scenes_at_another_rate_are_cut_at_the_runs() {
         }
     }
 }
+
+mod stream {
+    use super::*;
+    use vehpose_data::geometry::VehicleBox;
+    use vehpose_data::skeleton::Pose;
+    use vehpose_model::scene_forecast::scene_windows;
+    use vehpose_model::stream::{
+        Forecaster, Frame, PedestrianObservation, StreamOptions, VehicleObservation, scene_frames,
+    };
+
+    fn forecaster(opts: StreamOptions) -> Forecaster {
+        let spec = spec(Variant::Full, 1, 0);
+        let model = spec.model.init(&inference_device());
+        Forecaster::with_model(model, &spec, opts, &inference_device(), Path::new("test")).unwrap()
+    }
+
+    /// Replaying the scenes frame by frame gives, at every frame where `predict` cuts a
+    /// window, the same group and the same forecast (no gap bridging, as the offline cut of
+    /// a scene on the run's grid).
+    #[test]
+    fn a_replayed_scene_set_gives_the_offline_forecasts() {
+        let _turn = backend_lock();
+        let scenes = samples().parent().unwrap().join("scenes");
+        let spec = spec(Variant::Full, 1, 0);
+        let model = spec.model.init(&inference_device());
+        let set = SceneSet::open(&scenes).unwrap();
+        let exact = StreamOptions {
+            max_gap_s: 0.0,
+            ..StreamOptions::default()
+        };
+        let mut stream =
+            Forecaster::with_model(model.clone(), &spec, exact, &inference_device(), &scenes)
+                .unwrap();
+        let mut compared = 0;
+        for i in 0..2 {
+            let scene = set.read_scene(i).unwrap();
+            stream.reset();
+            let frames = scene_frames(&scene);
+            let checked = [spec.model.t_in - 1, spec.model.t_in + 13, frames.len() - 1];
+            for (f, frame) in frames.iter().enumerate() {
+                let live = stream.push(frame).unwrap();
+                if !checked.contains(&f) {
+                    continue;
+                }
+                let offline = scene_windows(&scenes, &spec, Some(f as i64)).unwrap();
+                let ours: Vec<_> = offline
+                    .sources
+                    .iter()
+                    .zip(&offline.windows)
+                    .filter(|(s, _)| s.scene == scene.id)
+                    .collect();
+                assert_eq!(ours.len(), live.groups.len(), "scene {i} frame {f}");
+                let windows: Vec<_> = ours.iter().map(|(_, w)| (*w).clone()).collect();
+                let want = vehpose_model::forecast(&model, &windows, &scenes, &inference_device())
+                    .unwrap();
+                for ((source, _), want) in ours.iter().zip(&want) {
+                    let got = live
+                        .groups
+                        .iter()
+                        .find(|g| g.pedestrians == source.pedestrians)
+                        .expect("the same group");
+                    assert_eq!(got.vehicles, source.vehicles);
+                    for (p, q) in got.poses.iter().flatten().zip(want.iter().flatten()) {
+                        for (a, b) in p.iter().zip(q) {
+                            assert!((0..3).all(|c| (a[c] - b[c]).abs() < 1e-4));
+                        }
+                    }
+                    compared += 1;
+                }
+            }
+        }
+        assert!(compared > 10, "{compared} windows compared");
+    }
+
+    fn walker(t: f64, y: f64) -> Pose {
+        std::array::from_fn(|j| [1.3 * t + 0.02 * j as f64, y, 0.9 + 0.05 * j as f64])
+    }
+
+    /// Frame `f` at 10 Hz of pedestrians (id, present?, y) and one parked car.
+    fn frame(f: usize, peds: &[(&str, bool, f64)]) -> Frame {
+        let t = f as f64 / 10.0;
+        Frame {
+            timestamp_us: 1_000_000 + f as i64 * 100_000,
+            pedestrians: peds
+                .iter()
+                .map(|&(id, seen, y)| PedestrianObservation {
+                    id: id.into(),
+                    pose: seen.then(|| walker(t, y)),
+                })
+                .collect(),
+            vehicles: vec![VehicleObservation {
+                id: "car".into(),
+                bbox: VehicleBox {
+                    center: [3.0, 4.0, 0.8],
+                    length: 4.5,
+                    width: 1.9,
+                    height: 1.6,
+                    heading: 0.0,
+                },
+            }],
+        }
+    }
+
+    fn served(out: &vehpose_model::stream::FrameForecast) -> Vec<String> {
+        let mut ids: Vec<String> = out
+            .groups
+            .iter()
+            .flat_map(|g| g.pedestrians.clone())
+            .collect();
+        ids.sort();
+        ids
+    }
+
+    /// A pedestrian is served once it has `T_in` frames of history and no longer after it
+    /// leaves; one that appears later waits its own `T_in` frames; a vanished track is
+    /// dropped after the timeout. A 2-frame occlusion (0.3 s between sightings) is beyond
+    /// the default 0.25 s gap and interrupts the forecasts for a whole window; with a 0.35 s
+    /// limit it is bridged as soon as the pedestrian is seen again.
+    #[test]
+    fn tracks_appear_vanish_and_occlusions_are_bridged_up_to_the_gap_limit() {
+        let _turn = backend_lock();
+        let t_in = spec(Variant::Full, 1, 0).model.t_in;
+        for (limit, bridged) in [(0.25, false), (0.35, true)] {
+            let mut s = forecaster(StreamOptions {
+                max_gap_s: limit,
+                ..StreamOptions::default()
+            });
+            for f in 0..61 {
+                let mut peds = vec![];
+                if f < 50 {
+                    // a: occluded at frames 30 and 31.
+                    peds.push(("a", !(30..32).contains(&f), 0.0));
+                }
+                if f >= 5 {
+                    peds.push(("b", true, 2.0));
+                }
+                let out = s.push(&frame(f, &peds)).unwrap();
+                let mut want = vec![];
+                // While a is hidden its latest frame is unknown (nothing is extrapolated);
+                // once seen again the bridged gap lies inside its window.
+                let a_whole = f < 30 || (f >= 32 && (bridged || f >= 32 + t_in - 1));
+                if f + 1 >= t_in && f < 50 && a_whole {
+                    want.push("a".to_string());
+                }
+                if f + 1 >= 5 + t_in {
+                    want.push("b".to_string());
+                }
+                assert_eq!(served(&out), want, "limit {limit} frame {f}");
+                // a was last seen at frame 49: kept for the 1 s timeout, then dropped.
+                if f == 59 {
+                    assert_eq!(out.tracked, 2, "a is kept for the timeout");
+                }
+                if f == 60 {
+                    assert_eq!(out.tracked, 1, "a is dropped after the timeout");
+                }
+            }
+        }
+    }
+
+    /// Frames out of order, an id twice and a NaN are refused by name, and the forecaster
+    /// goes on as if they had not been given.
+    #[test]
+    fn bad_frames_are_refused_and_leave_the_forecaster_unchanged() {
+        let _turn = backend_lock();
+        let t_in = spec(Variant::Full, 1, 0).model.t_in;
+        let mut s = forecaster(StreamOptions::default());
+        for f in 0..t_in - 1 {
+            s.push(&frame(f, &[("a", true, 0.0)])).unwrap();
+        }
+        let e = s
+            .push(&frame(3, &[("a", true, 0.0)]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("out of order"), "{e}");
+        let e = s
+            .push(&frame(t_in - 1, &[("a", true, 0.0), ("a", true, 1.0)]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("\"a\" appears twice"), "{e}");
+        let mut nan = frame(t_in - 1, &[("a", true, 0.0)]);
+        nan.pedestrians[0].pose.as_mut().unwrap()[4][1] = f64::NAN;
+        let e = s.push(&nan).unwrap_err().to_string();
+        assert!(e.contains("joint 4 is not finite"), "{e}");
+        let out = s.push(&frame(t_in - 1, &[("a", true, 0.0)])).unwrap();
+        assert_eq!(served(&out), ["a"]);
+    }
+}
