@@ -159,9 +159,9 @@ impl Forecaster {
         device: &Device,
         label: &Path,
     ) -> Result<Self> {
-        if !(opts.max_gap_s.is_finite() && opts.max_gap_s >= 0.0)
-            || !(opts.timeout_s.is_finite() && opts.timeout_s > 0.0)
-        {
+        let gap_ok = opts.max_gap_s.is_finite() && opts.max_gap_s >= 0.0;
+        let timeout_ok = opts.timeout_s.is_finite() && opts.timeout_s > 0.0;
+        if !(gap_ok && timeout_ok) {
             return Err(Error::config(
                 label,
                 format!(
