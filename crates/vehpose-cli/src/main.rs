@@ -19,6 +19,7 @@ mod demo;
 mod export;
 mod import;
 mod options;
+mod stream;
 mod training;
 #[cfg(feature = "viewer")]
 mod view;
@@ -45,7 +46,7 @@ struct Cli {
     /// More log output (-v: debug, -vv: trace); RUST_LOG overrides.
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]
     verbose: u8,
-    /// Compute backend of train, eval, predict, compare, grid, ablate, viz, view and demo
+    /// Compute backend of train, eval, predict, stream, compare, grid, ablate, viz, view and demo
     /// (only those compiled in: `--features tch|wgpu|cuda`).
     #[arg(long, value_enum, global = true, default_value = "flex")]
     backend: options::BackendArg,
@@ -98,6 +99,9 @@ enum Command {
     Lift(import::LiftArgs),
     /// Write a sample set in another program's format (the TBIFormer reference's arrays).
     Export(export::ExportArgs),
+    /// Replay a scene set through the streaming forecaster as if live: one JSON line per
+    /// frame, latency per frame (p50 / p99 / max).
+    Stream(stream::StreamArgs),
 }
 
 /// Defaults come from the library ([`SynthConfig::default`]), shown by `--help`.
@@ -295,6 +299,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Import(a) => import::import(&a),
         Command::Lift(a) => import::lift(&a),
         Command::Export(a) => export::export(&a),
+        Command::Stream(a) => stream::stream(&a, backend),
         Command::Inspect(a) => inspect(&a.path, a.json),
         Command::Resample(a) => resample(&a),
         Command::Segment(a) => segment(&a),

@@ -23,6 +23,7 @@ pub mod metrics;
 pub mod protocol;
 pub mod report;
 pub mod resample;
+pub mod risk;
 pub mod samples;
 pub mod segment;
 pub mod subsets;

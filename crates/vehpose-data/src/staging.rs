@@ -402,3 +402,57 @@ mod tests {
         drop(staged);
     }
 }
+
+/// A file written through a hidden sibling (`.<name>.tmp-<pid>-<n>`) and renamed onto its
+/// path by [`commit`](Self::commit), for outputs too large to hold in memory (a stream's
+/// JSON lines); dropped without `commit`, the sibling is removed, so a failed command never
+/// leaves a half-written file.
+#[derive(Debug)]
+pub struct AtomicFile {
+    path: PathBuf,
+    tmp: PathBuf,
+    file: Option<std::io::BufWriter<File>>,
+}
+
+impl AtomicFile {
+    /// Starts the file that will be `path`.
+    pub fn create(path: &Path) -> Result<Self> {
+        let tmp = hidden_sibling(path, "tmp")?;
+        let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            tmp,
+            file: Some(std::io::BufWriter::new(file)),
+        })
+    }
+
+    /// Appends `bytes`.
+    pub fn write(&mut self, bytes: &[u8]) -> Result<()> {
+        use std::io::Write;
+        let f = self.file.as_mut().expect("not committed");
+        f.write_all(bytes).map_err(|e| Error::io(&self.path, e))
+    }
+
+    /// Flushes, syncs and renames the file onto its path.
+    pub fn commit(mut self) -> Result<()> {
+        use std::io::Write;
+        let mut f = self.file.take().expect("committed once");
+        let result = (|| {
+            f.flush()?;
+            f.get_ref().sync_all()?;
+            std::fs::rename(&self.tmp, &self.path)
+        })();
+        result.map_err(|e| {
+            let _ = std::fs::remove_file(&self.tmp);
+            Error::io(&self.path, e)
+        })
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if self.file.take().is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}

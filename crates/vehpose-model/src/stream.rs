@@ -12,7 +12,10 @@
 //! not seen at the current frame gets no forecast (nothing is extrapolated). Groups and vehicles are then chosen by the
 //! run's [`WindowCutter`], the same code `vehpose predict` cuts scene sets with, so a
 //! replayed scene gives the offline forecasts wherever both have a window. A track not seen
-//! for `timeout` is dropped.
+//! for `timeout` is dropped. Each frame also gives, for every forecast pedestrian and every
+//! vehicle seen then, the closest approach of the forecast body to the vehicle's future
+//! extrapolated at constant speed and yaw rate, and a flag below a margin
+//! ([`vehpose_data::risk`], where the assumption is written down).
 
 use std::collections::{BTreeMap, HashSet, VecDeque};
 use std::path::Path;
@@ -62,6 +65,9 @@ pub struct StreamOptions {
     pub max_gap_s: f64,
     /// A track not observed for this long is dropped (s).
     pub timeout_s: f64,
+    /// A pedestrian–vehicle pair is flagged when the forecast body comes closer than this
+    /// to the extrapolated vehicle (m).
+    pub risk_margin_m: f64,
 }
 
 impl Default for StreamOptions {
@@ -69,8 +75,25 @@ impl Default for StreamOptions {
         Self {
             max_gap_s: MAX_GAP_S,
             timeout_s: 1.0,
+            risk_margin_m: 0.5,
         }
     }
+}
+
+/// How close a forecast pedestrian comes to a vehicle seen at the frame, whose future is
+/// extrapolated at constant speed and yaw rate ([`vehpose_data::risk`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Risk {
+    pub pedestrian: String,
+    pub vehicle: String,
+    /// Least distance between a forecast joint and the box over the horizon, metres.
+    pub distance_m: f64,
+    /// When, seconds after the frame.
+    pub time_s: f64,
+    /// The closest point of the body then (world frame).
+    pub point: [f64; 3],
+    /// `distance_m` below the margin.
+    pub flagged: bool,
 }
 
 /// The forecast of one group.
@@ -93,6 +116,9 @@ pub struct FrameForecast {
     pub tracked: usize,
     /// Distinct pedestrians in at least one forecast group.
     pub served: usize,
+    /// Every forecast pedestrian (its first group's forecast) against every vehicle seen at
+    /// this frame.
+    pub risks: Vec<Risk>,
 }
 
 /// One track's recent observations, oldest first.
@@ -161,12 +187,14 @@ impl Forecaster {
     ) -> Result<Self> {
         let gap_ok = opts.max_gap_s.is_finite() && opts.max_gap_s >= 0.0;
         let timeout_ok = opts.timeout_s.is_finite() && opts.timeout_s > 0.0;
-        if !(gap_ok && timeout_ok) {
+        let margin_ok = opts.risk_margin_m.is_finite() && opts.risk_margin_m >= 0.0;
+        if !(gap_ok && timeout_ok && margin_ok) {
             return Err(Error::config(
                 label,
                 format!(
-                    "the stream's gap limit must be ≥ 0 s and its timeout > 0 s, got {} and {}",
-                    opts.max_gap_s, opts.timeout_s
+                    "the stream's gap limit must be ≥ 0 s, its timeout > 0 s and its risk \
+                     margin ≥ 0 m, got {} s, {} s and {} m",
+                    opts.max_gap_s, opts.timeout_s, opts.risk_margin_m
                 ),
             ));
         }
@@ -234,20 +262,66 @@ impl Forecaster {
             .flat_map(|c| c.pedestrians.iter().map(String::as_str))
             .collect();
         let served = served.len();
+        let groups: Vec<GroupForecast> = cuts
+            .into_iter()
+            .zip(poses)
+            .map(|(c, poses)| GroupForecast {
+                pedestrians: c.pedestrians,
+                vehicles: c.vehicles,
+                poses,
+            })
+            .collect();
         Ok(FrameForecast {
             timestamp_us: now,
             tracked: self.pedestrians.len(),
             served,
-            groups: cuts
-                .into_iter()
-                .zip(poses)
-                .map(|(c, poses)| GroupForecast {
-                    pedestrians: c.pedestrians,
-                    vehicles: c.vehicles,
-                    poses,
-                })
-                .collect(),
+            risks: self.risks(now, &groups),
+            groups,
         })
+    }
+
+    /// The [`Risk`] of every forecast pedestrian against every vehicle seen at `now`.
+    fn risks(&self, now: i64, groups: &[GroupForecast]) -> Vec<Risk> {
+        let t_out = groups
+            .first()
+            .map_or(0, |g| g.poses.first().map_or(0, Vec::len));
+        let mut seen = HashSet::new();
+        let mut out = Vec::new();
+        for (id, h) in &self.vehicles {
+            let n = h.samples.len();
+            let Some(&(t_last, last)) = h.samples.back().filter(|s| s.0 == now) else {
+                continue;
+            };
+            let (t_prev, prev) = if n >= 2 {
+                h.samples[n - 2]
+            } else {
+                (t_last, last)
+            };
+            let dt = (t_last - t_prev) as f64 / US_PER_S;
+            let boxes: Vec<VehicleBox> = (1..=t_out)
+                .map(|k| vehpose_data::risk::extrapolate(&prev, &last, dt, k as f64 / self.fps))
+                .collect();
+            seen.clear();
+            for g in groups {
+                for (p, track) in g.pedestrians.iter().zip(&g.poses) {
+                    if !seen.insert(p.as_str()) {
+                        continue;
+                    }
+                    let Some(a) = vehpose_data::risk::closest_approach(track, &boxes) else {
+                        continue;
+                    };
+                    out.push(Risk {
+                        pedestrian: p.clone(),
+                        vehicle: id.clone(),
+                        distance_m: a.distance_m,
+                        time_s: a.frame as f64 / self.fps,
+                        point: a.point,
+                        flagged: a.distance_m < self.opts.risk_margin_m,
+                    });
+                }
+            }
+        }
+        out
     }
 
     fn max_gap_us(&self) -> i64 {
@@ -378,4 +452,67 @@ pub fn scene_frames(scene: &Scene) -> Vec<Frame> {
                 .collect(),
         })
         .collect()
+}
+
+/// What a [`replay`] did: frames and scenes replayed, pedestrians served (in at least one
+/// forecast, counted per scene), and each frame's latency.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ReplayStats {
+    pub scenes: usize,
+    pub frames: usize,
+    pub served: usize,
+    /// Seconds [`Forecaster::push`] took, per frame in replay order.
+    pub latencies_s: Vec<f64>,
+}
+
+impl ReplayStats {
+    /// The `q`-quantile (0 ..= 1, nearest rank) of the frame latencies, seconds (0 without
+    /// frames).
+    pub fn latency_quantile(&self, q: f64) -> f64 {
+        let mut l = self.latencies_s.clone();
+        if l.is_empty() {
+            return 0.0;
+        }
+        l.sort_by(f64::total_cmp);
+        let rank = ((q.clamp(0.0, 1.0) * l.len() as f64).ceil() as usize).clamp(1, l.len());
+        l[rank - 1]
+    }
+}
+
+/// Replays every scene of `set` through `forecaster` as if live (each scene a new log; with
+/// `realtime`, frames are given at their own pace), calling `each(scene id, forecast,
+/// latency in seconds)` after every frame.
+pub fn replay(
+    forecaster: &mut Forecaster,
+    set: &vehpose_data::format::SceneSet,
+    realtime: bool,
+    mut each: impl FnMut(&str, &FrameForecast, f64) -> Result<()>,
+) -> Result<ReplayStats> {
+    crate::eval::check_skeleton(forecaster.model.config(), set.skeleton(), set.dir())?;
+    let mut stats = ReplayStats::default();
+    for i in 0..set.len() {
+        let scene = set.read_scene(i)?;
+        forecaster.reset();
+        let mut served = HashSet::new();
+        let start = std::time::Instant::now();
+        let t0 = scene.timestamps_us.first().copied().unwrap_or(0);
+        for frame in scene_frames(&scene) {
+            if realtime {
+                let due = std::time::Duration::from_micros((frame.timestamp_us - t0) as u64);
+                if let Some(wait) = due.checked_sub(start.elapsed()) {
+                    std::thread::sleep(wait);
+                }
+            }
+            let t = std::time::Instant::now();
+            let out = forecaster.push(&frame)?;
+            let latency = t.elapsed().as_secs_f64();
+            stats.latencies_s.push(latency);
+            served.extend(out.groups.iter().flat_map(|g| g.pedestrians.clone()));
+            each(&scene.id, &out, latency)?;
+            stats.frames += 1;
+        }
+        stats.served += served.len();
+        stats.scenes += 1;
+    }
+    Ok(stats)
 }

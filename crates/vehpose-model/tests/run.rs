@@ -853,5 +853,19 @@ mod stream {
         assert!(e.contains("joint 4 is not finite"), "{e}");
         let out = s.push(&frame(t_in - 1, &[("a", true, 0.0)])).unwrap();
         assert_eq!(served(&out), ["a"]);
+        // The risk: the forecast body against the parked car (standing still: one sighting
+        // apart of zero motion), its least distance over the horizon.
+        assert_eq!(out.risks.len(), 1);
+        let r = &out.risks[0];
+        assert_eq!((r.pedestrian.as_str(), r.vehicle.as_str()), ("a", "car"));
+        let car = frame(0, &[]).vehicles[0].bbox;
+        let poses = &out.groups[0].poses[0];
+        let a = vehpose_data::risk::closest_approach(poses, &vec![car; poses.len()]).unwrap();
+        assert_eq!(r.distance_m, a.distance_m);
+        assert!(r.time_s > 0.0 && r.time_s <= 1.0 + 1e-9);
+        assert_eq!(
+            r.flagged,
+            r.distance_m < StreamOptions::default().risk_margin_m
+        );
     }
 }
