@@ -70,24 +70,43 @@ impl WindowCutter {
         let index = SampleSet::open(&spec.samples, spec.condition, Split::Train)?
             .index()
             .clone();
+        Ok(Self::with_settings(
+            spec.protocol.fps,
+            spec.model.t_in,
+            spec.condition,
+            index.group_radius,
+            index.vehicle_radius,
+        ))
+    }
+
+    /// A cutter of `t_in` frames at `fps` for `condition`, with these radii (m).
+    pub fn with_settings(
+        fps: f64,
+        t_in: usize,
+        condition: vehpose_data::samples::Condition,
+        group_radius: f64,
+        vehicle_radius: f64,
+    ) -> Self {
         let protocol = Protocol {
             name: "observed".into(),
-            fps: spec.protocol.fps,
-            t_in: spec.model.t_in,
+            fps,
+            t_in,
             t_out: 0,
             horizons: vec![],
             resampling: Default::default(),
         };
         let mut cfg = SegmentConfig::new(protocol);
         cfg.stride = 1;
-        cfg.group_radius = index.group_radius;
-        cfg.vehicle_radius = index.vehicle_radius;
-        cfg.max_peds = spec.condition.np;
-        cfg.max_vehicles = spec.condition.k;
-        Ok(Self {
-            cfg,
-            condition: spec.condition,
-        })
+        cfg.group_radius = group_radius;
+        cfg.vehicle_radius = vehicle_radius;
+        cfg.max_peds = condition.np;
+        cfg.max_vehicles = condition.k;
+        Self { cfg, condition }
+    }
+
+    /// The rate of the windows (Hz).
+    pub fn fps(&self) -> f64 {
+        self.cfg.protocol.fps
     }
 
     /// Observed frames of a window.
@@ -195,7 +214,7 @@ pub fn scene_windows(dir: &Path, spec: &RunSpec, frame: Option<i64>) -> Result<S
 }
 
 /// The frames `frames` of a scene (its box tracks dropped: segmentation reads the boxes).
-fn crop(scene: &Scene, frames: std::ops::Range<usize>) -> Scene {
+pub fn crop(scene: &Scene, frames: std::ops::Range<usize>) -> Scene {
     Scene {
         timestamps_us: scene.timestamps_us[frames.clone()].to_vec(),
         pedestrians: scene

@@ -185,6 +185,18 @@ impl Forecaster {
         device: &Device,
         label: &Path,
     ) -> Result<Self> {
+        Self::with_cutter(model, WindowCutter::new(spec)?, opts, device, label)
+    }
+
+    /// The forecaster of `model` with windows cut by `cutter` (its rate the model's), for a
+    /// model without a run folder (benchmarks); `label` names it in errors.
+    pub fn with_cutter(
+        model: VehPoseModel,
+        cutter: WindowCutter,
+        opts: StreamOptions,
+        device: &Device,
+        label: &Path,
+    ) -> Result<Self> {
         let gap_ok = opts.max_gap_s.is_finite() && opts.max_gap_s >= 0.0;
         let timeout_ok = opts.timeout_s.is_finite() && opts.timeout_s > 0.0;
         let margin_ok = opts.risk_margin_m.is_finite() && opts.risk_margin_m >= 0.0;
@@ -198,11 +210,21 @@ impl Forecaster {
                 ),
             ));
         }
+        if model.config().t_in != cutter.t_in() {
+            return Err(Error::config(
+                label,
+                format!(
+                    "the windows are {} frames but the network reads {}",
+                    cutter.t_in(),
+                    model.config().t_in
+                ),
+            ));
+        }
         Ok(Self {
+            fps: cutter.fps(),
             model,
-            cutter: WindowCutter::new(spec)?,
+            cutter,
             device: device.clone(),
-            fps: spec.protocol.fps,
             opts,
             pedestrians: BTreeMap::new(),
             vehicles: BTreeMap::new(),
