@@ -14,6 +14,98 @@ use crate::skeleton::Pose;
 /// Yaw rates below this (rad/s) extrapolate on a straight line.
 pub const STRAIGHT_YAW_RATE: f64 = 1e-6;
 
+/// A pedestrian–vehicle pair is flagged when the body comes closer than this to the
+/// vehicle within the forecast, unless told otherwise (m).
+pub const MARGIN_M: f64 = 1.0;
+
+/// The box whose 8 corners (Waymo order, as [`VehicleBox::corners`] gives them) are `c`:
+/// the corners' mean, the bottom face's edges for length, width and heading, the vertical
+/// edge for the height.
+pub fn box_from_corners(c: &[[f64; 3]; 8]) -> VehicleBox {
+    let mean = |a: usize| c.iter().map(|p| p[a]).sum::<f64>() / 8.0;
+    let (dx, dy) = (c[0][0] - c[1][0], c[0][1] - c[1][1]);
+    VehicleBox {
+        center: [mean(0), mean(1), mean(2)],
+        length: dx.hypot(dy),
+        width: (c[1][0] - c[2][0]).hypot(c[1][1] - c[2][1]),
+        height: c[4][2] - c[0][2],
+        heading: dy.atan2(dx),
+    }
+}
+
+/// How a risk flag agrees with the truth's over pedestrian–vehicle pairs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub struct FlagTally {
+    pub true_positive: usize,
+    pub false_positive: usize,
+    pub false_negative: usize,
+    pub true_negative: usize,
+}
+
+impl FlagTally {
+    /// Counts one pair.
+    pub fn add(&mut self, flagged: bool, truth: bool) {
+        match (flagged, truth) {
+            (true, true) => self.true_positive += 1,
+            (true, false) => self.false_positive += 1,
+            (false, true) => self.false_negative += 1,
+            (false, false) => self.true_negative += 1,
+        }
+    }
+
+    /// Flagged pairs that are flagged in the truth too (`None` when nothing is flagged).
+    pub fn precision(&self) -> Option<f64> {
+        let n = self.true_positive + self.false_positive;
+        (n > 0).then(|| self.true_positive as f64 / n as f64)
+    }
+
+    /// Pairs flagged in the truth that are flagged (`None` when the truth flags none).
+    pub fn recall(&self) -> Option<f64> {
+        let n = self.true_positive + self.false_negative;
+        (n > 0).then(|| self.true_positive as f64 / n as f64)
+    }
+}
+
+/// The risk flag of a forecast against the truth's, over every (sample, vehicle) pair of an
+/// evaluation: the truth's flag from the true future of the bodies and the boxes, the
+/// forecast's from the forecast bodies and the boxes extrapolated from the last two observed
+/// frames (module docs).
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct RiskEvaluation {
+    pub margin_m: f64,
+    pub pairs: usize,
+    /// Pairs the truth flags.
+    pub truth_flagged: usize,
+    pub model: FlagTally,
+    pub constant_velocity: FlagTally,
+}
+
+impl RiskEvaluation {
+    /// One paragraph for a report.
+    pub fn markdown(&self) -> String {
+        let pct = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{:.0} %", 100.0 * v));
+        let line = |name: &str, t: &FlagTally| {
+            format!(
+                "| {name} | {} | {} | {} |\n",
+                t.true_positive + t.false_positive,
+                pct(t.precision()),
+                pct(t.recall())
+            )
+        };
+        format!(
+            "Risk flag: a body within {} m of a vehicle during the forecast ({} of {} \
+             pedestrian–vehicle pairs in the truth; the forecasts' vehicles extrapolated at \
+             constant speed and yaw rate).\n\n| forecast | flagged | precision | recall |\n\
+             | --- | --- | --- | --- |\n{}{}",
+            self.margin_m,
+            self.truth_flagged,
+            self.pairs,
+            line("network", &self.model),
+            line("constant velocity", &self.constant_velocity)
+        )
+    }
+}
+
 /// The box `tau` seconds after `last` for a vehicle that was `prev` `dt` seconds before
 /// `last`, at constant speed and yaw rate (see the module docs). With `dt` ≤ 0 (one
 /// observation) the vehicle is taken to stand still.
@@ -141,6 +233,30 @@ mod tests {
         assert!((b.heading - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
         // One observation: standing.
         assert_eq!(extrapolate(&last, &last, 0.0, 3.0), last);
+    }
+
+    #[test]
+    fn a_box_is_read_back_from_its_corners_and_the_tally_counts() {
+        let b = car(3.0, -2.0, 2.5);
+        let back = box_from_corners(&b.corners());
+        for (x, y) in [
+            (back.center[0], b.center[0]),
+            (back.center[1], b.center[1]),
+            (back.center[2], b.center[2]),
+            (back.length, b.length),
+            (back.width, b.width),
+            (back.height, b.height),
+            (back.heading, b.heading),
+        ] {
+            assert!((x - y).abs() < 1e-12, "{back:?} vs {b:?}");
+        }
+        let mut t = FlagTally::default();
+        for (f, truth) in [(true, true), (true, false), (false, true), (false, true)] {
+            t.add(f, truth);
+        }
+        assert_eq!(t.precision(), Some(0.5));
+        assert_eq!(t.recall(), Some(1.0 / 3.0));
+        assert_eq!(FlagTally::default().precision(), None);
     }
 
     #[test]

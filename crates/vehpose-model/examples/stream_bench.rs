@@ -37,15 +37,15 @@ const CONDITION: Condition = Condition { np: 1, k: 2 };
 fn street(frames: usize) -> Scene {
     let walker = |i: usize, t: f64| -> Pose {
         let (x, y) = (
-            -10.0 + 2.0 * i as f64 + 1.3 * t * if i % 2 == 0 { 1.0 } else { -1.0 },
-            { if i % 2 == 0 { -4.0 } else { 4.0 } },
+            -10.0 + 2.0 * i as f64 + 1.3 * t * if i.is_multiple_of(2) { 1.0 } else { -1.0 },
+            { if i.is_multiple_of(2) { -4.0 } else { 4.0 } },
         );
         let sway = (t * 6.0 + i as f64).sin() * 0.05;
         std::array::from_fn(|j| [x + 0.02 * j as f64 + sway, y, 0.9 + 0.06 * j as f64])
     };
     let car = |i: usize, t: f64| -> VehicleBox {
-        let lane = if i % 2 == 0 { -1.5 } else { 1.5 };
-        let dir = if i % 2 == 0 { 1.0 } else { -1.0 };
+        let lane = if i.is_multiple_of(2) { -1.5 } else { 1.5 };
+        let dir = if i.is_multiple_of(2) { 1.0 } else { -1.0 };
         let x = (-40.0 + 8.0 * (i / 2) as f64 + dir * 8.0 * t).rem_euclid(80.0) - 40.0;
         VehicleBox {
             center: [x * 0.5, lane, 0.8],

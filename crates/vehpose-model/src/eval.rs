@@ -5,6 +5,7 @@
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use vehpose_data::geometry::CORNER_VALUES;
 use vehpose_data::metrics::{
     MetricAccumulator, MetricReport, RegisteredMetric, constant_velocity, zero_velocity,
 };
@@ -30,6 +31,10 @@ pub struct Evaluation {
     pub zero_velocity: MetricReport,
     /// Carry the last observed displacement on.
     pub constant_velocity: MetricReport,
+    /// The pedestrian–vehicle risk flag of the network's and constant velocity's forecasts
+    /// against the truth's (samples with vehicles only; absent in reports written before).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub risk: Option<vehpose_data::risk::RiskEvaluation>,
 }
 
 /// Refuses poses of another skeleton than the network's: its body parts and facing joints
@@ -99,8 +104,13 @@ pub fn evaluate_with(
     let (mut acc, mut zero, mut cv) = (new_acc()?, new_acc()?, new_acc()?);
     let mut loss_sum = 0.0;
     let per_track = t_out * NUM_JOINTS * 3;
+    let mut risk = vehpose_data::risk::RiskEvaluation {
+        margin_m: vehpose_data::risk::MARGIN_M,
+        ..Default::default()
+    };
     for chunk in indices.chunks(batch_size.max(1)) {
-        let windows = SplitWindows::from_batch(&set.batch(chunk)?, t_in, t_out);
+        let sample_batch = set.batch(chunk)?;
+        let windows = SplitWindows::from_batch(&sample_batch, t_in, t_out);
         let p = windows.persons;
         let batch = Batch::prepare::<ChaCha8Rng>(
             cfg,
@@ -132,8 +142,23 @@ pub fn evaluate_with(
             .map_err(record)?;
             zero.add(&zero_velocity(observed, p, t_in, t_out), truth, p)
                 .map_err(record)?;
-            cv.add(&constant_velocity(observed, p, t_in, t_out), truth, p)
-                .map_err(record)?;
+            let cv_forecast = constant_velocity(observed, p, t_in, t_out);
+            cv.add(&cv_forecast, truth, p).map_err(record)?;
+            let k = sample_batch.condition.k;
+            let corners = &sample_batch.corners[s * k * (t_in + t_out) * CORNER_VALUES..]
+                [..k * (t_in + t_out) * CORNER_VALUES];
+            let model_forecast = &positions[s * p * per_track..(s + 1) * p * per_track];
+            add_risk(
+                &mut risk,
+                corners,
+                truth,
+                model_forecast,
+                &cv_forecast,
+                p,
+                t_in,
+                t_out,
+                protocol.fps,
+            );
         }
     }
     let n = indices.len();
@@ -143,7 +168,68 @@ pub fn evaluate_with(
         model: acc.report(),
         zero_velocity: zero.report(),
         constant_velocity: cv.report(),
+        risk: (risk.pairs > 0).then_some(risk),
     })
+}
+
+/// Adds one sample's (vehicle) pairs to `risk`: the truth's least body–box distance over the
+/// future against the model's and constant velocity's, whose boxes are extrapolated from the
+/// last two observed frames. Flat buffers: `corners` `[K][T_in + T_out][8][3]`, the poses
+/// `[P][T_out][15][3]`.
+#[allow(clippy::too_many_arguments)]
+fn add_risk(
+    risk: &mut vehpose_data::risk::RiskEvaluation,
+    corners: &[f32],
+    truth: &[f32],
+    model: &[f32],
+    cv: &[f32],
+    p: usize,
+    t_in: usize,
+    t_out: usize,
+    fps: f64,
+) {
+    use vehpose_data::risk::{box_from_corners, closest_approach, extrapolate};
+    let t = t_in + t_out;
+    let poses = |flat: &[f32]| -> Vec<Vec<vehpose_data::Pose>> {
+        flat.chunks_exact(t_out * NUM_JOINTS * 3)
+            .take(p)
+            .map(|track| {
+                track
+                    .chunks_exact(NUM_JOINTS * 3)
+                    .map(|q| std::array::from_fn(|j| std::array::from_fn(|a| q[3 * j + a] as f64)))
+                    .collect()
+            })
+            .collect()
+    };
+    let (truth, model, cv) = (poses(truth), poses(model), poses(cv));
+    let least = |bodies: &[Vec<vehpose_data::Pose>], boxes: &[vehpose_data::VehicleBox]| {
+        bodies
+            .iter()
+            .filter_map(|b| closest_approach(b, boxes))
+            .map(|a| a.distance_m)
+            .fold(f64::INFINITY, f64::min)
+    };
+    for track in corners.chunks_exact(t * CORNER_VALUES) {
+        let boxes: Vec<vehpose_data::VehicleBox> = track
+            .chunks_exact(CORNER_VALUES)
+            .map(|c| {
+                box_from_corners(&std::array::from_fn(|k| {
+                    std::array::from_fn(|a| c[3 * k + a] as f64)
+                }))
+            })
+            .collect();
+        let (prev, last) = (boxes[t_in - 2], boxes[t_in - 1]);
+        let ahead: Vec<vehpose_data::VehicleBox> = (1..=t_out)
+            .map(|f| extrapolate(&prev, &last, 1.0 / fps, f as f64 / fps))
+            .collect();
+        let flagged = least(&truth, &boxes[t_in..]) < risk.margin_m;
+        risk.pairs += 1;
+        risk.truth_flagged += usize::from(flagged);
+        risk.model
+            .add(least(&model, &ahead) < risk.margin_m, flagged);
+        risk.constant_velocity
+            .add(least(&cv, &ahead) < risk.margin_m, flagged);
+    }
 }
 
 /// The model's forecasts `[B, P, T_out, 15, 3]` (flat) of one batch of observed windows

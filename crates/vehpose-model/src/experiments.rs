@@ -52,6 +52,10 @@ impl EvalFile {
     /// The metrics table, then the reliance table when there is one.
     pub fn markdown(&self) -> String {
         let mut out = self.metrics_markdown();
+        if let Some(r) = &self.evaluation.risk {
+            out.push('\n');
+            out.push_str(&r.markdown());
+        }
         if let Some(r) = &self.reliance {
             out.push('\n');
             out.push_str(&r.markdown(&format!(

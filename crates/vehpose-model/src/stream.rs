@@ -75,7 +75,7 @@ impl Default for StreamOptions {
         Self {
             max_gap_s: MAX_GAP_S,
             timeout_s: 1.0,
-            risk_margin_m: 0.5,
+            risk_margin_m: vehpose_data::risk::MARGIN_M,
         }
     }
 }

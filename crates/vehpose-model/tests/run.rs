@@ -300,6 +300,20 @@ fn evaluation_reports_model_and_baselines_on_the_same_samples() {
     // Errors grow with the horizon for the zero-velocity baseline on walking people.
     let z = &ev.zero_velocity.horizons;
     assert!(z[0].jpe < z[1].jpe && z[1].jpe < z[2].jpe);
+    // The risk flag: one pair per sample and vehicle, each forecast's tally over all pairs,
+    // agreeing with the truth's count; the same for every batch size.
+    let risk = ev.risk.as_ref().expect("samples with vehicles");
+    assert_eq!(risk.pairs, set.len() * COND.k);
+    for t in [&risk.model, &risk.constant_velocity] {
+        let total = t.true_positive + t.false_positive + t.false_negative + t.true_negative;
+        assert_eq!(total, risk.pairs);
+        assert_eq!(t.true_positive + t.false_negative, risk.truth_flagged);
+    }
+    assert_eq!(
+        ev.risk.as_ref().unwrap().constant_velocity,
+        ev2.risk.as_ref().unwrap().constant_velocity
+    );
+    assert!(risk.markdown().contains("| constant velocity |"));
 }
 
 /// JPE written as a user's own metric: the mean joint distance of one pose.
