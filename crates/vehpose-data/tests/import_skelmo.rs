@@ -19,7 +19,7 @@ use vehpose_data::import::skelmo::{
     self, BODY_JOINTS, BetasChoice, MotionFps, SMPL_JOINTS, SMPL_OF_SKELMO, SkelmoOptions,
     SmplModel,
 };
-use vehpose_data::import::{waymo_v2, write_import};
+use vehpose_data::import::{Import, waymo_v2, write_import};
 use vehpose_data::resample::{ResampleOptions, resample_scene};
 use vehpose_data::scene::Split;
 use vehpose_data::skeleton::{SKELMO_JOINT_NAMES, Skeleton};
@@ -252,6 +252,16 @@ fn opts(fps: MotionFps, betas: BetasChoice) -> SkelmoOptions {
     SkelmoOptions { fps, betas }
 }
 
+/// The fixture's motion folder `dir` imported with the fixture model and a Waymo v2 segment
+/// written into a new temporary folder (returned, to keep it).
+fn imported(dir: &str, fps: MotionFps, betas: BetasChoice) -> (tempfile::TempDir, Import) {
+    let tmp = tempfile::tempdir().unwrap();
+    let wd = waymo_dir(tmp.path());
+    let imp =
+        skelmo::import_dirs(&fixture().join(dir), &model_path(), &wd, &opts(fps, betas)).unwrap();
+    (tmp, imp)
+}
+
 #[test]
 fn import_10fps_joins_skeletons_with_the_segments_vehicles() {
     let tmp = tempfile::tempdir().unwrap();
@@ -341,15 +351,7 @@ fn import_10fps_joins_skeletons_with_the_segments_vehicles() {
 
 #[test]
 fn import_stored_betas_uses_the_files_betas_and_notes_the_lengths() {
-    let tmp = tempfile::tempdir().unwrap();
-    let wd = waymo_dir(tmp.path());
-    let imp = skelmo::import_dirs(
-        &fixture().join("final_10fps"),
-        &model_path(),
-        &wd,
-        &opts(MotionFps::Ten, BetasChoice::Stored),
-    )
-    .unwrap();
+    let (_tmp, imp) = imported("final_10fps", MotionFps::Ten, BetasChoice::Stored);
     let notes = imp.report.notes.join("\n");
     assert!(notes.contains("betas: as stored, the first 10"), "{notes}");
     assert!(notes.contains("1 file(s) store more than 10"), "{notes}");
@@ -364,15 +366,7 @@ fn import_stored_betas_uses_the_files_betas_and_notes_the_lengths() {
 
 #[test]
 fn import_30fps_puts_poses_between_the_10hz_vehicle_frames() {
-    let tmp = tempfile::tempdir().unwrap();
-    let wd = waymo_dir(tmp.path());
-    let imp = skelmo::import_dirs(
-        &fixture().join("final_30fps"),
-        &model_path(),
-        &wd,
-        &opts(MotionFps::Thirty, BetasChoice::Zero),
-    )
-    .unwrap();
+    let (_tmp, imp) = imported("final_30fps", MotionFps::Thirty, BetasChoice::Zero);
     assert_eq!(imp.scenes.len(), 1, "final_30fps holds seg_train only");
     let s = &imp.scenes[0];
     let mut want = Vec::new();

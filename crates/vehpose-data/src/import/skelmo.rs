@@ -307,25 +307,7 @@ impl Npz {
     fn floats(&mut self, key: &str, expected: &[Option<usize>]) -> Result<(Vec<usize>, Vec<f64>)> {
         let a = self.require(key)?;
         self.check_shape(key, &a.shape, expected)?;
-        let v = match a.values {
-            Values::Float(v) => v,
-            Values::Int(v) => v.into_iter().map(|x| x as f64).collect(),
-        };
-        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-            return Err(self.err(
-                key,
-                format!(
-                    "{} at index {:?}",
-                    if v[i].is_nan() {
-                        "NaN"
-                    } else {
-                        "infinite value"
-                    },
-                    unravel(i, &a.shape)
-                ),
-            ));
-        }
-        Ok((a.shape, v))
+        npz_floats_of(self, key, a)
     }
 
     /// Timestamps (µs) of `key`, one dimension: integers, or finite floats rounded.
@@ -883,70 +865,8 @@ pub fn import(
     segments: &[SegmentFiles],
     opts: &SkelmoOptions,
 ) -> Result<Import> {
-    if files.is_empty() {
-        return Err(Error::Invalid(
-            "no Waymo-3DSkelMo motion files given".into(),
-        ));
-    }
-    // Contexts and their split (one per context).
-    let mut contexts: BTreeMap<&str, (&MotionFile, Option<Split>)> = BTreeMap::new();
-    for f in files {
-        let e = contexts.entry(&f.context).or_insert((f, f.split));
-        if e.1 != f.split {
-            return Err(Error::record(
-                &f.path,
-                format!("context {:?}", f.context),
-                format!(
-                    "the context is in split {} here but in split {} in {}",
-                    f.split.map_or("(none)", Split::as_str),
-                    e.1.map_or("(none)", Split::as_str),
-                    e.0.path.display()
-                ),
-            ));
-        }
-    }
-    // The segments named after a context, or all of them when some context has no file.
-    let named: Vec<SegmentFiles> = segments
-        .iter()
-        .filter(|s| contexts.contains_key(super::stem(&s.vehicle_pose).as_str()))
-        .cloned()
-        .collect();
-    let all_named = named.len() == contexts.len();
-    let chosen = if all_named { named } else { segments.to_vec() };
-    let waymo = if chosen.is_empty() {
-        None
-    } else {
-        Some(waymo_v2::import(&chosen, None)?)
-    };
-    let mut report = ImportReport::new(SOURCE);
-    let mut by_id: HashMap<String, Scene> = HashMap::new();
-    if let Some(w) = waymo {
-        report.files = w.report.files;
-        report.records = w.report.records;
-        report.skipped = w.report.skipped;
-        report.notes = w.report.notes;
-        for s in w.scenes {
-            by_id.insert(s.id.clone(), s);
-        }
-    }
-    let mut scenes: BTreeMap<String, Scene> = BTreeMap::new();
-    for (&ctx, &(first, split)) in &contexts {
-        let Some(mut s) = by_id.remove(ctx) else {
-            return Err(Error::record(
-                &first.path,
-                format!("context {ctx:?}"),
-                format!(
-                    "no Waymo v2 segment of this name among the {} vehicle_pose file(s) in {} \
-                     (the vehicles come from the segment's lidar_box + vehicle_pose Parquet)",
-                    segments.len(),
-                    waymo_root(segments)
-                ),
-            ));
-        };
-        s.source = SOURCE.to_string();
-        s.split = split;
-        scenes.insert(ctx.to_string(), s);
-    }
+    let contexts = contexts_of(files)?;
+    let (mut scenes, mut report) = segment_scenes(&contexts, segments)?;
     // Motion and joints, read in parallel; order kept, and the first bad file in that
     // order is the one reported.
     let motions: Vec<Result<(Motion, Vec<Pose>)>> = files
@@ -972,81 +892,190 @@ pub fn import(
         else {
             continue; // unreachable: every context got a scene above
         };
-        let span = match (frames.first(), frames.last()) {
-            (Some(&a), Some(&b)) => format!("{} frames, {a}..{b} µs", frames.len()),
-            _ => "no frames".to_string(),
-        };
-        for (i, t) in m.waymo_timestamps.iter().enumerate() {
-            if !frames.contains(t) {
-                return Err(Error::record(
-                    &f.path,
-                    format!("key `waymo_timestamps`, frame {i}"),
-                    format!(
-                        "timestamp {t} µs matches no frame of Waymo v2 segment {:?} ({span}); \
-                         timestamps must match a frame exactly",
-                        f.context
-                    ),
-                ));
-            }
+        place_motion(scene, frames, f, m, poses, &mut report)?;
+    }
+    choice_notes(opts, model, &motions, &mut report);
+    let scenes: Vec<Scene> = scenes.into_values().collect();
+    for s in &scenes {
+        s.validate().map_err(|d| Error::Scene {
+            scene: s.id.clone(),
+            message: d.to_string(),
+        })?;
+        report.count(s);
+    }
+    Ok(Import {
+        scenes,
+        report,
+        skeleton: Skeleton::Skelmo,
+    })
+}
+
+/// Each context of `files` with its first file and its split (one per context).
+fn contexts_of(files: &[MotionFile]) -> Result<BTreeMap<&str, (&MotionFile, Option<Split>)>> {
+    if files.is_empty() {
+        return Err(Error::Invalid(
+            "no Waymo-3DSkelMo motion files given".into(),
+        ));
+    }
+    let mut contexts: BTreeMap<&str, (&MotionFile, Option<Split>)> = BTreeMap::new();
+    for f in files {
+        let e = contexts.entry(&f.context).or_insert((f, f.split));
+        if e.1 != f.split {
+            return Err(Error::record(
+                &f.path,
+                format!("context {:?}", f.context),
+                format!(
+                    "the context is in split {} here but in split {} in {}",
+                    f.split.map_or("(none)", Split::as_str),
+                    e.1.map_or("(none)", Split::as_str),
+                    e.0.path.display()
+                ),
+            ));
         }
-        let times = m.pose_timestamps();
-        let key = if m.timestamps_30fps.is_some() {
-            TIMESTAMPS_30FPS
-        } else {
-            "waymo_timestamps"
+    }
+    Ok(contexts)
+}
+
+/// The Waymo v2 scene of every context (the segments named after a context, or all of them
+/// when some context has no file of its name), with the context's split and our source, and
+/// the report of reading them.
+fn segment_scenes(
+    contexts: &BTreeMap<&str, (&MotionFile, Option<Split>)>,
+    segments: &[SegmentFiles],
+) -> Result<(BTreeMap<String, Scene>, ImportReport)> {
+    let named: Vec<SegmentFiles> = segments
+        .iter()
+        .filter(|s| contexts.contains_key(super::stem(&s.vehicle_pose).as_str()))
+        .cloned()
+        .collect();
+    let all_named = named.len() == contexts.len();
+    let chosen = if all_named { named } else { segments.to_vec() };
+    let mut report = ImportReport::new(SOURCE);
+    let mut by_id: HashMap<String, Scene> = HashMap::new();
+    if !chosen.is_empty() {
+        let w = waymo_v2::import(&chosen, None)?;
+        report.files = w.report.files;
+        report.records = w.report.records;
+        report.skipped = w.report.skipped;
+        report.notes = w.report.notes;
+        for s in w.scenes {
+            by_id.insert(s.id.clone(), s);
+        }
+    }
+    let mut scenes: BTreeMap<String, Scene> = BTreeMap::new();
+    for (&ctx, &(first, split)) in contexts {
+        let Some(mut s) = by_id.remove(ctx) else {
+            return Err(Error::record(
+                &first.path,
+                format!("context {ctx:?}"),
+                format!(
+                    "no Waymo v2 segment of this name among the {} vehicle_pose file(s) in {} \
+                     (the vehicles come from the segment's lidar_box + vehicle_pose Parquet)",
+                    segments.len(),
+                    waymo_root(segments)
+                ),
+            ));
         };
-        if let Some(i) = (1..times.len()).find(|&i| times[i] <= times[i - 1]) {
+        s.source = SOURCE.to_string();
+        s.split = split;
+        scenes.insert(ctx.to_string(), s);
+    }
+    Ok((scenes, report))
+}
+
+/// Puts the poses of motion file `f` into its segment's `scene`, whose own frames are
+/// `frames`: checks the timestamps (segment frames, increasing, within the segment at 30
+/// fps), extends the time base at 30 fps, and replaces the box-only track of the same id.
+fn place_motion(
+    scene: &mut Scene,
+    frames: &BTreeSet<i64>,
+    f: &MotionFile,
+    m: &Motion,
+    poses: Vec<Pose>,
+    report: &mut ImportReport,
+) -> Result<()> {
+    let span = match (frames.first(), frames.last()) {
+        (Some(&a), Some(&b)) => format!("{} frames, {a}..{b} µs", frames.len()),
+        _ => "no frames".to_string(),
+    };
+    for (i, t) in m.waymo_timestamps.iter().enumerate() {
+        if !frames.contains(t) {
+            return Err(Error::record(
+                &f.path,
+                format!("key `waymo_timestamps`, frame {i}"),
+                format!(
+                    "timestamp {t} µs matches no frame of Waymo v2 segment {:?} ({span}); \
+                     timestamps must match a frame exactly",
+                    f.context
+                ),
+            ));
+        }
+    }
+    let times = m.pose_timestamps();
+    let key = if m.timestamps_30fps.is_some() {
+        TIMESTAMPS_30FPS
+    } else {
+        "waymo_timestamps"
+    };
+    if let Some(i) = (1..times.len()).find(|&i| times[i] <= times[i - 1]) {
+        return Err(Error::record(
+            &f.path,
+            format!("key `{key}`, frame {i}"),
+            format!(
+                "timestamp {} µs does not follow the previous frame's {} µs: timestamps \
+                 must be strictly increasing",
+                times[i],
+                times[i - 1]
+            ),
+        ));
+    }
+    if m.timestamps_30fps.is_some() {
+        let (a, b) = (
+            frames.first().copied().unwrap_or(0),
+            frames.last().copied().unwrap_or(0),
+        );
+        if let Some(i) = times.iter().position(|t| !(a..=b).contains(t)) {
             return Err(Error::record(
                 &f.path,
                 format!("key `{key}`, frame {i}"),
                 format!(
-                    "timestamp {} µs does not follow the previous frame's {} µs: timestamps \
-                     must be strictly increasing",
-                    times[i],
-                    times[i - 1]
+                    "timestamp {} µs lies outside Waymo v2 segment {:?} ({span})",
+                    times[i], f.context
                 ),
             ));
         }
-        if m.timestamps_30fps.is_some() {
-            let (a, b) = (
-                frames.first().copied().unwrap_or(0),
-                frames.last().copied().unwrap_or(0),
-            );
-            if let Some(i) = times.iter().position(|t| !(a..=b).contains(t)) {
-                return Err(Error::record(
-                    &f.path,
-                    format!("key `{key}`, frame {i}"),
-                    format!(
-                        "timestamp {} µs lies outside Waymo v2 segment {:?} ({span})",
-                        times[i], f.context
-                    ),
-                ));
-            }
-            extend_time_base(scene, times.iter().copied());
-        }
-        let at: HashMap<i64, usize> = scene
-            .timestamps_us
-            .iter()
-            .enumerate()
-            .map(|(k, &t)| (t, k))
-            .collect();
-        let mut track = vec![None; scene.num_frames()];
-        for (t, p) in times.iter().zip(poses) {
-            track[at[t]] = Some(p);
-        }
-        let record = format!("context {:?}, object {:?}", f.context, f.object_id);
-        waymo_v2::add_skeleton_track(
-            scene,
-            PedestrianTrack {
-                id: f.object_id.clone(),
-                poses: track,
-            },
-            &f.path,
-            &record,
-            &mut report,
-        )?;
+        extend_time_base(scene, times.iter().copied());
     }
-    // Notes: the choices made.
+    let at: HashMap<i64, usize> = scene
+        .timestamps_us
+        .iter()
+        .enumerate()
+        .map(|(k, &t)| (t, k))
+        .collect();
+    let mut track = vec![None; scene.num_frames()];
+    for (t, p) in times.iter().zip(poses) {
+        track[at[t]] = Some(p);
+    }
+    let record = format!("context {:?}, object {:?}", f.context, f.object_id);
+    waymo_v2::add_skeleton_track(
+        scene,
+        PedestrianTrack {
+            id: f.object_id.clone(),
+            poses: track,
+        },
+        &f.path,
+        &record,
+        report,
+    )
+}
+
+/// The report's notes on the choices made (rate, betas).
+fn choice_notes(
+    opts: &SkelmoOptions,
+    model: &SmplModel,
+    motions: &[Motion],
+    report: &mut ImportReport,
+) {
     report.notes.push(match opts.fps {
         MotionFps::Ten => "10 fps: poses on the segments' 10 Hz frames".to_string(),
         MotionFps::Thirty => "30 fps: time base = the segments' 10 Hz frames + the poses' \
@@ -1079,19 +1108,6 @@ pub fn import(
             }
         }
     }
-    let scenes: Vec<Scene> = scenes.into_values().collect();
-    for s in &scenes {
-        s.validate().map_err(|d| Error::Scene {
-            scene: s.id.clone(),
-            message: d.to_string(),
-        })?;
-        report.count(s);
-    }
-    Ok(Import {
-        scenes,
-        report,
-        skeleton: Skeleton::Skelmo,
-    })
 }
 
 /// [`import`] from folders: the motion files under `motion` ([`find_motion_files`]), the
