@@ -426,19 +426,10 @@ impl Forecaster {
             }
         }
         for v in &frame.vehicles {
-            let b = &v.bbox;
-            let values = [
-                b.center[0],
-                b.center[1],
-                b.center[2],
-                b.length,
-                b.width,
-                b.height,
-            ];
-            if values.iter().chain([&b.heading]).any(|x| !x.is_finite()) {
+            if !v.bbox.is_valid() {
                 return bad(format!(
-                    "vehicle {:?}: a box value is not finite ({b:?})",
-                    v.id
+                    "vehicle {:?}: a box value is not finite or a size is negative ({:?})",
+                    v.id, v.bbox
                 ));
             }
         }
