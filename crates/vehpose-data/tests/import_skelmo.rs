@@ -8,8 +8,8 @@
 
 mod common;
 
-use arrow::array::{ArrayRef, Float64Array, Int8Array, Int64Array, StringArray};
-use common::{pose_matrix, transform_column, write_parquet};
+use arrow::array::{Int64Array, StringArray};
+use common::{lidar_box_columns, pose_matrix, transform_column, write_parquet};
 use npyz::WriterBuilder;
 use std::f64::consts::FRAC_PI_2;
 use std::path::{Path, PathBuf};
@@ -185,42 +185,11 @@ fn write_segment(root: &Path, seg: &str, frames: i64, rows: &[Row]) {
             (waymo_v2::TRANSFORM, transform_column(&m, false)),
         ],
     );
-    let col = |k: usize| -> ArrayRef {
-        Arc::new(Float64Array::from(
-            rows.iter().map(|r| r.3[k]).collect::<Vec<_>>(),
-        ))
-    };
-    let mut cols: Vec<(&str, ArrayRef)> = vec![
-        (
-            waymo_v2::SEGMENT,
-            Arc::new(StringArray::from(vec![seg; rows.len()])),
-        ),
-        (
-            waymo_v2::TIMESTAMP,
-            Arc::new(Int64Array::from(
-                rows.iter().map(|r| frame(r.0)).collect::<Vec<_>>(),
-            )),
-        ),
-        (
-            waymo_v2::OBJECT_ID,
-            Arc::new(StringArray::from(
-                rows.iter().map(|r| r.1).collect::<Vec<_>>(),
-            )),
-        ),
-        (
-            waymo_v2::TYPE,
-            Arc::new(Int8Array::from(
-                rows.iter().map(|r| r.2).collect::<Vec<_>>(),
-            )),
-        ),
-    ];
-    for (k, name) in waymo_v2::CENTER.iter().enumerate() {
-        cols.push((name, col(k)));
-    }
-    for (k, name) in waymo_v2::SIZE.iter().enumerate() {
-        cols.push((name, col(3 + k)));
-    }
-    cols.push((waymo_v2::HEADING, col(6)));
+    let rows: Vec<_> = rows
+        .iter()
+        .map(|&(f, id, ty, b)| (frame(f), id, ty, b))
+        .collect();
+    let cols = lidar_box_columns(seg, &rows);
     write_parquet(&root.join("lidar_box").join(format!("{seg}.parquet")), cols);
 }
 

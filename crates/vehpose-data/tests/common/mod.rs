@@ -104,7 +104,19 @@ pub fn lidar_rows() -> Vec<(usize, &'static str, i8, [f64; 7])> {
 }
 
 pub fn lidar_columns(ts: &[i64]) -> Vec<(&'static str, ArrayRef)> {
-    let rows = lidar_rows();
+    let rows: Vec<_> = lidar_rows()
+        .into_iter()
+        .map(|(f, id, ty, b)| (ts[f], id, ty, b))
+        .collect();
+    lidar_box_columns(SEG, &rows)
+}
+
+/// The `lidar_box` columns of `segment` for boxes given as (timestamp µs, id, type,
+/// [cx, cy, cz, l, w, h, heading]) in the vehicle frame.
+pub fn lidar_box_columns(
+    segment: &str,
+    rows: &[(i64, &str, i8, [f64; 7])],
+) -> Vec<(&'static str, ArrayRef)> {
     let col = |k: usize| -> ArrayRef {
         Arc::new(Float64Array::from(
             rows.iter().map(|r| r.3[k]).collect::<Vec<_>>(),
@@ -113,12 +125,12 @@ pub fn lidar_columns(ts: &[i64]) -> Vec<(&'static str, ArrayRef)> {
     let mut cols: Vec<(&str, ArrayRef)> = vec![
         (
             waymo_v2::SEGMENT,
-            Arc::new(StringArray::from(vec![SEG; rows.len()])),
+            Arc::new(StringArray::from(vec![segment; rows.len()])),
         ),
         (
             waymo_v2::TIMESTAMP,
             Arc::new(Int64Array::from(
-                rows.iter().map(|r| ts[r.0]).collect::<Vec<_>>(),
+                rows.iter().map(|r| r.0).collect::<Vec<_>>(),
             )),
         ),
         (
