@@ -18,6 +18,7 @@ use vehpose_data::staging::write_file_atomic;
 use crate::Variant;
 use crate::error::{Error, Result};
 use crate::eval::{Evaluation, evaluate_with, evaluation_markdown, every_fifth_of_a_second};
+use crate::model::VehPoseModel;
 use crate::reliance::{RelianceReport, evaluate_reliance};
 use crate::run::{
     RUN_FILE, RunSpec, SessionOptions, SpecOverrides, TrainObserver, create_run, load_run_model,
@@ -135,18 +136,38 @@ pub fn eval_run(run: &Path, opts: &EvalOptions, device: &Device) -> Result<EvalF
     let spec = RunSpec::load(run)?;
     let model = load_run_model(run, opts.last, device)?;
     let set = SampleSet::open(&spec.samples, spec.condition, opts.split)?;
+    let file = evaluate_set(run, &spec, &model, &set, opts, device)?;
+    let json = opts.report_path(run);
+    let text = serde_json::to_string_pretty(&file).expect("evaluation report serialises");
+    write_file_atomic(&json, text.as_bytes())?;
+    write_file_atomic(&json.with_extension("md"), file.markdown().as_bytes())?;
+    Ok(file)
+}
+
+/// Evaluates the network `model` of the run at `run` (made from `spec`) on every sample of
+/// `set`, without writing anything: what [`eval_run`] reports, for a set the caller opened
+/// (the Python bindings' `Run.evaluate`). `opts.split` is ignored; the set's own is reported.
+pub fn evaluate_set(
+    run: &Path,
+    spec: &RunSpec,
+    model: &VehPoseModel,
+    set: &SampleSet,
+    opts: &EvalOptions,
+    device: &Device,
+) -> Result<EvalFile> {
+    let split = set.index().split;
     if set.is_empty() {
         return Err(Error::input(
             set.dir(),
-            format!("{} split", opts.split),
-            format!("no samples of {} to evaluate", spec.condition),
+            format!("{split} split"),
+            format!("no samples of {} to evaluate", set.index().condition),
         ));
     }
     let idx: Vec<usize> = (0..set.len()).collect();
     let horizons = opts.horizons.as_deref().unwrap_or(&spec.protocol.horizons);
     let evaluation = evaluate_with(
-        &model,
-        &set,
+        model,
+        set,
         &idx,
         horizons,
         opts.batch_size,
@@ -154,26 +175,21 @@ pub fn eval_run(run: &Path, opts: &EvalOptions, device: &Device) -> Result<EvalF
         device,
     )?;
     let reliance = if opts.reliance {
-        let r = evaluate_reliance(&model, &set, &idx, horizons, opts.batch_size, device)?;
+        let r = evaluate_reliance(model, set, &idx, horizons, opts.batch_size, device)?;
         Some(r.report())
     } else {
         None
     };
-    let file = EvalFile {
+    Ok(EvalFile {
         run: run.to_path_buf(),
         variant: spec.model.variant.name().to_string(),
-        condition: spec.condition,
-        split: opts.split,
-        protocol: spec.protocol.name.clone(),
+        condition: set.index().condition,
+        split,
+        protocol: set.index().protocol.name.clone(),
         checkpoint: if opts.last { "last" } else { "best" }.into(),
         evaluation,
         reliance,
-    };
-    let json = opts.report_path(run);
-    let text = serde_json::to_string_pretty(&file).expect("evaluation report serialises");
-    write_file_atomic(&json, text.as_bytes())?;
-    write_file_atomic(&json.with_extension("md"), file.markdown().as_bytes())?;
-    Ok(file)
+    })
 }
 
 /// Creates the run `run` for `wanted`, or checks that the run already there was made with
