@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# The Python package's tests: builds `vehpose` into a virtual environment with maturin
+# (the workspace's dev profile, so it reuses the cargo build's artifacts where their
+# features agree) and runs pytest. Run after `cargo test --workspace`, which builds the
+# `vehpose` binary the tests compare against (the tests that need it skip without it).
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+venv="${VEHPOSE_VENV:-$root/target/python-venv}"
+python="${PYTHON:-python3}"
+if [ ! -x "$venv/bin/python" ]; then
+    "$python" -m venv "$venv" || {
+        echo "python/test.sh: '$python -m venv' failed (Debian: apt-get install python3-venv)" >&2
+        exit 1
+    }
+fi
+"$venv/bin/python" -m pip install --quiet --disable-pip-version-check \
+    "maturin>=1.9,<2" "numpy>=1.21" "pytest>=7" "tqdm>=4"
+cd "$root/python"
+VIRTUAL_ENV="$venv" PATH="$venv/bin:$PATH" "$venv/bin/maturin" develop --quiet
+export VEHPOSE_BIN="${VEHPOSE_BIN:-$root/target/debug/vehpose}"
+"$venv/bin/python" -m pytest -q "$root/python/tests"
