@@ -3,10 +3,13 @@
 
 use std::path::PathBuf;
 
+use numpy::ndarray::{ArrayViewD, IxDyn};
+use numpy::{Element, PyArrayDyn};
 use pyo3::exceptions::PyIndexError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList};
 use vehpose_data::geometry::NUM_CORNERS;
+use vehpose_data::samples::BOX_VALUES;
 use vehpose_data::samples::SampleSet;
 use vehpose_data::skeleton::NUM_JOINTS;
 
@@ -15,7 +18,7 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 
 use crate::arrays::array;
-use crate::errors::{self, bad_argument, to_py, to_python};
+use crate::errors::{self, VehposeError, bad_argument, to_py, to_python};
 use crate::progress::Progress;
 
 /// The samples of one condition and split (`vehpose.open_samples`): poses and box corners
@@ -123,6 +126,53 @@ impl PySampleSet {
         })
     }
 
+    /// The memory-mapped window store behind the samples, as read-only numpy views without
+    /// a copy (each keeps this set alive): `shards`, each with `poses`
+    /// `[rows, T, 15, 3]` and `boxes` `[rows, T, 7]` (float32, relative to their window's
+    /// origin), `origin` `[windows, 3]`, `pedestrian_first`/`vehicle_first` `[windows + 1]`
+    /// (row ranges per window) and `first_window`; and how the samples refer to it:
+    /// `sample_windows` `[N]`, `sample_pedestrians` `[N, N_p]` and `sample_vehicles`
+    /// `[N, K]` (ranks within the window), `sample_offsets` `[N, 3]`. Sample `i`'s poses are
+    /// its rows plus `origin[window] − offset`.
+    fn window_store<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
+        let py = slf.py();
+        let this = slf.get();
+        let store = this.set.store();
+        let t = store.index().frames;
+        let shards = PyList::empty(py);
+        for k in 0..store.shard_count() {
+            let v = store.shard(k);
+            let windows = v.origin.len() / 3;
+            let rows = |first: &[u32]| first.last().copied().unwrap_or(0) as usize;
+            let d = PyDict::new(py);
+            d.set_item("first_window", v.first_window)?;
+            let (rp, rv) = (rows(v.pedestrian_first), rows(v.vehicle_first));
+            d.set_item("poses", f32_view(slf, v.poses, &[rp, t, NUM_JOINTS, 3])?)?;
+            d.set_item("boxes", f32_view(slf, v.boxes, &[rv, t, BOX_VALUES])?)?;
+            d.set_item("origin", view(slf, v.origin, &[windows, 3])?)?;
+            d.set_item(
+                "pedestrian_first",
+                view(slf, v.pedestrian_first, &[windows + 1])?,
+            )?;
+            d.set_item("vehicle_first", view(slf, v.vehicle_first, &[windows + 1])?)?;
+            shards.append(d)?;
+        }
+        let refs = this.set.references();
+        let (n, c) = (this.set.len(), this.set.index().condition);
+        let d = PyDict::new(py);
+        d.set_item("frames", t)?;
+        d.set_item("windows", store.len())?;
+        d.set_item("shards", shards)?;
+        d.set_item("sample_windows", view(slf, refs.windows, &[n])?)?;
+        d.set_item(
+            "sample_pedestrians",
+            view(slf, refs.pedestrians, &[n, c.np])?,
+        )?;
+        d.set_item("sample_vehicles", view(slf, refs.vehicles, &[n, c.k])?)?;
+        d.set_item("sample_offsets", view(slf, refs.offsets, &[n, 3])?)?;
+        Ok(d)
+    }
+
     /// `(N_p, K)`.
     #[getter]
     fn condition(&self) -> (usize, usize) {
@@ -198,6 +248,43 @@ impl PySampleSet {
             self.set.index().split,
             self.set.len()
         )
+    }
+}
+
+/// A read-only numpy view of `data` (memory of the set `owner`: its memory map or vectors)
+/// with `shape`; the view holds `owner`.
+fn view<'py, T: Element>(
+    owner: &Bound<'py, PySampleSet>,
+    data: &[T],
+    shape: &[usize],
+) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
+    let v = ArrayViewD::from_shape(IxDyn(shape), data).map_err(|e| {
+        VehposeError::new_err(format!("window store array of shape {shape:?}: {e}"))
+    })?;
+    // SAFETY: `data` is owned by the set behind `owner` (a frozen class: never modified nor
+    // reallocated while it lives), and the array keeps `owner` alive as its base object.
+    let a = unsafe { PyArrayDyn::borrow_from_array(&v, owner.clone().into_any()) };
+    let kwargs = PyDict::new(owner.py());
+    kwargs.set_item("write", false)?;
+    a.call_method("setflags", (), Some(&kwargs))?;
+    Ok(a)
+}
+
+/// [`view`] of little-endian float32 bytes; a copy where they are not 4-byte aligned.
+fn f32_view<'py>(
+    owner: &Bound<'py, PySampleSet>,
+    bytes: &[u8],
+    shape: &[usize],
+) -> PyResult<Bound<'py, PyArrayDyn<f32>>> {
+    match bytemuck::try_cast_slice::<u8, f32>(bytes) {
+        Ok(values) => view(owner, values, shape),
+        Err(_) => {
+            let values = bytes
+                .chunks_exact(4)
+                .map(bytemuck::pod_read_unaligned::<f32>)
+                .collect();
+            array(owner.py(), values, shape)
+        }
     }
 }
 

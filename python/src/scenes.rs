@@ -15,6 +15,7 @@ use vehpose_data::import::mrt::{self, MrtOptions};
 use vehpose_data::import::skelmo::{self, BetasChoice, MotionFps, SkelmoOptions};
 use vehpose_data::import::{Import, av2, files_in, waymo_v2, womd, write_import};
 use vehpose_data::protocol::SegmentConfig;
+use vehpose_data::samples::BOX_VALUES;
 use vehpose_data::scene::{BoxTrack, PedestrianTrack, Scene, VehicleTrack};
 use vehpose_data::segment::{SegmentSetOptions, segment_set};
 use vehpose_data::skeleton::{NUM_JOINTS, Pose};
@@ -22,9 +23,6 @@ use vehpose_data::synth::{SynthConfig, generate_set};
 
 use crate::arrays::{array, as_f64, check_shape, points, values};
 use crate::errors::{self, bad_argument, from_python, to_py, to_python};
-
-/// Values of one box in the arrays: centre x y z, length, width, height, heading (SPEC §1).
-const BOX_FIELDS: usize = 7;
 
 /// A scene set on disk (`vehpose.open_scenes`): `len`, indexing (negative too) and
 /// iteration give scenes as dicts of numpy arrays.
@@ -143,25 +141,25 @@ fn boxes_to_dict<'py, 'a>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let k = tracks.len();
     let (mut ids, mut categories) = (Vec::with_capacity(k), Vec::with_capacity(k));
-    let mut boxes = Vec::with_capacity(k * t * BOX_FIELDS);
+    let mut boxes = Vec::with_capacity(k * t * BOX_VALUES);
     for (id, category, track) in tracks {
         ids.push(id.as_str());
         categories.push(category.as_deref());
         for b in track {
             match b {
                 Some(b) => boxes.extend(box_values(b)),
-                None => boxes.extend([f64::NAN; BOX_FIELDS]),
+                None => boxes.extend([f64::NAN; BOX_VALUES]),
             }
         }
     }
     let d = PyDict::new(py);
     d.set_item("ids", ids)?;
     d.set_item("categories", categories)?;
-    d.set_item("boxes", array(py, boxes, &[k, t, BOX_FIELDS])?)?;
+    d.set_item("boxes", array(py, boxes, &[k, t, BOX_VALUES])?)?;
     Ok(d)
 }
 
-fn box_values(b: &VehicleBox) -> [f64; BOX_FIELDS] {
+fn box_values(b: &VehicleBox) -> [f64; BOX_VALUES] {
     let [x, y, z] = b.center;
     [x, y, z, b.length, b.width, b.height, b.heading]
 }
@@ -203,11 +201,7 @@ fn presence(values: &[f64], at: impl Fn() -> String) -> PyResult<bool> {
 
 /// Box tracks from `ids`, `categories` (optional) and `boxes` `[K, T, 7]` (as vehicle
 /// tracks; the scene's other box tracks have the same fields).
-fn boxes_from_dict(
-    d: &Bound<'_, PyDict>,
-    t: usize,
-    at: &str,
-) -> PyResult<Vec<VehicleTrack>> {
+fn boxes_from_dict(d: &Bound<'_, PyDict>, t: usize, at: &str) -> PyResult<Vec<VehicleTrack>> {
     let ids = strings(&item(d, "ids", at)?, &format!("{at} ids"))?;
     let categories = match d.get_item("categories")? {
         Some(c) if !c.is_none() => strings(&c, &format!("{at} categories"))?,
@@ -221,7 +215,7 @@ fn boxes_from_dict(
         &format!("{at} boxes"),
         &layout,
         3,
-        &[(0, k), (1, t), (2, BOX_FIELDS)],
+        &[(0, k), (1, t), (2, BOX_VALUES)],
     )?;
     if categories.len() != k {
         return Err(bad_argument(
@@ -235,7 +229,7 @@ fn boxes_from_dict(
         let id = id.ok_or_else(|| bad_argument(at, format!("track {j} has no id")))?;
         let mut track = Vec::with_capacity(t);
         for f in 0..t {
-            let b = &v[(j * t + f) * BOX_FIELDS..(j * t + f + 1) * BOX_FIELDS];
+            let b = &v[(j * t + f) * BOX_VALUES..(j * t + f + 1) * BOX_VALUES];
             let present = presence(b, || format!("{at} track {id:?} frame {f}"))?;
             track.push(present.then(|| VehicleBox {
                 center: [b[0], b[1], b[2]],
@@ -490,15 +484,15 @@ pub fn box_corners<'py>(
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
     let boxes = as_f64(boxes, "boxes")?;
     let shape = boxes.shape().to_vec();
-    if shape.last() != Some(&BOX_FIELDS) {
+    if shape.last() != Some(&BOX_VALUES) {
         return Err(bad_argument(
             "boxes",
             format!("shape {shape:?}, expected [..., 7] (x, y, z, length, width, height, heading)"),
         ));
     }
     let v = values(&boxes);
-    let mut out = Vec::with_capacity(v.len() / BOX_FIELDS * NUM_CORNERS * 3);
-    for b in v.chunks_exact(BOX_FIELDS) {
+    let mut out = Vec::with_capacity(v.len() / BOX_VALUES * NUM_CORNERS * 3);
+    for b in v.chunks_exact(BOX_VALUES) {
         let vb = VehicleBox {
             center: [b[0], b[1], b[2]],
             length: b[3],

@@ -86,6 +86,27 @@ def test_a_scene_made_in_numpy_round_trips(tmp_path):
         vehpose.write_scenes(tmp_path / "short", [dict(scene, timestamps_us=np.arange(t + 1))])
 
 
+def test_import_mrt_arrays_and_name_the_bad_record(tmp_path):
+    rng = np.random.default_rng(2)
+    arrays = rng.normal(size=(2, 3, 40, 45))  # scenes, persons, frames, 15 joints × xyz (y up)
+    arrays[1, 2, 10:] = 0.0  # person 2 of scene 1 leaves: zero padding is "absent"
+    np.save(tmp_path / "mupots.npy", arrays)
+    imported = vehpose.import_mrt([tmp_path / "mupots.npy"], tmp_path / "scenes", fps=25.0)
+    assert imported.ids == ["mupots-00000", "mupots-00001"]
+    scene = imported[1]
+    assert scene["pedestrians"]["ids"] == ["p0", "p1", "p2"]
+    joints = scene["pedestrians"]["joints"]
+    assert np.isnan(joints[2, 10:]).all() and not np.isnan(joints[2, :10]).any()
+    # y up → z up: (x, y, z) → (x, -z, y), SPEC §2.
+    np.testing.assert_allclose(joints[0, 0, 0], arrays[1, 0, 0, [0, 2, 1]] * [1, -1, 1])
+    np.testing.assert_array_equal(np.diff(scene["timestamps_us"]), 40_000)
+    arrays[0, 1, 7, 5] = np.nan
+    np.save(tmp_path / "bad.npy", arrays)
+    with pytest.raises(vehpose.VehposeError, match=r"bad\.npy.*frame 7"):
+        vehpose.import_mrt([tmp_path / "bad.npy"], tmp_path / "bad-scenes", fps=25.0)
+    assert not (tmp_path / "bad-scenes").exists()
+
+
 def test_box_corners_follow_the_spec():
     box = np.array([10.0, 5.0, 1.0, 4.0, 2.0, 1.5, np.pi / 2])
     c = vehpose.box_corners(box)
@@ -137,6 +158,28 @@ def test_batches_stack_samples_in_a_seeded_order(samples_dir):
     in_order = np.concatenate([x["poses"] for x in ss.batches(16)])
     assert not np.array_equal(stacked, in_order)
     assert sum(len(x["poses"]) for x in ss.batches(16, drop_last=True)) == len(ss) // 16 * 16
+
+
+def test_the_window_store_is_viewed_without_a_copy(samples_dir):
+    ss = vehpose.open_samples(samples_dir, (1, 2), "test")
+    store = ss.window_store()
+    refs = store["sample_windows"], store["sample_pedestrians"], store["sample_offsets"]
+    shards = store["shards"]
+    del ss  # the views keep the set (and its memory map) alive
+    ss = vehpose.open_samples(samples_dir, (1, 2), "test")
+    starts = [s["first_window"] for s in shards]
+    for i in range(0, len(ss), max(1, len(ss) // 10)):
+        w = int(refs[0][i])
+        k = int(np.searchsorted(starts, w, side="right")) - 1
+        shard, local = shards[k], w - starts[k]
+        row = shard["pedestrian_first"][local] + refs[1][i, 0]
+        poses = shard["poses"][row] + (shard["origin"][local] - refs[2][i])
+        np.testing.assert_allclose(poses, ss[i]["poses"][0], atol=1e-4)
+    poses = shards[0]["poses"]
+    assert poses.dtype == np.float32 and poses.shape[1:] == (75, 15, 3)
+    assert not poses.flags.writeable and not poses.flags.owndata
+    with pytest.raises(ValueError):
+        poses[0, 0, 0, 0] = 1.0
 
 
 def test_samples_equal_the_cli_export(samples_dir, cli, tmp_path):

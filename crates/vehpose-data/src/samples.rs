@@ -69,7 +69,7 @@ use crate::skeleton::{POSE_VALUES, Skeleton};
 /// Folder of the window stores inside a sample folder.
 pub const WINDOWS_DIR: &str = "windows";
 /// Values stored per vehicle box and frame: center xyz, length, width, height, heading.
-const BOX_VALUES: usize = 7;
+pub const BOX_VALUES: usize = 7;
 
 /// One window of a scene as stored: the poses and boxes its samples use, relative to
 /// `origin` so that `f32` keeps millimetres whatever the world coordinates.
@@ -631,6 +631,25 @@ fn file_in(dir: &Path, name: &str, ipath: &Path) -> Result<PathBuf> {
     Ok(dir.join(name))
 }
 
+/// The arrays of one window-store shard ([`WindowStore::shard`]), as stored (SPEC §5): the
+/// rows of the shard's windows' pedestrians and vehicles, relative to each window's origin.
+#[derive(Debug, Clone, Copy)]
+pub struct ShardView<'a> {
+    /// The store's number of the shard's first window.
+    pub first_window: usize,
+    /// `[pedestrian_rows][T][15][3]` float32, little-endian bytes (not necessarily aligned).
+    pub poses: &'a [u8],
+    /// `[vehicle_rows][T][7]` float32, little-endian bytes: centre x y z, length, width,
+    /// height, heading.
+    pub boxes: &'a [u8],
+    /// `[windows][3]`: each window's origin in the world frame.
+    pub origin: &'a [f64],
+    /// `[windows + 1]`: each window's first pedestrian row, then the number of rows.
+    pub pedestrian_first: &'a [u32],
+    /// `[windows + 1]`: each window's first vehicle row, then the number of rows.
+    pub vehicle_first: &'a [u32],
+}
+
 /// A memory-mapped window store of one split.
 pub struct WindowStore {
     dir: PathBuf,
@@ -752,6 +771,25 @@ impl WindowStore {
         )
     }
 
+    /// Number of shards.
+    pub fn shard_count(&self) -> usize {
+        self.shards.len()
+    }
+
+    /// The arrays of shard `s` (< [`Self::shard_count`]), borrowed from its memory map:
+    /// what a reader outside Rust views without a copy.
+    pub fn shard(&self, s: usize) -> ShardView<'_> {
+        let shard = &self.shards[s];
+        ShardView {
+            first_window: shard.first,
+            poses: &shard.map[shard.poses.clone()],
+            boxes: &shard.map[shard.boxes.clone()],
+            origin: &shard.origin,
+            pedestrian_first: &shard.ped_first,
+            vehicle_first: &shard.veh_first,
+        }
+    }
+
     /// The key of window `w`.
     pub fn key(&self, w: usize) -> Result<WindowKey> {
         if w >= self.len() {
@@ -777,6 +815,16 @@ pub struct SampleSet {
     pedestrians: Vec<u32>,
     vehicles: Vec<u32>,
     offsets: Vec<f64>,
+}
+
+/// The references of a [`SampleSet`]'s samples into its window store
+/// ([`SampleSet::references`]).
+#[derive(Debug, Clone, Copy)]
+pub struct SampleReferences<'a> {
+    pub windows: &'a [u32],
+    pub pedestrians: &'a [u32],
+    pub vehicles: &'a [u32],
+    pub offsets: &'a [f64],
 }
 
 /// One sample read from a set.
@@ -1085,6 +1133,23 @@ impl SampleSet {
             self.append(i, &mut b.poses, &mut b.corners, &mut b.offsets);
         }
         Ok(b)
+    }
+
+    /// The window store the samples refer to.
+    pub fn store(&self) -> &WindowStore {
+        &self.store
+    }
+
+    /// How each sample refers to the store: its window (`[N]`), its pedestrians' and
+    /// vehicles' ranks inside that window (`[N][N_p]`, `[N][K]`, flat) and its offset
+    /// (`[N][3]`, flat): sample `i` is those rows plus `origin − offset`.
+    pub fn references(&self) -> SampleReferences<'_> {
+        SampleReferences {
+            windows: &self.windows,
+            pedestrians: &self.pedestrians,
+            vehicles: &self.vehicles,
+            offsets: &self.offsets,
+        }
     }
 
     /// Where sample `i` came from.
