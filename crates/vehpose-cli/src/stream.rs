@@ -6,7 +6,8 @@ use std::path::PathBuf;
 use vehpose_data::format::SceneSet;
 use vehpose_data::staging::AtomicFile;
 use vehpose_model::Backend;
-use vehpose_model::stream::{Forecaster, FrameForecast, StreamOptions, replay};
+use vehpose_model::stream::{Forecaster, StreamOptions, replay};
+use vehpose_model::stream_view::StreamLine;
 
 #[derive(Args, Debug)]
 pub struct StreamArgs {
@@ -37,14 +38,6 @@ pub struct StreamArgs {
     risk_margin: f64,
 }
 
-#[derive(serde::Serialize)]
-struct Line<'a> {
-    scene: &'a str,
-    #[serde(flatten)]
-    forecast: &'a FrameForecast,
-    latency_ms: f64,
-}
-
 pub fn stream(a: &StreamArgs, backend: Backend) -> Result<()> {
     let opts = StreamOptions {
         max_gap_s: a.max_gap,
@@ -62,9 +55,9 @@ pub fn stream(a: &StreamArgs, backend: Backend) -> Result<()> {
         a.realtime,
         |scene, forecast, latency| {
             flagged += forecast.risks.iter().filter(|r| r.flagged).count();
-            let line = Line {
-                scene,
-                forecast,
+            let line = StreamLine {
+                scene: scene.to_owned(),
+                forecast: forecast.clone(),
                 latency_ms: latency * 1e3,
             };
             let mut text = serde_json::to_vec(&line).expect("a frame's forecast serialises");

@@ -4,8 +4,11 @@
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use std::path::{Path, PathBuf};
+use vehpose_data::forecast::ForecastScene;
+use vehpose_data::format::SceneSet;
 use vehpose_data::scene::Split;
 use vehpose_model::run::RunSpec;
+use vehpose_model::stream_view::{StreamPick, read_stream, stream_scenes};
 use vehpose_viewer::{SetInfo, ViewerServer, ViewerSet, browser};
 
 use vehpose_model::scene_forecast::{Pick, forecast_scenes};
@@ -51,6 +54,17 @@ pub struct ViewArgs {
     /// last forecast frame).
     #[arg(long)]
     pub frame: Option<usize>,
+    /// Show the output of `vehpose stream --out FILE.jsonl` (made with this run) instead of
+    /// the split's samples: one sample per forecast group and frame, the flagged vehicles in
+    /// the risk colour and each closest approach marked. Needs --scenes.
+    #[arg(long, requires = "scenes", conflicts_with_all = ["baseline", "most_different"])]
+    pub stream: Option<PathBuf>,
+    /// The scene set the stream replayed (each group's history and true future).
+    #[arg(long, requires = "stream")]
+    pub scenes: Option<PathBuf>,
+    /// With --stream: the N samples whose forecast comes closest to a vehicle.
+    #[arg(long, requires = "stream", conflicts_with = "sample")]
+    pub riskiest: Option<usize>,
     /// Screenshot size, WIDTHxHEIGHT.
     #[arg(long, default_value = "1280x800")]
     pub size: String,
@@ -60,7 +74,7 @@ pub struct ViewArgs {
 pub fn viewer_set(
     run: &Path,
     baseline: Option<&Path>,
-    split: Split,
+    split: &str,
     indices: &[usize],
     scenes: &[vehpose_data::forecast::ForecastScene],
 ) -> Result<ViewerSet> {
@@ -92,9 +106,33 @@ pub fn write_viewer(
     scenes: &[vehpose_data::forecast::ForecastScene],
     out: &Path,
 ) -> Result<()> {
-    let set = viewer_set(run, baseline, split, indices, scenes)?;
+    let set = viewer_set(run, baseline, split.as_str(), indices, scenes)?;
     vehpose_viewer::write_html(&set, out)
         .with_context(|| format!("writing the viewer page {}", out.display()))
+}
+
+/// The samples of a stream's output (`--stream`), picked as asked, and their label.
+fn stream_samples(a: &ViewArgs, stream: &Path) -> Result<(Vec<usize>, Vec<ForecastScene>, String)> {
+    let scenes = a
+        .scenes
+        .as_deref()
+        .expect("clap requires --scenes with --stream");
+    let spec = RunSpec::load(&a.run)?;
+    let lines = read_stream(stream)?;
+    let set = SceneSet::open(scenes)?;
+    let pick = match (a.riskiest, a.sample.is_empty()) {
+        (Some(n), _) => StreamPick::Riskiest(n),
+        (None, false) => StreamPick::Samples(a.sample.clone()),
+        (None, true) => StreamPick::First(a.first),
+    };
+    let (indices, shown, left_out) = stream_scenes(&lines, &set, &spec, &pick, stream)?;
+    if left_out > 0 {
+        println!(
+            "{left_out} forecast group(s) of the stream left out: the scene set does not hold \
+             their whole window (history and future)"
+        );
+    }
+    Ok((indices, shown, "stream".into()))
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32)> {
@@ -120,9 +158,16 @@ pub fn view(a: &ViewArgs, backend: vehpose_model::Backend) -> Result<()> {
         (None, false) => Pick::Samples(a.sample.clone()),
         (None, true) => Pick::First(a.first),
     };
-    let device = backend.inference_device()?;
-    let (indices, scenes) = forecast_scenes(&a.run, a.baseline.as_deref(), split, &pick, &device)?;
-    let set = viewer_set(&a.run, a.baseline.as_deref(), split, &indices, &scenes)?;
+    let (indices, scenes, label) = match &a.stream {
+        Some(stream) => stream_samples(a, stream)?,
+        None => {
+            let device = backend.inference_device()?;
+            let (indices, scenes) =
+                forecast_scenes(&a.run, a.baseline.as_deref(), split, &pick, &device)?;
+            (indices, scenes, split.to_string())
+        }
+    };
+    let set = viewer_set(&a.run, a.baseline.as_deref(), &label, &indices, &scenes)?;
     let frames = set.meta.t_in + set.meta.t_out;
     if let Some(f) = a.frame
         && f >= frames
@@ -174,7 +219,7 @@ pub fn view(a: &ViewArgs, backend: vehpose_model::Backend) -> Result<()> {
     }
     let server = ViewerServer::bind(&format!("{}:{}", a.host, a.port))?;
     println!(
-        "vehpose viewer: {} ({} {split} samples; Ctrl-C to stop)",
+        "vehpose viewer: {} ({} {label} samples; Ctrl-C to stop)",
         server.url(),
         indices.len()
     );

@@ -171,4 +171,70 @@ fn view_writes_serves_and_draws_the_forecasts() {
         );
     }
     assert!(!bad.exists());
+
+    // A stream's output: replayed through the run, then viewed riskiest first, each sample
+    // a forecast group of a frame with its history and true future from the scenes.
+    let scenes = demo.join("scenes");
+    let jsonl = tmp.path().join("stream.jsonl");
+    let o = vehpose(&[
+        "stream",
+        "--run",
+        s(&full),
+        "--scenes",
+        s(&scenes),
+        "--out",
+        s(&jsonl),
+        "--risk-margin",
+        "3",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let stream_html = tmp.path().join("stream.html");
+    let o = vehpose(&[
+        "view",
+        "--run",
+        s(&full),
+        "--stream",
+        s(&jsonl),
+        "--scenes",
+        s(&scenes),
+        "--riskiest",
+        "4",
+        "--out",
+        s(&stream_html),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let page = std::fs::read_to_string(&stream_html).unwrap();
+    let start = page.find("type=\"application/json\">").unwrap() + 24;
+    let end = start + page[start..].find("</script>").unwrap();
+    let set: ViewerSet = serde_json::from_str(&page[start..end]).unwrap();
+    assert_eq!(set.samples.len(), 4);
+    assert_eq!(set.meta.split, "stream");
+    assert!(
+        set.meta.risk_color.is_some(),
+        "the demo's street has vehicles"
+    );
+    let least = |k: usize| {
+        set.samples[k]
+            .risks
+            .iter()
+            .map(|r| r.distance_m)
+            .fold(f64::INFINITY, f64::min)
+    };
+    assert!((1..4).all(|k| least(k - 1) <= least(k)), "riskiest first");
+    assert!(set.samples[0].title.contains("closest"));
+    let o = vehpose(&[
+        "view",
+        "--run",
+        s(&full),
+        "--stream",
+        s(&jsonl),
+        "--out",
+        s(&bad),
+    ]);
+    assert!(
+        !o.status.success() && text(&o).contains("--scenes"),
+        "{}",
+        text(&o)
+    );
+    assert!(!bad.exists());
 }

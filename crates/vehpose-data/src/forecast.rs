@@ -18,6 +18,26 @@ pub const TRUTH_COLOUR: Rgb = [0, 158, 60];
 pub const BASELINE_COLOUR: Rgb = [31, 90, 220];
 /// Ours, the vehicle-conditioned network (red).
 pub const OURS_COLOUR: Rgb = [220, 30, 30];
+/// A pedestrian–vehicle pair flagged at risk by a forecast (orange).
+pub const RISK_COLOUR: Rgb = [255, 140, 0];
+
+/// How close a forecast pedestrian comes to a vehicle of the sample ([`crate::risk`]; the
+/// streaming forecaster's risks, `vehpose stream`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PairRisk {
+    /// Index of the pedestrian in the sample's tracks.
+    pub pedestrian: usize,
+    /// Index of the vehicle in the sample's vehicles.
+    pub vehicle: usize,
+    /// Least distance between a forecast joint and the vehicle's box, metres.
+    pub distance_m: f64,
+    /// When, seconds after the last observed frame.
+    pub time_s: f64,
+    /// The body's closest point then.
+    pub point: [f64; 3],
+    /// `distance_m` below the forecaster's margin.
+    pub flagged: bool,
+}
 
 /// One sample for the paper's Figure 5: the observed and true future poses of its
 /// pedestrians, the vehicles' box corners over the whole window, and the forecasts to compare.
@@ -39,6 +59,8 @@ pub struct ForecastScene {
     pub horizons: Vec<usize>,
     /// The joint layout of the poses (which joints the bones join).
     pub skeleton: crate::skeleton::Skeleton,
+    /// Pedestrian–vehicle risks of the forecast (stream samples); empty elsewhere.
+    pub risks: Vec<PairRisk>,
 }
 
 impl ForecastScene {

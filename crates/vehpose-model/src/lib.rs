@@ -32,6 +32,7 @@ pub mod reliance;
 pub mod run;
 pub mod scene_forecast;
 pub mod stream;
+pub mod stream_view;
 pub mod summary;
 pub mod train;
 pub mod trpe;

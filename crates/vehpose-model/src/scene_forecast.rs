@@ -398,6 +398,7 @@ pub fn forecast_scenes(
             fps: spec.protocol.fps,
             horizons: spec.protocol.horizons.clone(),
             skeleton: spec.model.skeleton,
+            risks: Vec::new(),
         });
     }
     Ok((indices, scenes))

@@ -756,6 +756,131 @@ mod stream {
         assert!(compared > 10, "{compared} windows compared");
     }
 
+    /// The stream's output as viewer samples: each group's history and future are the
+    /// replayed scene's poses at the run's rate, its forecast the stream's, its risks point at
+    /// its shown vehicles; the riskiest pick comes closest; bad lines and unknown scenes are
+    /// named.
+    #[test]
+    fn stream_output_becomes_viewer_samples_with_its_risks() {
+        use vehpose_model::stream::replay;
+        use vehpose_model::stream_view::{StreamLine, StreamPick, read_stream, stream_scenes};
+        let _turn = backend_lock();
+        let scenes = samples().parent().unwrap().join("scenes");
+        let spec = spec(Variant::Full, 1, 0);
+        let model = spec.model.init(&inference_device());
+        let set = SceneSet::open(&scenes).unwrap();
+        let mut stream = Forecaster::with_model(
+            model,
+            &spec,
+            StreamOptions {
+                risk_margin_m: 50.0,
+                ..StreamOptions::default()
+            },
+            &inference_device(),
+            &scenes,
+        )
+        .unwrap();
+        let mut lines = Vec::new();
+        let mut text = String::new();
+        replay(&mut stream, &set, false, |scene, forecast, latency| {
+            let line = StreamLine {
+                scene: scene.into(),
+                forecast: forecast.clone(),
+                latency_ms: latency * 1e3,
+            };
+            text.push_str(&serde_json::to_string(&line).unwrap());
+            text.push('\n');
+            lines.push(line);
+            Ok(())
+        })
+        .unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("stream.jsonl");
+        std::fs::write(&file, &text).unwrap();
+        assert_eq!(read_stream(&file).unwrap(), lines);
+
+        let (indices, shown, left_out) =
+            stream_scenes(&lines, &set, &spec, &StreamPick::First(5), &file).unwrap();
+        assert_eq!(indices, vec![0, 1, 2, 3, 4]);
+        assert!(
+            left_out > 0,
+            "groups near a scene's end have no whole future"
+        );
+        let s = &shown[0];
+        let (first, group) = lines
+            .iter()
+            .flat_map(|l| l.forecast.groups.iter().map(move |g| (l, g)))
+            .find(|(_, g)| g.poses == s.forecasts[0].2)
+            .expect("the shown forecast is a stream group's");
+        let scene = (0..set.len())
+            .map(|i| set.read_scene(i).unwrap())
+            .find(|sc| sc.id == first.scene)
+            .unwrap();
+        let f = scene
+            .timestamps_us
+            .iter()
+            .position(|&t| t == first.forecast.timestamp_us)
+            .unwrap();
+        let (t_in, t_out) = (spec.model.t_in, spec.model.t_out);
+        let ped = scene
+            .pedestrians
+            .iter()
+            .find(|p| p.id == group.pedestrians[0])
+            .unwrap();
+        // The scene is at the run's rate: the window is its frames f − T_in + 1 ..= f + T_out.
+        assert_eq!(s.observed[0].len(), t_in);
+        assert_eq!(s.observed[0][t_in - 1], ped.poses[f].unwrap());
+        assert_eq!(s.observed[0][0], ped.poses[f + 1 - t_in].unwrap());
+        assert_eq!(s.truth[0][t_out - 1], ped.poses[f + t_out].unwrap());
+        assert!(s.vehicles.len() >= group.vehicles.len());
+        assert!(s.vehicles.iter().all(|v| v.len() == t_in + t_out));
+        assert!(!s.risks.is_empty() && s.risks.iter().all(|r| r.flagged));
+        for r in &s.risks {
+            assert!(r.vehicle < s.vehicles.len() && r.pedestrian < s.observed.len());
+        }
+        assert!(s.title.contains(&first.scene) && s.title.contains("closest"));
+
+        let (_, riskiest, _) =
+            stream_scenes(&lines, &set, &spec, &StreamPick::Riskiest(1), &file).unwrap();
+        let least = |s: &vehpose_data::forecast::ForecastScene| {
+            s.risks
+                .iter()
+                .map(|r| r.distance_m)
+                .fold(f64::INFINITY, f64::min)
+        };
+        assert!(shown.iter().all(|s| least(&riskiest[0]) <= least(s)));
+
+        let err = stream_scenes(
+            &lines,
+            &set,
+            &spec,
+            &StreamPick::Samples(vec![1 << 30]),
+            &file,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("out of range"), "{err}");
+        std::fs::write(
+            &file,
+            format!(
+                "{}not json\n",
+                text.lines().next().unwrap().to_owned() + "\n"
+            ),
+        )
+        .unwrap();
+        let err = read_stream(&file).unwrap_err().to_string();
+        assert!(
+            err.contains("line 2") && err.contains("stream.jsonl"),
+            "{err}"
+        );
+        let mut other = lines[..1].to_vec();
+        other[0].scene = "no-such-scene".into();
+        let err = stream_scenes(&other, &set, &spec, &StreamPick::First(1), &file)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("no-such-scene"), "{err}");
+    }
+
     fn walker(t: f64, y: f64) -> Pose {
         std::array::from_fn(|j| [1.3 * t + 0.02 * j as f64, y, 0.9 + 0.05 * j as f64])
     }

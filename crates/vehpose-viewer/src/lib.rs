@@ -15,7 +15,7 @@ pub use server::{ServerStopper, ViewerServer};
 
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use vehpose_data::forecast::{ForecastScene, PoseTrack, Rgb, TRUTH_COLOUR};
+use vehpose_data::forecast::{ForecastScene, PairRisk, PoseTrack, RISK_COLOUR, Rgb, TRUTH_COLOUR};
 use vehpose_data::metrics::MetricAccumulator;
 
 /// The bundled viewer script (three.js, OrbitControls and `web/src/main.js`), made by
@@ -110,6 +110,9 @@ pub struct ViewerMeta {
     /// Baseline first, ours last, as in Figure 5.
     pub models: Vec<Layer>,
     pub samples: Vec<SampleSummary>,
+    /// The colour of flagged pedestrian–vehicle pairs, where a sample has risks.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub risk_color: Option<String>,
 }
 
 /// A pose track for the page: `[T][15][3]` metres.
@@ -128,6 +131,11 @@ pub struct ViewerSample {
     pub forecasts: Vec<Vec<Track>>,
     /// `[K][T][8][3]` box corners over the whole window.
     pub vehicles: Vec<Vec<[[f64; 3]; 8]>>,
+    /// Pedestrian–vehicle risks of the forecast (stream samples; indices into the tracks
+    /// and `vehicles`): the flagged vehicles are drawn in the risk colour, each closest
+    /// point marked.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub risks: Vec<PairRisk>,
 }
 
 /// The data of one viewer page.
@@ -197,7 +205,10 @@ impl ViewerSet {
             });
             samples.push(viewer_sample(index, scene));
         }
-        let meta = set_meta(info, first, t_in, t_out, models, summaries);
+        let mut meta = set_meta(info, first, t_in, t_out, models, summaries);
+        if scenes.iter().any(|s| !s.risks.is_empty()) {
+            meta.risk_color = Some(hex(&RISK_COLOUR));
+        }
         Ok(Self { meta, samples })
     }
 
@@ -249,6 +260,23 @@ fn check_scene(
             )));
         }
     }
+    for r in &scene.risks {
+        let finite = r
+            .point
+            .iter()
+            .chain([&r.distance_m, &r.time_s])
+            .all(|x| x.is_finite());
+        if r.pedestrian >= persons || r.vehicle >= scene.vehicles.len() || !finite {
+            return Err(Error::Invalid(format!(
+                "sample {index}: a risk of pedestrian {} and vehicle {} ({} pedestrians, {} \
+                 vehicles), or with a value that is not a number",
+                r.pedestrian,
+                r.vehicle,
+                persons,
+                scene.vehicles.len()
+            )));
+        }
+    }
     Ok(())
 }
 
@@ -293,6 +321,7 @@ fn viewer_sample(index: usize, scene: &ForecastScene) -> ViewerSample {
                     .collect()
             })
             .collect(),
+        risks: scene.risks.clone(),
     }
 }
 
@@ -338,6 +367,7 @@ fn set_meta(
         },
         models,
         samples,
+        risk_color: None,
     }
 }
 

@@ -2,7 +2,9 @@
 
 use std::io::{Read, Write};
 use std::net::TcpStream;
-use vehpose_data::forecast::{BASELINE_COLOUR, ForecastScene, OURS_COLOUR, PoseTrack};
+use vehpose_data::forecast::{
+    BASELINE_COLOUR, ForecastScene, OURS_COLOUR, PairRisk, PoseTrack, RISK_COLOUR,
+};
 use vehpose_viewer::{SetInfo, ViewerServer, ViewerSet, browser};
 
 /// A standing body with its pelvis at (x, y).
@@ -61,6 +63,22 @@ fn scene(title: &str) -> ForecastScene {
         fps: 10.0,
         horizons: vec![2, 6, 10],
         skeleton: Default::default(),
+        risks: Vec::new(),
+    }
+}
+
+/// A stream sample: the car passes 0.4 m from the forecast body, flagged.
+fn risky_scene(title: &str) -> ForecastScene {
+    ForecastScene {
+        risks: vec![PairRisk {
+            pedestrian: 0,
+            vehicle: 0,
+            distance_m: 0.4,
+            time_s: 0.5,
+            point: body(1.8, -0.1)[11],
+            flagged: true,
+        }],
+        ..scene(title)
     }
 }
 
@@ -98,6 +116,27 @@ fn per_sample_errors_are_the_offsets() {
     assert_eq!(s.meta.truth.color, "#009e3c");
     assert_eq!(s.meta.bones.len(), 14);
     assert_eq!(s.meta.box_edges.len(), 12);
+}
+
+#[test]
+fn risks_reach_the_page_and_a_risk_of_no_vehicle_is_refused() {
+    let plain = set();
+    assert_eq!(plain.meta.risk_color, None);
+    assert!(
+        !vehpose_viewer::script_json(&plain)
+            .unwrap()
+            .contains("risk")
+    );
+    let s = ViewerSet::from_scenes(info(), &[scene("a"), risky_scene("r")], &[0, 1]).unwrap();
+    assert_eq!(s.meta.risk_color.as_deref(), Some("#ff8c00"));
+    assert!(s.samples[0].risks.is_empty());
+    assert_eq!(s.samples[1].risks, risky_scene("r").risks);
+    let mut bad = risky_scene("bad");
+    bad.risks[0].vehicle = 3;
+    let e = ViewerSet::from_scenes(info(), &[bad], &[4])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("sample 4") && e.contains("vehicle 3"), "{e}");
 }
 
 #[test]
@@ -256,6 +295,20 @@ fn chromium_draws_the_served_and_the_offline_viewer() {
     let url = format!("file://{}?frame=19&play=0&panel=0", offline.display());
     browser::screenshot(&chromium, &url, &png, (1000, 700), 4000).unwrap();
     check(&png);
+    // A stream sample: the flagged vehicle's edges and the closest point in the risk colour.
+    let risky = ViewerSet::from_scenes(info(), &[risky_scene("r")], &[0]).unwrap();
+    let page = dir.path().join("risk.html");
+    vehpose_viewer::write_html(&risky, &page).unwrap();
+    let png = dir.path().join("risk.png");
+    let url = format!("file://{}?frame=15&play=0&panel=0", page.display());
+    browser::screenshot(&chromium, &url, &png, (1000, 700), 4000).unwrap();
+    let c = browser::census(&png, &[RISK_COLOUR, [0, 0, 0]], 12).unwrap();
+    assert!(
+        c.near[0] > 60,
+        "risk colour: only {} pixels in {c:?}",
+        c.near[0]
+    );
+    std::fs::copy(&png, std::env::temp_dir().join("vehpose-viewer-risk.png")).ok();
 }
 
 /// The controls, driven as a person would by `web/tests/interact.mjs` (playwright-core and

@@ -50,6 +50,7 @@ fn scene() -> ForecastScene {
         fps: 10.0,
         horizons: vec![2, 6, 10],
         skeleton: Default::default(),
+        risks: Vec::new(),
     }
 }
 

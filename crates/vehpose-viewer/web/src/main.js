@@ -146,6 +146,12 @@ class VehicleBox {
     this.faceMesh.geometry.attributes.position.needsUpdate = true;
   }
 
+  /** Colours the edges and faces (a vehicle at risk of the forecast). */
+  setColor(color) {
+    this.lines.material.color.set(color);
+    this.faceMesh.material.color.set(color);
+  }
+
   set visible(v) {
     this.group.visible = v;
   }
@@ -156,6 +162,28 @@ class VehicleBox {
       o.geometry.dispose();
       o.material.dispose();
     }
+  }
+}
+
+/** The closest approach of a forecast body to a vehicle (a stream sample's risk): a ball at
+ * the body's closest point, in the risk colour when the pair is flagged, grey otherwise. */
+class RiskMarker {
+  constructor(scene, risk, color) {
+    this.risk = risk;
+    this.mesh = new THREE.Mesh(jointGeometry, new THREE.MeshBasicMaterial({ color: risk.flagged ? color : 0x808080 }));
+    this.mesh.scale.setScalar(0.13);
+    this.mesh.position.set(...risk.point);
+    this.mesh.frustumCulled = false;
+    scene.add(this.mesh);
+  }
+
+  set visible(v) {
+    this.mesh.visible = v;
+  }
+
+  dispose(scene) {
+    scene.remove(this.mesh);
+    this.mesh.material.dispose();
   }
 }
 
@@ -224,7 +252,7 @@ class Viewer {
     this.frame = 0;
     this.playing = true;
     this.speed = 1;
-    this.show = { truth: true, models: meta.models.map(() => true), vehicles: true, history: true };
+    this.show = { truth: true, models: meta.models.map(() => true), vehicles: true, history: true, risks: true };
     this.objects = null;
     this.clock = 0;
 
@@ -265,7 +293,7 @@ class Viewer {
   buildControls() {
     const m = this.meta;
     $('title').textContent = m.title;
-    $('subtitle').textContent = `${m.split} split · ${m.condition} · ${m.fps} Hz · ${m.t_in} observed + ${m.t_out} forecast frames · grid 1 m`;
+    $('subtitle').textContent = `${m.split === 'stream' ? 'stream output' : `${m.split} split`} · ${m.condition} · ${m.fps} Hz · ${m.t_in} observed + ${m.t_out} forecast frames · grid 1 m`;
     const select = $('sample');
     m.samples.forEach((s, k) => {
       const o = document.createElement('option');
@@ -314,6 +342,9 @@ class Viewer {
     );
     toggle('vehicles', '#000000', () => this.show.vehicles, (v) => (this.show.vehicles = v));
     toggle('observed history', '#9a9a9a', () => this.show.history, (v) => (this.show.history = v));
+    if (m.risk_color) {
+      toggle('closest approach (flagged)', m.risk_color, () => this.show.risks, (v) => (this.show.risks = v));
+    }
 
     // Buttons and check boxes give the focus back, so that the keys below keep their
     // meaning (space on a focused button would click it as well).
@@ -365,7 +396,7 @@ class Viewer {
     const m = this.meta;
     const persons = sample.truth.length;
     const truthColor = new THREE.Color(m.truth.color);
-    const o = { truth: [], models: [], ghosts: [], vehicles: [], vehicleTrails: [], trails: [], modelTrails: [] };
+    const o = { truth: [], models: [], ghosts: [], vehicles: [], vehicleTrails: [], trails: [], modelTrails: [], risks: [] };
     for (let p = 0; p < persons; p++) {
       o.truth.push(new Body(this.scene, m.bones, truthColor));
       // Faded history: every few observed frames, in the truth colour.
@@ -399,6 +430,17 @@ class Viewer {
       });
       o.vehicleTrails.push(new Trail(this.scene, path, 0x000000, 0.45));
     }
+    // A stream sample's risks: per vehicle the pair that comes closest, its box in the risk
+    // colour when flagged, and the body's closest point marked.
+    const closest = new Map();
+    for (const r of sample.risks || []) {
+      const w = closest.get(r.vehicle);
+      if (!w || r.distance_m < w.distance_m) closest.set(r.vehicle, r);
+    }
+    for (const [k, r] of closest) {
+      if (r.flagged) o.vehicles[k].setColor(m.risk_color);
+      o.risks.push(new RiskMarker(this.scene, r, m.risk_color));
+    }
     this.objects = o;
     this.placeGround();
     this.frameCamera(false);
@@ -420,6 +462,7 @@ class Viewer {
       ...o.trails,
       ...o.models.flat(),
       ...o.modelTrails.flat(),
+      ...o.risks,
     ]) {
       x.dispose(this.scene);
     }
@@ -535,6 +578,7 @@ class Viewer {
     o.modelTrails.forEach((ts, i) => ts.forEach((t) => (t.visible = future && this.show.models[i])));
     o.vehicles.forEach((v) => (v.visible = this.show.vehicles));
     o.vehicleTrails.forEach((t) => (t.visible = this.show.vehicles));
+    o.risks.forEach((r) => (r.visible = future && this.show.risks));
   }
 
   /** Which layers are drawn now (for tests and scripts). */
@@ -544,6 +588,8 @@ class Viewer {
       truth: o.truth.some((b) => b.group.visible),
       models: o.models.map((bodies) => bodies.some((b) => b.group.visible)),
       vehicles: o.vehicles.some((v) => v.group.visible),
+      // Stream output only: the closest-approach markers.
+      ...(this.meta.risk_color ? { risks: o.risks.some((r) => r.mesh.visible) } : {}),
       history: o.ghosts.some((g) => g.group.visible) || o.trails.some((t) => t.line.visible),
     };
   }
@@ -576,6 +622,15 @@ class Viewer {
     const fde = e.map((row) => `${row.model} ${row.fde_mm[last].toFixed(0)}`).join(' · ');
     const ape = e.map((row) => `${row.model} ${row.ape_mm[last].toFixed(0)}`).join(' · ');
     html += `<div class="small">at ${(hs[hs.length - 1] / m.fps).toFixed(1)} s — APE mm: ${ape}; FDE mm: ${fde}</div>`;
+    const risks = [...(this.sample.risks || [])].sort((a, b) => a.distance_m - b.distance_m);
+    if (risks.length > 0) {
+      html += '<table><tr><th>closest approach</th><th>m</th><th>in s</th><th></th></tr>';
+      for (const r of risks) {
+        const flag = r.flagged ? `<span class="swatch" style="background:${m.risk_color}"></span>flagged` : '';
+        html += `<tr><td>pedestrian ${r.pedestrian + 1} · vehicle ${r.vehicle + 1}</td><td>${r.distance_m.toFixed(2)}</td><td>${r.time_s.toFixed(1)}</td><td>${flag}</td></tr>`;
+      }
+      html += '</table>';
+    }
     $('errors').innerHTML = html;
   }
 
