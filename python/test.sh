@@ -14,8 +14,11 @@ if [ ! -x "$venv/bin/python" ]; then
     }
 fi
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check \
-    "maturin>=1.9,<2" "numpy>=1.21" "pytest>=7" "tqdm>=4"
+    "maturin>=1.9,<2" "numpy>=1.21" "pytest>=7" "tqdm>=4" "mypy>=1.18"
 cd "$root/python"
 VIRTUAL_ENV="$venv" PATH="$venv/bin:$PATH" "$venv/bin/maturin" develop --quiet
 export VEHPOSE_BIN="${VEHPOSE_BIN:-$root/target/debug/vehpose}"
 "$venv/bin/python" -m pytest -q "$root/python/tests"
+# The type stubs match the extension module, and the Python layer type-checks against them.
+"$venv/bin/python" -m mypy.stubtest vehpose._vehpose
+"$venv/bin/python" -m mypy --strict vehpose

@@ -68,3 +68,13 @@ pub fn points<const N: usize>(values: &[f64]) -> impl Iterator<Item = [[f64; 3];
         .chunks_exact(3 * N)
         .map(|c| std::array::from_fn(|j| [c[3 * j], c[3 * j + 1], c[3 * j + 2]]))
 }
+
+/// An iterator over `container[0..len]`, each item read as it is reached (Python's
+/// `map(container.__getitem__, range(len))`).
+pub fn lazy_items<'py>(container: &Bound<'py, PyAny>, len: usize) -> PyResult<Bound<'py, PyAny>> {
+    let builtins = container.py().import("builtins")?;
+    let range = builtins.getattr("range")?.call1((len,))?;
+    builtins
+        .getattr("map")?
+        .call1((container.getattr("__getitem__")?, range))
+}

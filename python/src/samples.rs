@@ -49,6 +49,11 @@ impl PySampleSet {
         self.set.len()
     }
 
+    /// The samples in order, each read as it is reached.
+    fn __iter__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
+        crate::arrays::lazy_items(slf.as_any(), slf.get().set.len())
+    }
+
     /// Sample `i`: `poses` `[N_p, T, 15, 3]` and `corners` `[K, T, 8, 3]` (float32, normalised),
     /// `offset` `[3]` (float64), and where it came from: `scene`, `start` (first frame),
     /// `pedestrians` and `vehicles` (ids).

@@ -37,6 +37,11 @@ impl PySceneSet {
         self.set.len()
     }
 
+    /// The scenes in order, each read as it is reached.
+    fn __iter__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
+        crate::arrays::lazy_items(slf.as_any(), slf.get().set.len())
+    }
+
     /// Scene `i` as a dict: `id`, `source`, `split`, `timestamps_us` `[T]`, and
     /// `pedestrians` (`ids`, `joints` `[P, T, 15, 3]`), `vehicles` and `box_tracks` (`ids`,
     /// `categories`, `boxes` `[K, T, 7]`); NaN where an agent is absent.

@@ -158,6 +158,9 @@ def test_batches_stack_samples_in_a_seeded_order(samples_dir):
     in_order = np.concatenate([x["poses"] for x in ss.batches(16)])
     assert not np.array_equal(stacked, in_order)
     assert sum(len(x["poses"]) for x in ss.batches(16, drop_last=True)) == len(ss) // 16 * 16
+    # A tqdm bar where tqdm is installed (python/test.sh installs it).
+    pytest.importorskip("tqdm")
+    assert sum(1 for _ in ss.batches(32, progress=True)) == -(-len(ss) // 32)
 
 
 def test_the_window_store_is_viewed_without_a_copy(samples_dir):

@@ -1,7 +1,8 @@
 """Type stubs of the Rust extension module ``vehpose._vehpose`` (re-exported by ``vehpose``)."""
 
 from os import PathLike
-from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple, Union
+from pathlib import Path
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple, Union, final
 
 import numpy as np
 import numpy.typing as npt
@@ -12,36 +13,65 @@ _Array = npt.ArrayLike
 
 __version__: str
 JOINTS: int
+__all__ = [
+    "VehposeError",
+    "__version__",
+    "JOINTS",
+    "SceneSet",
+    "SampleSet",
+    "Batches",
+    "Run",
+    "open_scenes",
+    "write_scenes",
+    "synth",
+    "segment",
+    "joint_names",
+    "box_corners",
+    "import_womd",
+    "import_av2",
+    "import_waymo_v2",
+    "import_skelmo",
+    "import_mrt",
+    "import_bvh",
+    "open_samples",
+    "load_run",
+    "train",
+    "backends",
+    "pose_errors",
+    "metric_report",
+]
 
 class VehposeError(Exception):
     """An error of the vehpose library, with the message the command line prints."""
 
+@final
 class SceneSet:
     """A scene set on disk; ``len``, indexing (negative too) and iteration give scene dicts."""
 
     def __len__(self) -> int: ...
-    def __getitem__(self, i: int) -> Dict[str, Any]:
+    def __iter__(self) -> Iterator[Dict[str, Any]]: ...
+    def __getitem__(self, i: int, /) -> Dict[str, Any]:
         """Scene ``i``: ``id``, ``source``, ``split``, ``timestamps_us`` ``[T]`` (int64),
         ``pedestrians`` (``ids``, ``joints`` ``[P, T, 15, 3]``), ``vehicles`` and
         ``box_tracks`` (``ids``, ``categories``, ``boxes`` ``[K, T, 7]``); NaN where absent."""
-    def __iter__(self) -> Iterator[Dict[str, Any]]: ...
     @property
     def ids(self) -> List[str]: ...
     @property
     def skeleton(self) -> str: ...
     @property
-    def path(self) -> str: ...
+    def path(self) -> Path: ...
     def manifest(self) -> Dict[str, Any]: ...
 
+@final
 class SampleSet:
     """The samples of one condition and split, normalised as the networks see them."""
 
     def __len__(self) -> int: ...
-    def __getitem__(self, i: int) -> Dict[str, Any]:
+    def __iter__(self) -> Iterator[Dict[str, Any]]: ...
+    def __getitem__(self, i: int, /) -> Dict[str, Any]:
         """``poses`` ``[N_p, T, 15, 3]``, ``corners`` ``[K, T, 8, 3]`` (float32), ``offset``
         ``[3]`` (world = normalised + offset), ``scene``, ``start``, ``pedestrians``,
         ``vehicles``."""
-    def __iter__(self) -> Iterator[Dict[str, Any]]: ...
     def batch(self, indices: Sequence[int]) -> Dict[str, np.ndarray]:
         """``poses`` ``[B, N_p, T, 15, 3]``, ``corners`` ``[B, K, T, 8, 3]``, ``offsets`` ``[B, 3]``."""
     def batches(
@@ -71,9 +101,13 @@ class SampleSet:
     @property
     def skeleton(self) -> str: ...
     @property
-    def path(self) -> str: ...
+    def path(self) -> Path: ...
     def index_json(self) -> Dict[str, Any]: ...
+    def window_store(self) -> Dict[str, Any]:
+        """The memory-mapped window store as read-only numpy views (no copy), and how each
+        sample refers to it."""
 
+@final
 class Batches:
     """An iterator over the batches of a ``SampleSet``."""
 
@@ -81,6 +115,7 @@ class Batches:
     def __next__(self) -> Dict[str, np.ndarray]: ...
     def __len__(self) -> int: ...
 
+@final
 class Run:
     """A trained run and its network on a backend."""
 
@@ -114,9 +149,9 @@ class Run:
     @property
     def skeleton(self) -> str: ...
     @property
-    def samples(self) -> str: ...
+    def samples(self) -> Path: ...
     @property
-    def path(self) -> str: ...
+    def path(self) -> Path: ...
     @property
     def checkpoint(self) -> str: ...
     @property
@@ -146,20 +181,20 @@ def segment(
     vehicle_radius: Optional[float] = None,
     max_peds: Optional[int] = None,
     max_vehicles: Optional[int] = None,
-    split: Tuple[float, float] = (0.7, 0.15),
+    split: Tuple[float, float] = ...,
     split_seed: int = 0,
     overwrite: bool = False,
     counts_only: bool = False,
     verify: bool = True,
 ) -> Dict[str, Any]: ...
 def open_samples(
-    path: _Path, condition: Tuple[int, int] = (1, 2), split: str = "test"
+    path: _Path, condition: Tuple[int, int] = ..., split: str = "test"
 ) -> SampleSet: ...
 def train(
     samples: _Path,
     out: _Path,
     variant: str = "full",
-    condition: Tuple[int, int] = (1, 2),
+    condition: Tuple[int, int] = ...,
     config: Optional[_Path] = None,
     preset: Optional[str] = None,
     epochs: Optional[int] = None,

@@ -40,17 +40,20 @@ def errors(pred: Any, truth: Any, frames: Sequence[int]) -> np.ndarray:
 
 def jpe(pred: Any, truth: Any, frames: Sequence[int]) -> np.ndarray:
     """Joint position error at each frame, ``[len(frames)]``, in the input's unit."""
-    return errors(pred, truth, frames)[:, :, 0].mean(axis=0)
+    mean: np.ndarray = errors(pred, truth, frames)[:, :, 0].mean(axis=0)
+    return mean
 
 
 def ape(pred: Any, truth: Any, frames: Sequence[int]) -> np.ndarray:
     """Aligned (root-relative) position error at each frame, in the input's unit."""
-    return errors(pred, truth, frames)[:, :, 1].mean(axis=0)
+    mean: np.ndarray = errors(pred, truth, frames)[:, :, 1].mean(axis=0)
+    return mean
 
 
 def fde(pred: Any, truth: Any, frames: Sequence[int]) -> np.ndarray:
     """Final (root) displacement error at each frame, in the input's unit."""
-    return errors(pred, truth, frames)[:, :, 2].mean(axis=0)
+    mean: np.ndarray = errors(pred, truth, frames)[:, :, 2].mean(axis=0)
+    return mean
 
 
 def report(pred: Any, truth: Any, frames: Sequence[int], fps: float) -> Dict[str, Any]:
