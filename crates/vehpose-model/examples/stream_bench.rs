@@ -145,6 +145,7 @@ fn main() {
         let cut = cutter();
         let span = ((cfg.t_in - 1) as f64 * 1e6 / fps).round() as i64;
         let mut lat = Vec::new();
+        let mut prep = Vec::new();
         let mut served = 0;
         for end in 0..scene.num_frames() {
             let t = Instant::now();
@@ -164,10 +165,66 @@ fn main() {
             if !cuts.is_empty() {
                 lat.push(t.elapsed().as_secs_f64());
                 served += cuts.len();
+                prep.push(preparation_s(&cfg, &windows, &device));
             }
         }
+        let n = prep.len();
         report(name, "naive (rebuild from the log)", lat, served);
+        report(
+            name,
+            "of which window preparation",
+            prep,
+            served * usize::from(n > 0),
+        );
     }
+}
+
+/// Seconds to prepare the network's inputs of a frame's windows alone (DCT, body
+/// partition, vehicle corner groups, the TRPE soft-DTW buckets): what reusing that work
+/// across frames could save at most.
+fn preparation_s(
+    cfg: &ModelConfig,
+    windows: &[vehpose_model::ObservedWindow],
+    device: &burn::tensor::Device,
+) -> f64 {
+    let flat = |tracks: &[Vec<[[f64; 3]; 15]>]| -> Vec<f32> {
+        tracks
+            .iter()
+            .flatten()
+            .flatten()
+            .flatten()
+            .map(|&x| x as f32)
+            .collect()
+    };
+    let pedestrians: Vec<f32> = windows.iter().flat_map(|w| flat(&w.pedestrians)).collect();
+    let boxes: Vec<f32> = windows
+        .iter()
+        .flat_map(|w| {
+            w.vehicles
+                .iter()
+                .flatten()
+                .flatten()
+                .flatten()
+                .map(|&x| x as f32)
+        })
+        .collect();
+    let raw = vehpose_model::RawBatch {
+        batch: windows.len(),
+        persons: CONDITION.np,
+        vehicles: CONDITION.k,
+        pedestrians: &pedestrians,
+        boxes: &boxes,
+        future: None,
+    };
+    let t = Instant::now();
+    let batch = vehpose_model::Batch::prepare::<rand_chacha::ChaCha8Rng>(
+        cfg,
+        &raw,
+        &mut vehpose_model::IdentityRule::Ordered,
+        device,
+    );
+    std::hint::black_box(&batch);
+    t.elapsed().as_secs_f64()
 }
 
 fn report(name: &str, path: &str, lat: Vec<f64>, served: usize) {
