@@ -330,11 +330,26 @@ fn chromium_works_every_control() {
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("web/tests/interact.mjs");
     let three =
         ViewerSet::from_scenes(info(), &[scene("a"), scene("b"), scene("c")], &[0, 1, 2]).unwrap();
-    with_server(three, |url| {
+    // And a stream's output, where every sample has risks: one more toggle and layer.
+    let risky = [risky_scene("a"), risky_scene("b"), risky_scene("c")];
+    let stream = ViewerSet::from_scenes(info(), &risky, &[0, 1, 2]).unwrap();
+    for set in [three, stream] {
+        interact(&script, &chromium, modules, set);
+    }
+}
+
+/// Runs `web/tests/interact.mjs` against `set` served on localhost.
+fn interact(
+    script: &std::path::Path,
+    chromium: &std::path::Path,
+    modules: &std::path::Path,
+    set: ViewerSet,
+) {
+    with_server(set, |url| {
         let out = std::process::Command::new("node")
-            .arg(&script)
+            .arg(script)
             .arg(url)
-            .arg(&chromium)
+            .arg(chromium)
             .arg(modules)
             .output()
             .expect("node runs (the build used it)");

@@ -73,14 +73,19 @@ try {
   await page.fill('#time', '19');
   await page.dispatchEvent('#time', 'input');
   const visible = () => page.evaluate(() => window.vehposeViewer.visibleLayers());
-  const all = await visible();
-  assert.deepEqual(all, { truth: true, models: [true, true], vehicles: true, history: true });
+  // A stream's output (every sample with risks) has one more layer: the closest approaches.
+  const risky = await page.evaluate(() => Boolean(window.vehposeViewer.meta.risk_color));
+  const layers = (on, models) => ({ truth: on, models, vehicles: on, history: on, ...(risky ? { risks: on } : {}) });
+  assert.deepEqual(await visible(), layers(true, [true, true]));
   const boxes = await page.$$('#toggles input');
-  assert.equal(boxes.length, 5);
+  assert.equal(boxes.length, risky ? 6 : 5);
   for (const b of boxes) await b.uncheck();
-  assert.deepEqual(await visible(), { truth: false, models: [false, false], vehicles: false, history: false });
+  assert.deepEqual(await visible(), layers(false, [false, false]));
   await boxes[2].check();
-  assert.deepEqual(await visible(), { truth: false, models: [false, true], vehicles: false, history: false });
+  assert.deepEqual(await visible(), layers(false, [false, true]));
+  if (risky) {
+    assert.match(await page.textContent('#errors'), /closest approach.*flagged/s);
+  }
   for (const b of boxes) await b.check();
 
   // Camera: top view looks down; orbit and zoom move the camera.
