@@ -47,6 +47,11 @@ impl Progress {
         })
     }
 
+    /// Units done so far.
+    pub fn done(&self) -> usize {
+        self.done
+    }
+
     /// `n` more units done.
     pub fn advance(&mut self, py: Python<'_>, n: usize) -> PyResult<()> {
         self.done += n;

@@ -337,7 +337,9 @@ impl PyRun {
     /// Evaluates the network on every sample of `samples` (a `SampleSet`): JPE/APE/FDE per
     /// horizon beside zero and constant velocity, the risk flag, and with `reliance` the
     /// vehicle counterfactuals; the dict `vehpose eval` writes as JSON.
-    #[pyo3(signature = (samples, horizons = None, reliance = true, batch_size = 64))]
+    /// `progress` as in `predict`, counting samples over the metrics' pass and the
+    /// counterfactuals'.
+    #[pyo3(signature = (samples, horizons = None, reliance = true, batch_size = 64, progress = None))]
     fn evaluate<'py>(
         &self,
         py: Python<'py>,
@@ -345,6 +347,7 @@ impl PyRun {
         horizons: Option<Vec<usize>>,
         reliance: bool,
         batch_size: usize,
+        progress: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         if batch_size == 0 {
             return Err(bad_argument("batch_size", "must be at least 1"));
@@ -356,6 +359,17 @@ impl PyRun {
             reliance,
             ..EvalOptions::default()
         };
+        let total = samples.set.len() * if reliance { 2 } else { 1 };
+        let mut bar = Progress::new(py, progress, total, "evaluate")?;
+        let mut failure: Option<PyErr> = None;
+        let mut report = |done: usize, _total: usize| {
+            Python::attach(|py| {
+                let n = done - bar.done();
+                if let Err(e) = bar.advance(py, n) {
+                    failure.get_or_insert(e);
+                }
+            })
+        };
         let file = py
             .detach(|| {
                 evaluate_set(
@@ -365,9 +379,14 @@ impl PyRun {
                     &samples.set,
                     &opts,
                     &self.inner.device,
+                    &mut report,
                 )
             })
             .map_err(to_py)?;
+        bar.finish(py)?;
+        if let Some(e) = failure {
+            return Err(e);
+        }
         let d = to_python(py, &file)?;
         d.set_item("markdown", file.markdown())?;
         Ok(d)

@@ -259,7 +259,9 @@ def test_evaluate_equals_the_cli(run, samples_dir, cli):
     theirs = json.loads((run.path / "eval-test.json").read_text())
     for key in ("evaluation", "reliance", "condition", "variant", "protocol", "checkpoint"):
         assert ours[key] == theirs[key], key
-    quick = run.evaluate(ss, horizons=[25], reliance=False)
+    seen = []
+    quick = run.evaluate(ss, horizons=[25], reliance=False, progress=lambda d, t: seen.append((d, t)))
+    assert seen[-1] == (len(ss), len(ss)) and len(seen) == -(-len(ss) // 64)
     assert quick["reliance"] is None
     assert [h["frame"] for h in quick["evaluation"]["model"]["horizons"]] == [25]
 

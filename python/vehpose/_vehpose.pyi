@@ -134,6 +134,7 @@ class Run:
         horizons: Optional[Sequence[int]] = None,
         reliance: bool = True,
         batch_size: int = 64,
+        progress: _Progress = None,
     ) -> Dict[str, Any]:
         """The report ``vehpose eval`` writes, plus its ``markdown``."""
     @property

@@ -82,6 +82,24 @@ pub fn evaluate_with(
     metrics: &[RegisteredMetric],
     device: &Device,
 ) -> Result<Evaluation> {
+    let mut quiet = |_: usize| {};
+    evaluate_with_progress(
+        model, set, indices, horizons, batch_size, metrics, device, &mut quiet,
+    )
+}
+
+/// [`evaluate_with`], calling `progress` with the number of samples of each batch done.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_with_progress(
+    model: &VehPoseModel,
+    set: &SampleSet,
+    indices: &[usize],
+    horizons: &[usize],
+    batch_size: usize,
+    metrics: &[RegisteredMetric],
+    device: &Device,
+    progress: &mut dyn FnMut(usize),
+) -> Result<Evaluation> {
     let cfg = model.config();
     check_skeleton(cfg, set.skeleton(), set.dir())?;
     let protocol = &set.index().protocol;
@@ -160,6 +178,7 @@ pub fn evaluate_with(
                 protocol.fps,
             );
         }
+        progress(chunk.len());
     }
     let n = indices.len();
     Ok(Evaluation {

@@ -17,9 +17,11 @@ use vehpose_data::staging::write_file_atomic;
 
 use crate::Variant;
 use crate::error::{Error, Result};
-use crate::eval::{Evaluation, evaluate_with, evaluation_markdown, every_fifth_of_a_second};
+use crate::eval::{
+    Evaluation, evaluate_with_progress, evaluation_markdown, every_fifth_of_a_second,
+};
 use crate::model::VehPoseModel;
-use crate::reliance::{RelianceReport, evaluate_reliance};
+use crate::reliance::{RelianceReport, evaluate_reliance_with_progress};
 use crate::run::{
     RUN_FILE, RunSpec, SessionOptions, SpecOverrides, TrainObserver, create_run, load_run_model,
     train_run,
@@ -136,7 +138,7 @@ pub fn eval_run(run: &Path, opts: &EvalOptions, device: &Device) -> Result<EvalF
     let spec = RunSpec::load(run)?;
     let model = load_run_model(run, opts.last, device)?;
     let set = SampleSet::open(&spec.samples, spec.condition, opts.split)?;
-    let file = evaluate_set(run, &spec, &model, &set, opts, device)?;
+    let file = evaluate_set(run, &spec, &model, &set, opts, device, &mut |_, _| {})?;
     let json = opts.report_path(run);
     let text = serde_json::to_string_pretty(&file).expect("evaluation report serialises");
     write_file_atomic(&json, text.as_bytes())?;
@@ -147,6 +149,8 @@ pub fn eval_run(run: &Path, opts: &EvalOptions, device: &Device) -> Result<EvalF
 /// Evaluates the network `model` of the run at `run` (made from `spec`) on every sample of
 /// `set`, without writing anything: what [`eval_run`] reports, for a set the caller opened
 /// (the Python bindings' `Run.evaluate`). `opts.split` is ignored; the set's own is reported.
+/// `progress(done, total)` is called after each batch, counting samples over the metrics'
+/// pass and, with `opts.reliance`, the counterfactuals' pass.
 pub fn evaluate_set(
     run: &Path,
     spec: &RunSpec,
@@ -154,6 +158,7 @@ pub fn evaluate_set(
     set: &SampleSet,
     opts: &EvalOptions,
     device: &Device,
+    progress: &mut dyn FnMut(usize, usize),
 ) -> Result<EvalFile> {
     let split = set.index().split;
     if set.is_empty() {
@@ -165,7 +170,13 @@ pub fn evaluate_set(
     }
     let idx: Vec<usize> = (0..set.len()).collect();
     let horizons = opts.horizons.as_deref().unwrap_or(&spec.protocol.horizons);
-    let evaluation = evaluate_with(
+    let total = idx.len() * if opts.reliance { 2 } else { 1 };
+    let mut done = 0;
+    let mut step = |n: usize| {
+        done += n;
+        progress(done, total);
+    };
+    let evaluation = evaluate_with_progress(
         model,
         set,
         &idx,
@@ -173,9 +184,11 @@ pub fn evaluate_set(
         opts.batch_size,
         &opts.metrics,
         device,
+        &mut step,
     )?;
     let reliance = if opts.reliance {
-        let r = evaluate_reliance(model, set, &idx, horizons, opts.batch_size, device)?;
+        let b = opts.batch_size;
+        let r = evaluate_reliance_with_progress(model, set, &idx, horizons, b, device, &mut step)?;
         Some(r.report())
     } else {
         None

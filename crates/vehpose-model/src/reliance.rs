@@ -218,6 +218,22 @@ pub fn evaluate_reliance(
     batch_size: usize,
     device: &Device,
 ) -> Result<SampleRecords> {
+    let mut quiet = |_: usize| {};
+    evaluate_reliance_with_progress(
+        model, set, indices, horizons, batch_size, device, &mut quiet,
+    )
+}
+
+/// [`evaluate_reliance`], calling `progress` with the number of samples of each batch done.
+pub fn evaluate_reliance_with_progress(
+    model: &VehPoseModel,
+    set: &SampleSet,
+    indices: &[usize],
+    horizons: &[usize],
+    batch_size: usize,
+    device: &Device,
+    progress: &mut dyn FnMut(usize),
+) -> Result<SampleRecords> {
     let cfg = model.config();
     let protocol = &set.index().protocol;
     let (t_in, t_out, fps) = (cfg.t_in, cfg.t_out, protocol.fps);
@@ -289,6 +305,7 @@ pub fn evaluate_reliance(
                 counterfactuals,
             });
         }
+        progress(chunk.len());
     }
     Ok(SampleRecords {
         horizons: horizons.to_vec(),
