@@ -30,6 +30,14 @@ fn get(url: &str, path: &str) -> (u16, String) {
     (reply[9..12].parse().unwrap(), body)
 }
 
+/// The viewer data inline in a page written by `view --out`.
+fn inline_set(page: &std::path::Path) -> ViewerSet {
+    let page = std::fs::read_to_string(page).unwrap();
+    let start = page.find("type=\"application/json\">").unwrap() + 24;
+    let end = start + page[start..].find("</script>").unwrap();
+    serde_json::from_str(&page[start..end]).unwrap()
+}
+
 #[test]
 fn view_writes_serves_and_draws_the_forecasts() {
     let tmp = tempfile::tempdir().unwrap();
@@ -56,10 +64,7 @@ fn view_writes_serves_and_draws_the_forecasts() {
         s(&html),
     ]);
     assert!(o.status.success(), "{}", text(&o));
-    let page = std::fs::read_to_string(&html).unwrap();
-    let start = page.find("type=\"application/json\">").unwrap() + 24;
-    let end = start + page[start..].find("</script>").unwrap();
-    let set: ViewerSet = serde_json::from_str(&page[start..end]).unwrap();
+    let set = inline_set(&html);
     let indices: Vec<usize> = set.meta.samples.iter().map(|x| x.index).collect();
     assert_eq!(indices, vec![2, 0, 1]);
     assert_eq!(set.meta.models.len(), 2);
@@ -203,10 +208,7 @@ fn view_writes_serves_and_draws_the_forecasts() {
         s(&stream_html),
     ]);
     assert!(o.status.success(), "{}", text(&o));
-    let page = std::fs::read_to_string(&stream_html).unwrap();
-    let start = page.find("type=\"application/json\">").unwrap() + 24;
-    let end = start + page[start..].find("</script>").unwrap();
-    let set: ViewerSet = serde_json::from_str(&page[start..end]).unwrap();
+    let set = inline_set(&stream_html);
     assert_eq!(set.samples.len(), 4);
     assert_eq!(set.meta.split, "stream");
     assert!(
