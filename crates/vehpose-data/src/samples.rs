@@ -935,12 +935,62 @@ fn check_index(root: &Path, ipath: &Path, index: &SampleIndex, store: &WindowSto
     Ok(())
 }
 
+/// The conditions whose `split` a sample folder holds, in order.
+pub fn conditions_in(root: &Path, split: Split) -> Vec<Condition> {
+    let Ok(entries) = std::fs::read_dir(root) else {
+        return Vec::new();
+    };
+    let mut found: Vec<Condition> = entries
+        .filter_map(|e| {
+            let name = e.ok()?.file_name().into_string().ok()?;
+            let (np, k) = name.strip_prefix("np")?.split_once("_k")?;
+            let c = Condition {
+                np: np.parse().ok()?,
+                k: k.parse().ok()?,
+            };
+            (c.dir_name() == name
+                && root
+                    .join(&name)
+                    .join(split.as_str())
+                    .join("index.json")
+                    .is_file())
+            .then_some(c)
+        })
+        .collect();
+    found.sort();
+    found
+}
+
+/// The error of a sample folder without `condition`'s `split`: which conditions it has.
+fn missing_condition(root: &Path, condition: Condition, split: Split) -> Error {
+    let have = conditions_in(root, split);
+    let list = if have.is_empty() {
+        "none: is it a folder written by `vehpose segment` (without --counts-only)?".to_string()
+    } else {
+        have.iter()
+            .map(|c| format!("{},{}", c.np, c.k))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let message = format!(
+        "no {split} samples of condition {},{} ({condition}); the conditions it holds {split} samples of are {list}",
+        condition.np, condition.k
+    );
+    Error::io(
+        root,
+        std::io::Error::new(std::io::ErrorKind::NotFound, message),
+    )
+}
+
 impl SampleSet {
     /// Opens `root/np{N}_k{K}/{split}` and the window store it refers to, checking every
     /// reference against the store.
     pub fn open(root: &Path, condition: Condition, split: Split) -> Result<Self> {
         let dir = root.join(condition.dir_name()).join(split.as_str());
         let ipath = dir.join("index.json");
+        if !ipath.is_file() && root.is_dir() {
+            return Err(missing_condition(root, condition, split));
+        }
         let index: SampleIndex = read_json(&ipath)?;
         if index.format != "vehpose-samples" || index.version != 2 {
             return Err(Error::schema(

@@ -247,6 +247,22 @@ fn damaged_sample_sets_give_errors_that_name_the_file() {
     let c = Condition { np: 2, k: 1 };
     let n = SampleSet::open(&out, c, Split::Train).unwrap().len();
     assert!(n > 0);
+    // A condition the folder does not hold is named with the ones it does.
+    let have = vehpose_data::samples::conditions_in(&out, Split::Train);
+    assert!(have.contains(&c), "{have:?}");
+    let e = SampleSet::open(&out, Condition { np: 9, k: 9 }, Split::Train)
+        .err()
+        .expect("no such condition")
+        .to_string();
+    let listed = have
+        .iter()
+        .map(|c| format!("{},{}", c.np, c.k))
+        .collect::<Vec<_>>()
+        .join(" ");
+    assert!(
+        e.contains("no train samples of condition 9,9") && e.ends_with(&listed),
+        "{e}"
+    );
     // The message of opening the damaged set.
     let open_err = || {
         SampleSet::open(&out, c, Split::Train)
