@@ -1,7 +1,7 @@
 //! `vehpose`: the command-line tool, a thin layer over the vehpose libraries.
 
 use anyhow::{Context, Result, bail};
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use vehpose_data::format::{OpenOptions, SceneSet, WriteOptions};
@@ -235,7 +235,7 @@ struct DemoArgs {
 
 fn main() {
     keep_freed_memory();
-    let cli = Cli::parse();
+    let cli = parse_command_line();
     // The viewer's server writes to sockets: a closed connection must not end it.
     #[cfg(feature = "viewer")]
     let serves = matches!(cli.command, Command::View(_));
@@ -249,6 +249,20 @@ fn main() {
         eprintln!("error: {}", error_chain(&e));
         std::process::exit(1);
     }
+}
+
+/// The command line, with negative numbers taken as values (`--duration -1` reaches the
+/// library's range check and its message, instead of clap's "unexpected argument '-1'").
+fn parse_command_line() -> Cli {
+    fn negative_numbers_are_values(cmd: clap::Command) -> clap::Command {
+        cmd.mut_args(|a| {
+            let takes = a.get_action().takes_values();
+            a.allow_negative_numbers(takes)
+        })
+        .mut_subcommands(negative_numbers_are_values)
+    }
+    let matches = negative_numbers_are_values(Cli::command()).get_matches();
+    Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
 }
 
 /// The error and its causes, outermost first, joined by ": ", leaving out a cause whose

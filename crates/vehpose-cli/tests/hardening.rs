@@ -105,6 +105,38 @@ fn split_fractions_and_frame_rates_out_of_range_are_refused() {
 
 /// `vehpose inspect … | head -1`: the reader goes away before the output is written. The
 /// command ends (by SIGPIPE, as `cat` does) without a panic message.
+/// A negative number after an option is its value, so the library's range check answers
+/// (clap alone would call `-1` an unexpected argument).
+#[test]
+fn negative_values_reach_the_range_checks() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("scenes");
+    let o = vehpose(&[
+        "synth",
+        "--scenes",
+        "2",
+        "--duration",
+        "-1",
+        "--out",
+        s(&out),
+    ]);
+    assert_clean_error(&o, "duration_s must be in (0, 3600] seconds, got -1");
+    let o = vehpose(&[
+        "synth",
+        "--scenes",
+        "2",
+        "--pedestrians",
+        "-3",
+        "--out",
+        s(&out),
+    ]);
+    assert_clean_error(&o, "got -3");
+    assert!(!out.exists());
+    // A flag after an option is still a flag: `--out -v` is not a folder named "-v".
+    let o = vehpose(&["synth", "--scenes", "2", "--out", "-v"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+}
+
 #[test]
 fn a_closed_output_pipe_ends_the_command_quietly() {
     let tmp = tempfile::tempdir().unwrap();
