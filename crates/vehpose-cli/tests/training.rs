@@ -108,6 +108,17 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
     assert!(text(&o).contains("resuming after epoch 1"), "{}", text(&o));
     let lines = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap();
     assert_eq!(lines.lines().count(), 2);
+    // A session that could train nothing and an evaluation batch of 0 are refused.
+    let o = vehpose(&["train", "--out", s(&run), "--resume", "--stop-after", "0"]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("at least 1 epoch"), "{}", text(&o));
+    let o = vehpose(&["eval", "--run", s(&run), "--batch-size", "0"]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        text(&o).contains("batch size must be at least 1"),
+        "{}",
+        text(&o)
+    );
     // A run whose loss turns non-finite (learning rate 1e30): with --overwrite it leaves the
     // earlier run as it was (it left only the new run.toml); as a new run it leaves nothing,
     // so the same command can be run again (its folder blocked the retry).

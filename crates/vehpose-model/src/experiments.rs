@@ -161,6 +161,12 @@ pub fn evaluate_set(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<EvalFile> {
     let split = set.index().split;
+    if opts.batch_size == 0 {
+        return Err(Error::config(
+            run,
+            "the evaluation batch size must be at least 1",
+        ));
+    }
     if set.is_empty() {
         return Err(Error::input(
             set.dir(),

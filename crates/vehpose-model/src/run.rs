@@ -372,6 +372,19 @@ pub struct SessionOptions {
     pub stop_after: Option<usize>,
 }
 
+impl SessionOptions {
+    /// Refuses a session that could train nothing (`stop_after` of 0 epochs).
+    fn check(&self, run: &Path) -> Result<()> {
+        if self.stop_after == Some(0) {
+            return Err(Error::config(
+                run,
+                "a session stops after at least 1 epoch (stop_after 0 would train nothing)",
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// How a training session ended.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrainOutcome {
@@ -404,6 +417,7 @@ pub fn train_new_run(
     opts: &SessionOptions,
     observer: &mut dyn TrainObserver,
 ) -> Result<TrainOutcome> {
+    opts.check(run)?;
     let replacing = overwrite && std::fs::read_dir(run).is_ok_and(|mut d| d.next().is_some());
     if replacing {
         let staged = StagedDir::create(run, true, &RUN)?;
@@ -819,6 +833,7 @@ pub fn train_run(
     options: &SessionOptions,
     observer: &mut dyn TrainObserver,
 ) -> Result<TrainOutcome> {
+    options.check(run)?;
     let spec = RunSpec::load(run)?;
     let tc = &spec.train;
     let (train_set, val_set) = open_training_sets(&spec)?;
