@@ -92,12 +92,30 @@ pub fn load_model(dir: impl AsRef<Path>, device: &Device) -> Result<VehPoseModel
     let dir = dir.as_ref();
     let config = ModelConfig::load(dir.join(CONFIG_FILE))?;
     let mut model = config.try_init(device)?;
-    let mut store = SafetensorsStore::from_file(dir.join(WEIGHTS_FILE));
-    let result = model
-        .load_from(&mut store)
-        .map_err(|e| ModelIoError::Weights(format!("{e:?}")))?;
-    if !result.errors.is_empty() || !result.missing.is_empty() {
-        return Err(ModelIoError::Weights(format!("{result:?}")));
+    // Partial loading reports missing tensors in the result, which the check below words
+    // for the user (burn's own error is a multi-line table with a hint meant for developers).
+    let mut store = SafetensorsStore::from_file(dir.join(WEIGHTS_FILE)).allow_partial(true);
+    let result = model.load_from(&mut store).map_err(|e| {
+        ModelIoError::Weights(format!(
+            "{WEIGHTS_FILE} cannot be read ({e}): the file is damaged or incomplete"
+        ))
+    })?;
+    // Extra tensors mean another network's weights (e.g. full's in a tbiformer folder, whose
+    // shared tensors would otherwise load silently).
+    if !result.errors.is_empty() || !result.missing.is_empty() || !result.unused.is_empty() {
+        let missing: Vec<&str> = result.missing.iter().map(|(p, _)| p.as_str()).collect();
+        let errors: Vec<String> = result.errors.iter().map(|e| e.to_string()).collect();
+        return Err(ModelIoError::Weights(format!(
+            "{WEIGHTS_FILE} does not hold the network of {CONFIG_FILE} ({} tensor(s) missing: \
+             {}; {} not in the network: {}; {} not matching: {}): were they saved from \
+             different runs?",
+            missing.len(),
+            missing.join(", "),
+            result.unused.len(),
+            result.unused.join(", "),
+            errors.len(),
+            errors.join("; ")
+        )));
     }
     Ok(model)
 }

@@ -676,6 +676,42 @@ fn save_and_load_round_trip() {
         .assert_approx_eq::<f32>(&b.to_data(), Tolerance::absolute(1e-6));
 }
 
+/// Weights that are not the configuration's network are refused, naming what differs: a
+/// truncated file, another variant's weights (more tensors: these loaded silently before),
+/// fewer tensors.
+#[test]
+fn weights_of_another_network_or_a_damaged_file_are_refused() {
+    let _turn = backend_lock();
+    let device = Device::flex();
+    let (full, tbi) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    save_model(&tiny(Variant::Full).init(&device), full.path()).unwrap();
+    save_model(&tiny(Variant::Tbiformer).init(&device), tbi.path()).unwrap();
+    let weights = |d: &tempfile::TempDir| d.path().join("model.safetensors");
+    let load_err = |d: &tempfile::TempDir| load_model(d.path(), &device).err().unwrap().to_string();
+    let (full_w, tbi_w) = (
+        std::fs::read(weights(&full)).unwrap(),
+        std::fs::read(weights(&tbi)).unwrap(),
+    );
+    // full's weights beside tbiformer's configuration.
+    std::fs::write(weights(&tbi), &full_w).unwrap();
+    let e = load_err(&tbi);
+    assert!(
+        e.contains("0 tensor(s) missing") && e.contains("not in the network: fusion."),
+        "{e}"
+    );
+    // tbiformer's weights beside full's configuration.
+    std::fs::write(weights(&full), &tbi_w).unwrap();
+    let e = load_err(&full);
+    assert!(
+        e.contains("missing: ") && e.contains("vehicle_encoder."),
+        "{e}"
+    );
+    // A truncated file.
+    std::fs::write(weights(&full), &full_w[..1000]).unwrap();
+    let e = load_err(&full);
+    assert!(e.contains("cannot be read") && e.contains("damaged"), "{e}");
+}
+
 #[test]
 fn summaries_and_parameter_counts() {
     let _turn = backend_lock();
