@@ -127,6 +127,8 @@ impl TrainConfig {
             ("epochs", Some(self.epochs)),
             ("max_batches", self.max_batches),
             ("max_validation", self.max_validation),
+            // 0 would stop every run after its first epoch, improving or not.
+            ("patience", self.patience),
         ] {
             if v == Some(0) {
                 return bad(field, "must be at least 1".into());
@@ -358,8 +360,21 @@ mod tests {
             ..c.clone()
         };
         assert!(bad.validate().is_err());
-        let bad = TrainConfig { batch_size: 0, ..c };
+        let bad = TrainConfig {
+            batch_size: 0,
+            ..c.clone()
+        };
         assert!(bad.validate().is_err());
+        let bad = TrainConfig {
+            patience: Some(0),
+            ..c.clone()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "patience");
+        let ok = TrainConfig {
+            patience: Some(1),
+            ..c
+        };
+        assert!(ok.validate().is_ok());
     }
 
     #[test]
