@@ -3,10 +3,13 @@
 //! pair, bucketed — as the training batches compute it.
 //!
 //! `cargo run --release -p vehpose-model --example trpe_bench -- [B] [P] [K] [REPS]` prints one
-//! JSON line: median seconds per batch and a checksum of the buckets, which
+//! JSON line: median seconds per batch (the samples on rayon's threads, as `Batch::prepare`
+//! computes them; `RAYON_NUM_THREADS=1` for one) and a checksum of the buckets, which
 //! `bench/trpe/reference_trpe.py` recomputes the reference's way on the same trajectories.
 
 use std::time::Instant;
+
+use rayon::prelude::*;
 
 use vehpose_model::trpe::{TrpeConfig, cross_buckets, pair_buckets, window_starts};
 
@@ -59,16 +62,18 @@ fn main() {
             (peds, vehs)
         })
         .collect();
+    // One sample per rayon task, as `Batch::prepare` computes its samples' TRPE.
     let run = || -> Vec<Vec<u8>> {
-        samples
-            .iter()
-            .flat_map(|(peds, vehs)| {
+        let per_sample: Vec<[Vec<u8>; 2]> = samples
+            .par_iter()
+            .map(|(peds, vehs)| {
                 [
                     pair_buckets(peds, &starts, KERNEL, &cfg),
                     cross_buckets(peds, vehs, &starts, KERNEL, &cfg),
                 ]
             })
-            .collect()
+            .collect();
+        per_sample.into_iter().flatten().collect()
     };
     let sum = checksum(&run());
     let mut times: Vec<f64> = (0..reps)
@@ -80,8 +85,9 @@ fn main() {
         .collect();
     times.sort_by(f64::total_cmp);
     println!(
-        "{{\"impl\": \"vehpose (Rust)\", \"batch\": {b}, \"persons\": {p}, \"vehicles\": {k}, \
+        "{{\"impl\": \"vehpose (Rust, {} threads)\", \"batch\": {b}, \"persons\": {p}, \"vehicles\": {k}, \
          \"windows\": {}, \"seconds\": {:.6}, \"checksum\": {sum}}}",
+        rayon::current_num_threads(),
         starts.len(),
         times[times.len() / 2]
     );

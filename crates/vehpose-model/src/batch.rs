@@ -32,6 +32,7 @@
 use burn::prelude::*;
 use burn::tensor::TensorData;
 use rand::Rng;
+use rayon::prelude::*;
 use vehpose_data::geometry::NUM_CORNERS;
 use vehpose_data::skeleton::{BodyPart, NUM_JOINTS};
 
@@ -643,33 +644,15 @@ impl BatchBuffers {
         }
     }
 
-    /// Sample `s`'s TRPE bucket indices (paper Eq. 3–5, 7): the self-attention's between
-    /// pedestrians (+ vehicle centers), and PVI-CA's between pedestrians and vehicles.
-    fn push_trpe(&mut self, lay: &Layout, inputs: &SampleInputs) {
-        let cfg = lay.cfg;
-        let (p_n, k_n, l_n) = (lay.p_n, lay.k_n, lay.l_n);
-        let mut agents = inputs.roots.clone();
-        let mut qparts = vec![5usize; p_n];
-        if lay.centers {
-            agents.extend(inputs.centers.iter().cloned());
-            qparts.extend(std::iter::repeat_n(1, k_n));
-        }
-        let pb = pair_buckets(&agents, &lay.starts, cfg.kernel, &cfg.trpe);
-        let rows = query_agent_buckets(&pb, &qparts, agents.len(), l_n);
+    /// A sample's TRPE bucket rows (from [`sample_trpe`]), once per head.
+    fn push_trpe(&mut self, lay: &Layout, rows: &SampleTrpe) {
         for _ in 0..lay.h {
-            self.self_idx.extend(rows.iter().map(|&v| v as i64));
+            self.self_idx
+                .extend(rows.self_rows.iter().map(|&v| v as i64));
         }
-        if cfg.variant.capabilities().pvi_ca_trpe && k_n > 0 {
-            let cb = cross_buckets(
-                &inputs.roots,
-                &inputs.centers,
-                &lay.starts,
-                cfg.kernel,
-                &cfg.trpe,
-            );
-            let rows = query_agent_buckets(&cb, &vec![5; p_n], k_n, l_n);
+        if let Some(cross) = &rows.cross_rows {
             for _ in 0..lay.h {
-                self.cross_idx.extend(rows.iter().map(|&v| v as i64));
+                self.cross_idx.extend(cross.iter().map(|&v| v as i64));
             }
         }
     }
@@ -741,6 +724,43 @@ impl BatchBuffers {
     }
 }
 
+/// One sample's TRPE bucket rows per (query token, key agent): the self-attention's and,
+/// with PVI-CA's TRPE, the cross-attention's.
+struct SampleTrpe {
+    self_rows: Vec<u8>,
+    cross_rows: Option<Vec<u8>>,
+}
+
+/// Sample `inputs`' TRPE bucket indices (paper Eq. 3–5, 7): the self-attention's between
+/// pedestrians (+ vehicle centers), and PVI-CA's between pedestrians and vehicles. A pure
+/// function of the sample, so the batch's samples are computed in parallel.
+fn sample_trpe(lay: &Layout, inputs: &SampleInputs) -> SampleTrpe {
+    let cfg = lay.cfg;
+    let (p_n, k_n, l_n) = (lay.p_n, lay.k_n, lay.l_n);
+    let mut agents = inputs.roots.clone();
+    let mut qparts = vec![5usize; p_n];
+    if lay.centers {
+        agents.extend(inputs.centers.iter().cloned());
+        qparts.extend(std::iter::repeat_n(1, k_n));
+    }
+    let pb = pair_buckets(&agents, &lay.starts, cfg.kernel, &cfg.trpe);
+    let self_rows = query_agent_buckets(&pb, &qparts, agents.len(), l_n);
+    let cross_rows = (cfg.variant.capabilities().pvi_ca_trpe && k_n > 0).then(|| {
+        let cb = cross_buckets(
+            &inputs.roots,
+            &inputs.centers,
+            &lay.starts,
+            cfg.kernel,
+            &cfg.trpe,
+        );
+        query_agent_buckets(&cb, &vec![5; p_n], k_n, l_n)
+    });
+    SampleTrpe {
+        self_rows,
+        cross_rows,
+    }
+}
+
 impl Batch {
     /// Prepares a raw batch for `cfg`'s network on `device`: per sample, the identities
     /// (`rule`), the input frame, the pedestrians' and vehicles' inputs and the TRPE buckets.
@@ -753,20 +773,34 @@ impl Batch {
         check_shapes(cfg, raw);
         let lay = Layout::new(cfg, raw);
         let mut buf = BatchBuffers::new(&lay);
-        for s in 0..lay.b_n {
-            let (ped_ids, veh_ids) = assign(rule, lay.p_n, lay.k_n);
-            let yaw = sample_yaw(cfg, raw, s);
+        // The identities first, in sample order (the only random draws); then each sample's
+        // inputs and TRPE buckets, pure functions of the sample, on rayon's threads; then the
+        // buffers in sample order. The batch is the same for any number of threads.
+        let ids: Vec<_> = (0..lay.b_n)
+            .map(|_| assign(rule, lay.p_n, lay.k_n))
+            .collect();
+        let prepared: Vec<(f64, SampleInputs, SampleTrpe)> = (0..lay.b_n)
+            .into_par_iter()
+            .map(|s| {
+                let yaw = sample_yaw(cfg, raw, s);
+                let inputs =
+                    SampleInputs::compute(cfg, raw, s, yaw, lay.k_n, lay.branch, lay.centers);
+                let trpe = sample_trpe(&lay, &inputs);
+                (yaw, inputs, trpe)
+            })
+            .collect();
+        for (s, ((ped_ids, veh_ids), (yaw, mut inputs, trpe))) in
+            ids.into_iter().zip(prepared).enumerate()
+        {
             if cfg.frame == InputFrame::Facing {
                 // Row vectors of the facing frame back to the sample frame: x · R(yaw)ᵀ.
                 let (sn, cs) = yaw.sin_cos();
                 buf.rotation
                     .extend([cs, sn, 0.0, -sn, cs, 0.0, 0.0, 0.0, 1.0].map(|v| v as f32));
             }
-            let mut inputs =
-                SampleInputs::compute(cfg, raw, s, yaw, lay.k_n, lay.branch, lay.centers);
             buf.push_pedestrians(&lay, raw, s, &mut inputs, &ped_ids);
             buf.push_vehicles(&lay, s, &mut inputs, &veh_ids);
-            buf.push_trpe(&lay, &inputs);
+            buf.push_trpe(&lay, &trpe);
         }
         buf.into_batch(&lay, raw.future.is_some(), device)
     }
