@@ -168,6 +168,48 @@ fn tiny(variant: Variant) -> ModelConfig {
     ModelConfig::tiny(variant)
 }
 
+/// `Batch::prepare` computes its samples on rayon's threads: one thread and four give the
+/// same batch, element by element, for every variant (identities drawn from one seed).
+#[test]
+fn batches_do_not_depend_on_the_number_of_threads() {
+    let _turn = backend_lock();
+    let device = Device::flex();
+    for variant in Variant::ALL {
+        let cfg = ModelConfig {
+            vehicle_context: true,
+            ..tiny(variant)
+        };
+        let d = synth(&cfg, 6, 2, 2, 21);
+        let prepare = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut rng = ChaCha8Rng::seed_from_u64(4);
+            pool.install(|| {
+                Batch::prepare(&cfg, &d.raw(), &mut IdentityRule::Random(&mut rng), &device)
+            })
+        };
+        let (one, four) = (prepare(1), prepare(4));
+        let f = |b: &Batch| {
+            let mut v = vec![
+                b.part_windows.to_data(),
+                b.ped_encoding.to_data(),
+                b.query_encoding.to_data(),
+                b.query_input.to_data(),
+                b.self_rel.index.to_data(),
+            ];
+            v.extend(b.cross_rel.as_ref().map(|r| r.index.to_data()));
+            v.extend(b.vehicle_windows.as_ref().map(|t| t.to_data()));
+            v.extend(b.vehicle_encoding.as_ref().map(|t| t.to_data()));
+            v.extend(b.center_windows.as_ref().map(|t| t.to_data()));
+            v.extend(b.vehicle_context.as_ref().map(|t| t.to_data()));
+            v
+        };
+        assert_eq!(f(&one), f(&four), "{}", variant.name());
+    }
+}
+
 #[test]
 fn output_shapes_every_variant() {
     let _turn = backend_lock();
