@@ -1190,6 +1190,24 @@ impl SampleSet {
         &self.store
     }
 
+    /// What identifies these samples' content: the hashes of the sample file and of the
+    /// window store's shards it refers to (`None` for sets written before the hashes were recorded).
+    /// Segmenting again with other settings changes it; the same settings give the same.
+    pub fn content_digest(&self) -> Option<String> {
+        let shards = self
+            .store
+            .index()
+            .shards
+            .iter()
+            .map(|sh| sh.sha256.as_deref())
+            .collect::<Option<Vec<&str>>>()?;
+        Some(format!(
+            "samples {} windows {}",
+            self.index.sha256.as_deref()?,
+            shards.join(" ")
+        ))
+    }
+
     /// How each sample refers to the store: its window (`[N]`), its pedestrians' and
     /// vehicles' ranks inside that window (`[N][N_p]`, `[N][K]`, flat) and its offset
     /// (`[N][3]`, flat): sample `i` is those rows plus `origin − offset`.

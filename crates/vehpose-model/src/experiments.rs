@@ -138,6 +138,12 @@ pub fn eval_run(run: &Path, opts: &EvalOptions, device: &Device) -> Result<EvalF
     let spec = RunSpec::load(run)?;
     let model = load_run_model(run, opts.last, device)?;
     let set = SampleSet::open(&spec.samples, spec.condition, opts.split)?;
+    if let Some(why) = spec.changed_samples(&set) {
+        tracing::warn!(
+            "{}: {why}; the numbers are of the samples there now",
+            set.dir().display()
+        );
+    }
     let file = evaluate_set(run, &spec, &model, &set, opts, device, &mut |_, _| {})?;
     let json = opts.report_path(run);
     let text = serde_json::to_string_pretty(&file).expect("evaluation report serialises");
@@ -217,15 +223,24 @@ pub fn evaluate_set(
 pub(crate) fn create_or_check_run(run: &Path, wanted: &RunSpec, what: &str) -> Result<()> {
     if run.join(RUN_FILE).is_file() {
         let kept = RunSpec::load(run)?;
+        let samples_changed = !kept.samples_digest.is_empty()
+            && !wanted.samples_digest.is_empty()
+            && kept.samples_digest != wanted.samples_digest;
         if kept.model != wanted.model
             || kept.train != wanted.train
             || kept.condition != wanted.condition
+            || samples_changed
         {
             return Err(Error::config(
                 &run.join(RUN_FILE),
                 format!(
-                    "was made with another configuration than {what} asks for now; remove the \
-                     folder (or write to another output folder) to train it anew"
+                    "was made with another configuration{} than {what} asks for now; remove \
+                     the folder (or write to another output folder) to train it anew",
+                    if samples_changed {
+                        " (or other samples)"
+                    } else {
+                        ""
+                    }
                 ),
             ));
         }

@@ -12,6 +12,7 @@
 //! - `best/`: `model.safetensors`, `config.json`, `best.json` (epoch and validation metrics);
 //! - `metrics.jsonl`: one [`EpochRecord`] per line.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -90,6 +91,11 @@ pub struct RunSpec {
     pub train: TrainConfig,
     /// The network.
     pub model: ModelConfig,
+    /// Each split's [`SampleSet::content_digest`] when the run was made: a resumed session
+    /// refuses samples segmented again since (they would train on others), and evaluation
+    /// says so. Empty for runs made before it was recorded.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub samples_digest: BTreeMap<String, String>,
 }
 
 /// Network size presets a configuration file can start from (`preset = "..."`).
@@ -234,6 +240,7 @@ impl RunSpec {
         if model.needs_scale() {
             model.input_scale = Some(fit_input_scale(&model, &set)?);
         }
+        let samples_digest = samples_digests(samples, condition, &set);
         let samples = std::fs::canonicalize(samples).map_err(|e| Error::io(samples, e))?;
         Ok(Self {
             samples,
@@ -241,6 +248,31 @@ impl RunSpec {
             protocol,
             train,
             model,
+            samples_digest,
+        })
+    }
+
+    /// Refuses `set` (a split of this run's samples) when its content is not what the run
+    /// was made with (see [`RunSpec::samples_digest`]).
+    pub fn check_samples(&self, set: &SampleSet) -> Result<()> {
+        match self.changed_samples(set) {
+            Some(message) => Err(Error::config(
+                set.dir(),
+                format!("{message}; train a new run on them, or segment them again as they were"),
+            )),
+            None => Ok(()),
+        }
+    }
+
+    /// Why `set` is not the split this run was made with, if it is not.
+    pub fn changed_samples(&self, set: &SampleSet) -> Option<String> {
+        let split = set.index().split;
+        let recorded = self.samples_digest.get(split.as_str())?;
+        (set.content_digest().as_ref() != Some(recorded)).then(|| {
+            format!(
+                "these {split} samples are not the ones the run was made with (their files' \
+                 hashes differ from run.toml's: segmented again since?)"
+            )
         })
     }
 
@@ -264,6 +296,27 @@ impl RunSpec {
     pub fn to_toml(&self) -> Result<String> {
         toml::to_string_pretty(self).map_err(|e| Error::config(Path::new(RUN_FILE), e.to_string()))
     }
+}
+
+/// Each split's content digest, `train`'s from the open `train` set.
+fn samples_digests(
+    samples: &Path,
+    condition: Condition,
+    train: &SampleSet,
+) -> BTreeMap<String, String> {
+    let mut out = BTreeMap::new();
+    let mut put = |set: &SampleSet| {
+        if let Some(d) = set.content_digest() {
+            out.insert(set.index().split.as_str().to_string(), d);
+        }
+    };
+    put(train);
+    for split in [Split::Validation, Split::Test] {
+        if let Ok(set) = SampleSet::open(samples, condition, split) {
+            put(&set);
+        }
+    }
+    out
 }
 
 /// Most training samples the input standardisation is fitted on.
@@ -615,6 +668,7 @@ fn open_training_sets(spec: &RunSpec) -> Result<(SampleSet, SampleSet)> {
     let val_set = SampleSet::open(&spec.samples, cond, Split::Validation)?;
     for set in [&train_set, &val_set] {
         crate::eval::check_skeleton(&spec.model, set.skeleton(), set.dir())?;
+        spec.check_samples(set)?;
     }
     if train_set.is_empty() {
         return Err(Error::config(

@@ -11,10 +11,11 @@ use vehpose_data::samples::{Condition, SampleSet};
 use vehpose_data::scene::Split;
 use vehpose_data::segment::{Protocol, SegmentConfig, SegmentSetOptions, segment_set};
 use vehpose_data::synth::{SynthConfig, generate_set};
+use vehpose_model::experiments::{EvalOptions, eval_run};
 use vehpose_model::inputs::VehicleInput;
 use vehpose_model::run::{
     EpochRecord, Preset, RunSpec, SessionOptions, Silent, SpecOverrides, TrainOutcome, create_run,
-    load_run_model, train_run,
+    load_run_model, read_metrics, set_run_epochs, train_run,
 };
 use vehpose_model::train::{LossTarget, LrSchedule};
 use vehpose_model::{Error, Variant, evaluate, inference_device, training_device};
@@ -256,6 +257,59 @@ fn a_nan_loss_stops_the_run_and_keeps_the_last_checkpoint() {
         std::fs::read(dir.join("checkpoint/model.bpk")).unwrap(),
         before
     );
+}
+
+/// A run records its samples' content: segmenting them again as they were changes nothing;
+/// with another stride a resumed session is refused (it would train on other samples) and an
+/// evaluation still runs (with a warning).
+#[test]
+fn a_run_refuses_to_resume_on_samples_segmented_again_differently() {
+    let _turn = backend_lock();
+    let tmp = tempfile::tempdir().unwrap();
+    let samples = synth_samples(tmp.path(), vehpose_data::Skeleton::Mrt);
+    let mut spec = RunSpec::resolve(
+        &samples,
+        COND,
+        Variant::Full,
+        None,
+        &SpecOverrides {
+            preset: Some(Preset::Tiny),
+            epochs: Some(1),
+            ..SpecOverrides::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(
+        spec.samples_digest.keys().collect::<Vec<_>>(),
+        ["test", "train", "validation"]
+    );
+    spec.train.max_batches = Some(2);
+    let run = tmp.path().join("run");
+    create_run(&run, &spec, false).unwrap();
+    train_silently(&run).unwrap();
+    let segment_again = |stride: usize| {
+        let set = SceneSet::open(&tmp.path().join("scenes")).unwrap();
+        let mut seg = SegmentConfig::new(Protocol::native10hz());
+        seg.stride = stride;
+        let opts = SegmentSetOptions {
+            overwrite: true,
+            ..SegmentSetOptions::default()
+        };
+        segment_set(&set, &seg, &samples, &opts).unwrap();
+    };
+    segment_again(10);
+    set_run_epochs(&run, 2).unwrap();
+    train_silently(&run).unwrap();
+    segment_again(7);
+    set_run_epochs(&run, 3).unwrap();
+    let e = train_silently(&run).expect_err("other samples").to_string();
+    assert!(e.contains("not the ones the run was made with"), "{e}");
+    assert_eq!(read_metrics(&run).unwrap().len(), 2, "nothing trained");
+    let opts = EvalOptions {
+        reliance: false,
+        ..EvalOptions::default()
+    };
+    assert!(eval_run(&run, &opts, &inference_device()).is_ok());
 }
 
 #[test]
