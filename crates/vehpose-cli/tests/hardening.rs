@@ -137,6 +137,31 @@ fn negative_values_reach_the_range_checks() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
 }
 
+/// A seed, condition or grouping given twice would be trained and counted twice (a spread
+/// over repeats); it is refused before anything is read or trained.
+#[test]
+fn repeated_seeds_conditions_and_groupings_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (samples, out) = (tmp.path().join("none"), tmp.path().join("out"));
+    let cases: [(&[&str], &str); 4] = [
+        (
+            &["compare", "--arm", "a=full", "--seeds", "1,2,1"],
+            "seed 1 is given twice",
+        ),
+        (&["grid", "--np", "1,2", "--k", "3,3"], "K 3 is given twice"),
+        (&["grid", "--np", "2,2", "--k", "1"], "N_p 2 is given twice"),
+        (
+            &["ablate", "--groups", "4,2,4"],
+            "corner grouping 4 is given twice",
+        ),
+    ];
+    for (args, needle) in cases {
+        let mut all = args.to_vec();
+        all.extend(["--samples", s(&samples), "--out", s(&out)]);
+        assert_clean_error(&vehpose(&all), needle);
+    }
+}
+
 #[test]
 fn a_closed_output_pipe_ends_the_command_quietly() {
     let tmp = tempfile::tempdir().unwrap();

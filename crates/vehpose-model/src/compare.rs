@@ -258,6 +258,7 @@ pub fn compare(
             "a comparison needs at least one arm and one seed",
         ));
     }
+    crate::experiments::refuse_repeats("seed", &spec.seeds, out)?;
     let mut labels: Vec<&str> = spec.arms.iter().map(|a| a.label.as_str()).collect();
     labels.sort_unstable();
     if labels.windows(2).any(|w| w[0] == w[1]) {

@@ -252,6 +252,24 @@ pub(crate) fn create_or_check_run(run: &Path, wanted: &RunSpec, what: &str) -> R
     create_run(run, wanted, false)
 }
 
+/// Refuses a list that names a value twice (a seed, a condition, a grouping): each would be
+/// counted again as if it were another, and a mean ± sd over repeats understates the spread.
+pub(crate) fn refuse_repeats<T: Ord + std::fmt::Display>(
+    what: &str,
+    values: &[T],
+    out: &Path,
+) -> Result<()> {
+    let mut sorted: Vec<&T> = values.iter().collect();
+    sorted.sort_unstable();
+    match sorted.windows(2).find(|w| w[0] == w[1]) {
+        Some(w) => Err(Error::config(
+            out,
+            format!("{what} {} is given twice; give each once", w[0]),
+        )),
+        None => Ok(()),
+    }
+}
+
 /// The configuration every run of a table is made from: a TOML file and overrides.
 #[derive(Debug, Clone, Default)]
 pub struct TableConfig {
@@ -348,6 +366,8 @@ pub fn grid(
     device: &Device,
     observer: &mut ObserverFactory,
 ) -> Result<Vec<GridCell>> {
+    refuse_repeats("N_p", &spec.np, out)?;
+    refuse_repeats("K", &spec.k, out)?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let eval = EvalOptions::default();
     let mut cells = Vec::new();
@@ -573,6 +593,8 @@ pub fn ablate(
     device: &Device,
     observer: &mut ObserverFactory,
 ) -> Result<(Vec<AblationRow>, String)> {
+    let counts: Vec<usize> = spec.groupings.iter().map(|g| g.count()).collect();
+    refuse_repeats("corner grouping", &counts, out)?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let train = SampleSet::open(&spec.samples, spec.condition, Split::Train)?;
     let p = &train.index().protocol;
