@@ -124,6 +124,12 @@ impl MetricAccumulator {
         if horizons.is_empty() {
             return Err(crate::Error::Invalid("no horizon frame to evaluate".into()));
         }
+        // "Overall" is the mean over the horizons: a repeated one would count twice.
+        if horizons.windows(2).any(|w| w[0] >= w[1]) {
+            return Err(crate::Error::Invalid(format!(
+                "horizon frames must be given once each, in increasing order; got {horizons:?}"
+            )));
+        }
         Ok(Self {
             horizons: horizons.to_vec(),
             fps,
@@ -490,6 +496,12 @@ mod tests {
     fn bad_input_is_an_error() {
         assert!(MetricAccumulator::new(&[0], 5, 25.0).is_err());
         assert!(MetricAccumulator::new(&[6], 5, 25.0).is_err());
+        // A repeated or out-of-order horizon would weigh the overall mean.
+        for bad in [&[2, 2][..], &[4, 2]] {
+            let e = MetricAccumulator::new(bad, 5, 25.0).unwrap_err().to_string();
+            assert!(e.contains("once each, in increasing order"), "{e}");
+        }
+        assert!(MetricAccumulator::new(&[1, 3, 5], 5, 25.0).is_ok());
         let mut acc = MetricAccumulator::new(&[1], 1, 25.0).unwrap();
         assert!(acc.add(&[0.0; 10], &[0.0; 10], 1).is_err());
         let mut nan = vec![0.0f32; POSE];
