@@ -498,7 +498,9 @@ mod tests {
         assert!(MetricAccumulator::new(&[6], 5, 25.0).is_err());
         // A repeated or out-of-order horizon would weigh the overall mean.
         for bad in [&[2, 2][..], &[4, 2]] {
-            let e = MetricAccumulator::new(bad, 5, 25.0).unwrap_err().to_string();
+            let e = MetricAccumulator::new(bad, 5, 25.0)
+                .unwrap_err()
+                .to_string();
             assert!(e.contains("once each, in increasing order"), "{e}");
         }
         assert!(MetricAccumulator::new(&[1, 3, 5], 5, 25.0).is_ok());
