@@ -301,7 +301,8 @@ def test_predict_releases_the_gil_and_reports_progress(run, samples_dir):
 def test_errors_are_exceptions_with_the_cli_messages(tmp_path, run):
     with pytest.raises(vehpose.VehposeError, match=str(tmp_path / "nothing")):
         vehpose.open_scenes(tmp_path / "nothing")
-    with pytest.raises(vehpose.VehposeError, match="np1_k2"):
+    # A folder without the condition: the message names the condition and those it holds.
+    with pytest.raises(vehpose.VehposeError, match=r"no test samples of condition 1,2 \(N_p=1"):
         vehpose.open_samples(tmp_path, (1, 2), "test")
     with pytest.raises(ValueError, match="is not a split"):
         vehpose.open_samples(tmp_path, (1, 2), "testing")
