@@ -347,11 +347,34 @@ fn synth(a: &SynthArgs) -> Result<()> {
         rolling_prob: a.rolling,
         ..SynthConfig::default()
     };
+    cfg.validate()
+        .map_err(|e| anyhow::anyhow!(synth_flag_names(&e.to_string())))?;
     let opts = WriteOptions {
         skeleton: a.skeleton.into(),
         ..a.output.write_options()
     };
     run_synth(&cfg, &a.output.out, opts)
+}
+
+/// The library's range messages name [`SynthConfig`]'s fields; the user typed flags.
+fn synth_flag_names(message: &str) -> String {
+    const FLAGS: [(&str, &str); 10] = [
+        ("duration_s", "--duration"),
+        ("pedestrians_per_scene", "--pedestrians"),
+        ("noise_m", "--noise"),
+        ("dropout_prob", "--dropout"),
+        ("crosser_fraction", "--crossers"),
+        ("vehicles_per_lane_per_s", "--traffic"),
+        ("courteous_prob", "--courteous"),
+        ("rolling_prob", "--rolling"),
+        ("scenes", "--scenes"),
+        ("fps", "--fps"),
+    ];
+    let mut out = message.to_string();
+    for (field, flag) in FLAGS {
+        out = out.replace(&format!(": {field} "), &format!(": {flag} "));
+    }
+    out
 }
 
 /// Generates the synthetic scene set `cfg` into `out` and prints its interaction statistics.
