@@ -142,6 +142,16 @@ pub fn condition(s: &str) -> Result<Condition, String> {
     Condition::parse(s).ok_or_else(|| format!("takes N_p,K (e.g. 2,3), got {s:?}"))
 }
 
+/// A count of samples to show (`--first`, `--most-different`, `--riskiest`; clap value
+/// parser): 0 would show nothing (the library shows at least one), so it is refused.
+pub fn sample_count(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(0) => Err("0 samples would show nothing: give 1 or more".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(format!("{e} (a count of samples, 1 or more)")),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -549,7 +549,7 @@ pub struct VizArgs {
     pub sample: Vec<usize>,
     /// Instead of --sample: the N samples where the two runs' JPE at the last horizon differ
     /// most (either way).
-    #[arg(long, conflicts_with = "sample", requires = "baseline")]
+    #[arg(long, conflicts_with = "sample", requires = "baseline", value_parser = options::sample_count)]
     pub most_different: Option<usize>,
     /// Split the samples come from.
     #[arg(long, value_enum, default_value = "test")]

@@ -13,7 +13,7 @@ use vehpose_viewer::{SetInfo, ViewerServer, ViewerSet, browser};
 
 use vehpose_model::scene_forecast::{Pick, forecast_scenes};
 
-use crate::options::SplitArg;
+use crate::options::{self, SplitArg};
 
 #[derive(Args, Debug)]
 pub struct ViewArgs {
@@ -31,10 +31,10 @@ pub struct ViewArgs {
     pub sample: Vec<usize>,
     /// Instead of --sample: the N samples where the two runs' JPE at the last horizon differ
     /// most (needs --baseline).
-    #[arg(long, requires = "baseline")]
+    #[arg(long, requires = "baseline", value_parser = options::sample_count)]
     pub most_different: Option<usize>,
     /// Without --sample or --most-different: this many samples from the start of the split.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = options::sample_count)]
     pub first: usize,
     /// Address to serve on (only this machine by default).
     #[arg(long, default_value = "127.0.0.1")]
@@ -63,7 +63,7 @@ pub struct ViewArgs {
     #[arg(long, requires = "stream")]
     pub scenes: Option<PathBuf>,
     /// With --stream: the N samples whose forecast comes closest to a vehicle.
-    #[arg(long, requires = "stream", conflicts_with = "sample")]
+    #[arg(long, requires = "stream", conflicts_with = "sample", value_parser = options::sample_count)]
     pub riskiest: Option<usize>,
     /// Screenshot size, WIDTHxHEIGHT.
     #[arg(long, default_value = "1280x800")]

@@ -120,7 +120,8 @@ fn negative_values_reach_the_range_checks() {
         "--out",
         s(&out),
     ]);
-    assert_clean_error(&o, "duration_s must be in (0, 3600] seconds, got -1");
+    // The message names the flag typed, not the library's field (`duration_s`).
+    assert_clean_error(&o, "--duration must be in (0, 3600] seconds, got -1");
     let o = vehpose(&[
         "synth",
         "--scenes",
@@ -130,11 +131,69 @@ fn negative_values_reach_the_range_checks() {
         "--out",
         s(&out),
     ]);
-    assert_clean_error(&o, "got -3");
+    assert_clean_error(&o, "--pedestrians must be in [0, 1000], got -3");
     assert!(!out.exists());
     // A flag after an option is still a flag: `--out -v` is not a folder named "-v".
     let o = vehpose(&["synth", "--scenes", "2", "--out", "-v"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+}
+
+/// A count of samples to show of 0 is refused by clap (exit 2) naming the option; the
+/// library shows at least one, so `--first 0` used to show one sample without a word.
+#[test]
+fn zero_samples_to_show_is_refused() {
+    let cases: [(&[&str], &str); 4] = [
+        (&["view", "--run", "r", "--first", "0"], "--first"),
+        (
+            &[
+                "view",
+                "--run",
+                "r",
+                "--baseline",
+                "b",
+                "--most-different",
+                "0",
+            ],
+            "--most-different",
+        ),
+        (
+            &[
+                "view",
+                "--run",
+                "r",
+                "--stream",
+                "f",
+                "--scenes",
+                "s",
+                "--riskiest",
+                "0",
+            ],
+            "--riskiest",
+        ),
+        (
+            &[
+                "viz",
+                "--run",
+                "r",
+                "--baseline",
+                "b",
+                "--most-different",
+                "0",
+                "--out",
+                "x.png",
+            ],
+            "--most-different",
+        ),
+    ];
+    for (args, option) in cases {
+        let o = vehpose(args);
+        let t = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {t}");
+        assert!(
+            t.contains(option) && t.contains("0 samples would show nothing"),
+            "{args:?}: {t}"
+        );
+    }
 }
 
 /// A seed, condition or grouping given twice would be trained and counted twice (a spread
