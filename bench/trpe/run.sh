@@ -30,6 +30,8 @@ print("| --- | --- | --- | --- |")
 for r in rows:
     same = "same" if r["checksum"] == ours["checksum"] else f"DIFFERENT ({r['checksum']})"
     print(f"| {r['impl']} | {r['seconds']:.4f} | {r['seconds'] / ours['seconds']:.0f}× | {same} |")
+print(f"\nvehpose bucketed {100 * ours['bounded']:.1f} % of the windows from the hard-DTW bounds "
+      "(the rest by the full soft-DTW, as the reference does all of them)")
 if any(r["checksum"] != ours["checksum"] for r in rows):
     sys.exit("the implementations disagree on the buckets")
 PY

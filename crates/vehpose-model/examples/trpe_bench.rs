@@ -4,14 +4,15 @@
 //!
 //! `cargo run --release -p vehpose-model --example trpe_bench -- [B] [P] [K] [REPS]` prints one
 //! JSON line: median seconds per batch (the samples on rayon's threads, as `Batch::prepare`
-//! computes them; `RAYON_NUM_THREADS=1` for one) and a checksum of the buckets, which
+//! computes them; `RAYON_NUM_THREADS=1` for one), the share of windows the hard-DTW bounds
+//! bucket without a soft-DTW, and a checksum of the buckets, which
 //! `bench/trpe/reference_trpe.py` recomputes the reference's way on the same trajectories.
 
 use std::time::Instant;
 
 use rayon::prelude::*;
 
-use vehpose_model::trpe::{TrpeConfig, cross_buckets, pair_buckets, window_starts};
+use vehpose_model::trpe::{TrpeConfig, WindowBounds, cross_buckets, pair_buckets, window_starts};
 
 /// Root trajectories of a sample's agents, `[A][T_in]`.
 type Trajectories = Vec<Vec<[f64; 3]>>;
@@ -34,6 +35,30 @@ fn trajectory(s: usize, a: usize) -> Vec<[f64; 3]> {
             ]
         })
         .collect()
+}
+
+/// The share of the batch's windows whose bucket the hard-DTW bounds decide without a
+/// soft-DTW (the rest are computed in full).
+fn bounded_share(
+    samples: &[(Trajectories, Trajectories)],
+    starts: &[usize],
+    cfg: &TrpeConfig,
+) -> f64 {
+    let w = KERNEL + 1;
+    let bounds = WindowBounds::new(w, cfg);
+    let (mut decided, mut total) = (0usize, 0usize);
+    for (peds, vehs) in samples {
+        let pairs = (0..peds.len())
+            .flat_map(|a| ((a + 1)..peds.len()).map(move |b| (&peds[a], &peds[b])))
+            .chain(peds.iter().flat_map(|p| vehs.iter().map(move |v| (p, v))));
+        for (a, b) in pairs {
+            for &s in starts {
+                total += 1;
+                decided += usize::from(bounds.bucket(&a[s..s + w], &b[s..s + w], cfg).is_some());
+            }
+        }
+    }
+    decided as f64 / total.max(1) as f64
 }
 
 /// The buckets' checksum: Σ (i + 1) · bucket_i over the concatenated outputs, mod 2³¹.
@@ -86,9 +111,10 @@ fn main() {
     times.sort_by(f64::total_cmp);
     println!(
         "{{\"impl\": \"vehpose (Rust, {} threads)\", \"batch\": {b}, \"persons\": {p}, \"vehicles\": {k}, \
-         \"windows\": {}, \"seconds\": {:.6}, \"checksum\": {sum}}}",
+         \"windows\": {}, \"seconds\": {:.6}, \"checksum\": {sum}, \"bounded\": {:.4}}}",
         rayon::current_num_threads(),
         starts.len(),
-        times[times.len() / 2]
+        times[times.len() / 2],
+        bounded_share(&samples, &starts, &cfg)
     );
 }

@@ -17,6 +17,9 @@
 //!   (10 buckets). With the default scale: 0.5 m apart → 1, 1 m → 2, 2 m → 4, 5 m → 6,
 //!   10 m → 7, 18 m → 8, beyond ≈ 22 m → 9 — it resolves both pedestrian groups (< 18 m) and
 //!   vehicles within the 15 m selection radius.
+//! - **Cost.** Most windows are bucketed from the hard DTW's bounds on the soft-DTW (no `exp`
+//!   or `ln`, [`WindowBounds`]); the soft-DTW is computed only where the bounds straddle a
+//!   bucket boundary. The buckets are those of the soft-DTW in every case.
 //! - **Token expansion.** Tokens are ordered (agent, part, window). The bias of query token
 //!   `i = (a, part, l)` against key token `j = (b, part', l')` uses the pair distance of agents
 //!   `(a, b)` over the **query's** window `l`. It depends on `j` only through its agent `b`, so
@@ -120,15 +123,101 @@ pub fn window_starts(t_in: usize, kernel: usize, l_tokens: usize) -> Vec<usize> 
         .collect()
 }
 
-/// Scaled window distance between two trajectories (see the module docs).
-fn window_distance(
+/// Hard DTW with squared Euclidean cost: the soft-DTW recursion with `min` for the
+/// soft-min. It bounds soft-DTW from both sides ([`WindowBounds`]) with no `exp` or `ln`.
+pub fn hard_dtw(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
+    let m = b.len();
+    let mut prev = vec![f64::INFINITY; m + 1];
+    let mut cur = vec![f64::INFINITY; m + 1];
+    prev[0] = 0.0;
+    for ai in a {
+        cur[0] = f64::INFINITY;
+        for j in 1..=m {
+            let bj = &b[j - 1];
+            let cost = (ai[0] - bj[0]).powi(2) + (ai[1] - bj[1]).powi(2) + (ai[2] - bj[2]).powi(2);
+            cur[j] = cost + prev[j - 1].min(prev[j]).min(cur[j - 1]);
+        }
+        std::mem::swap(&mut prev, &mut cur);
+    }
+    prev[m]
+}
+
+/// The natural log of the number of alignment paths through an `n × m` soft-DTW table
+/// (steps right, down and diagonal from the first cell to the last): the Delannoy number
+/// `D(n − 1, m − 1)`.
+pub fn ln_alignment_paths(n: usize, m: usize) -> f64 {
+    if n == 0 || m == 0 {
+        return 0.0;
+    }
+    // D(i, j) = D(i−1, j) + D(i, j−1) + D(i−1, j−1), D(0, j) = D(i, 0) = 1; in f64 (exact to
+    // 2⁵³, and only its log is used).
+    let mut row = vec![1.0f64; m];
+    for _ in 1..n {
+        let mut diag = row[0];
+        for j in 1..m {
+            let up = row[j];
+            row[j] = up + row[j - 1] + diag;
+            diag = up;
+        }
+    }
+    row[m - 1].ln()
+}
+
+/// Where a window's soft-DTW can lie without computing it: soft-min ≤ min cell by cell, so
+/// soft-DTW ≤ hard DTW; and the soft-min over all `N` alignment paths is at least the
+/// cheapest path's cost minus `γ ln N`. Bucketing is monotone, so when both ends fall in one
+/// bucket that is the bucket of the soft-DTW itself ([`window_bucket`]).
+#[derive(Debug, Clone, Copy)]
+pub struct WindowBounds {
+    /// `γ ln N` for windows of the length in use.
+    slack: f64,
+}
+
+impl WindowBounds {
+    /// Bounds for windows of `w` frames against windows of `w` frames.
+    pub fn new(w: usize, cfg: &TrpeConfig) -> Self {
+        Self {
+            slack: cfg.gamma * ln_alignment_paths(w, w),
+        }
+    }
+
+    /// The bucket of the scaled soft-DTW of the windows `a` and `b` (`w` frames each) when
+    /// the hard-DTW bounds decide it; `None` when they straddle a bucket boundary.
+    pub fn bucket(&self, a: &[[f64; 3]], b: &[[f64; 3]], cfg: &TrpeConfig) -> Option<u8> {
+        let per_frame = cfg.scale / a.len() as f64;
+        let hard = hard_dtw(a, b);
+        if !hard.is_finite() {
+            return None;
+        }
+        let (hi, lo) = (hard * per_frame, (hard - self.slack) * per_frame);
+        // A margin far above the rounding of either computation (~1e-15 relative); the
+        // bucketing is monotone only from −1 up (below, it takes |d|).
+        let eps = 1e-9 * hi.abs().max(1.0);
+        if lo - eps < -1.0 {
+            return None;
+        }
+        let low = bucket(lo - eps, cfg.theta, cfg.num_buckets);
+        (low == bucket(hi + eps, cfg.theta, cfg.num_buckets)).then_some(low)
+    }
+}
+
+/// The bucket of the scaled soft-DTW distance of window `start..start + w` of `a` and `b`
+/// (see the module docs): from the hard-DTW bounds when they decide it, from the soft-DTW
+/// otherwise. The result is the soft-DTW's bucket either way.
+fn window_bucket(
     a: &[[f64; 3]],
     b: &[[f64; 3]],
     start: usize,
     w: usize,
     cfg: &TrpeConfig,
-) -> f64 {
-    soft_dtw(&a[start..start + w], &b[start..start + w], cfg.gamma) / w as f64 * cfg.scale
+    bounds: &WindowBounds,
+) -> u8 {
+    let (a, b) = (&a[start..start + w], &b[start..start + w]);
+    bounds.bucket(a, b, cfg).unwrap_or_else(|| {
+        // The distance as it always was computed (the same rounding, so the same bucket).
+        let d = soft_dtw(a, b, cfg.gamma) / w as f64 * cfg.scale;
+        bucket(d, cfg.theta, cfg.num_buckets)
+    })
 }
 
 /// Buckets of all ordered pairs of `agents` (each a trajectory of `t_in` positions), per
@@ -142,12 +231,12 @@ pub fn pair_buckets(
     let a_n = agents.len();
     let l_n = starts.len();
     let w = kernel + 1;
+    let bounds = WindowBounds::new(w, cfg);
     let mut out = vec![0u8; a_n * a_n * l_n];
     for a in 0..a_n {
         for b in (a + 1)..a_n {
             for (l, &s) in starts.iter().enumerate() {
-                let d = window_distance(&agents[a], &agents[b], s, w, cfg);
-                let k = bucket(d, cfg.theta, cfg.num_buckets);
+                let k = window_bucket(&agents[a], &agents[b], s, w, cfg, &bounds);
                 out[(a * a_n + b) * l_n + l] = k;
                 out[(b * a_n + a) * l_n + l] = k;
             }
@@ -166,12 +255,13 @@ pub fn cross_buckets(
     cfg: &TrpeConfig,
 ) -> Vec<u8> {
     let (qn, kn, l_n, w) = (queries.len(), keys.len(), starts.len(), kernel + 1);
+    let bounds = WindowBounds::new(w, cfg);
     let mut out = vec![0u8; qn * kn * l_n];
     for a in 0..qn {
         for b in 0..kn {
             for (l, &s) in starts.iter().enumerate() {
-                let d = window_distance(&queries[a], &keys[b], s, w, cfg);
-                out[(a * kn + b) * l_n + l] = bucket(d, cfg.theta, cfg.num_buckets);
+                out[(a * kn + b) * l_n + l] =
+                    window_bucket(&queries[a], &keys[b], s, w, cfg, &bounds);
             }
         }
     }
@@ -276,6 +366,133 @@ mod tests {
         let c = traj(11, |t| [t, 0.0, 0.0]);
         let d = traj(11, |t| [t, 2.0, 0.0]);
         assert!((soft_dtw(&c, &d, 1e-6) - 44.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn alignment_paths_are_delannoy_numbers() {
+        // D(0,0) = 1, D(1,1) = 3, D(2,2) = 13, D(3,3) = 63, D(2,3) = 25, D(10,10) = 8097453.
+        for (n, m, d) in [
+            (1, 1, 1.0),
+            (2, 2, 3.0),
+            (3, 3, 13.0),
+            (4, 4, 63.0),
+            (3, 4, 25.0),
+        ] {
+            assert!(
+                (ln_alignment_paths(n, m) - f64::ln(d)).abs() < 1e-12,
+                "{n}×{m}"
+            );
+        }
+        assert!((ln_alignment_paths(11, 11) - 8_097_453f64.ln()).abs() < 1e-12);
+    }
+
+    /// The bounds' shortcut gives the soft-DTW's bucket on every window: random walks at
+    /// every spacing the buckets resolve, and pairs placed exactly on bucket boundaries.
+    #[test]
+    fn bounded_buckets_equal_the_soft_dtw_buckets() {
+        let cfg = TrpeConfig::default();
+        let w = 11;
+        let bounds = WindowBounds::new(w, &cfg);
+        let exact = |a: &[[f64; 3]], b: &[[f64; 3]]| {
+            bucket(
+                soft_dtw(a, b, cfg.gamma) / w as f64 * cfg.scale,
+                cfg.theta,
+                cfg.num_buckets,
+            )
+        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut uniform = move || rng.random::<f64>();
+        let (mut shortcut, mut total) = (0usize, 0usize);
+        for case in 0..4000 {
+            // Spacing from 0 to ~30 m, log-spread, so every bucket is visited.
+            let spacing = if case % 10 == 0 {
+                0.0
+            } else {
+                30f64.powf(uniform()) - 1.0
+            };
+            let (speed_a, speed_b) = (2.0 * uniform(), 12.0 * uniform());
+            let (ha, hb) = (6.3 * uniform(), 6.3 * uniform());
+            let a: Vec<[f64; 3]> = (0..w)
+                .map(|t| {
+                    let t = t as f64 * 0.1;
+                    [speed_a * t * ha.cos(), speed_a * t * ha.sin(), 0.9]
+                })
+                .collect();
+            let b: Vec<[f64; 3]> = (0..w)
+                .map(|t| {
+                    let t = t as f64 * 0.1;
+                    [
+                        spacing + speed_b * t * hb.cos(),
+                        speed_b * t * hb.sin() + 0.05 * uniform(),
+                        0.9,
+                    ]
+                })
+                .collect();
+            let got = window_bucket(&a, &b, 0, w, &cfg, &bounds);
+            assert_eq!(got, exact(&a, &b), "case {case}: spacing {spacing}");
+            let hard = hard_dtw(&a, &b);
+            let soft = soft_dtw(&a, &b, cfg.gamma);
+            // The bounds themselves: soft ≤ hard, soft ≥ hard − γ ln N.
+            assert!(
+                soft <= hard + 1e-12 && soft >= hard - bounds.slack - 1e-12,
+                "case {case}"
+            );
+            total += 1;
+            shortcut += usize::from(bounds.bucket(&a, &b, &cfg).is_some());
+        }
+        // Most windows take the shortcut (what makes it worth having).
+        assert!(shortcut * 2 > total, "{shortcut} of {total}");
+        // Other smoothings and window lengths (a large γ makes the lower bound fall below −1,
+        // where bucketing is not monotone: those go to the soft-DTW).
+        for (gamma, w) in [(1.0, 6), (3.0, 11), (0.01, 26)] {
+            let cfg = TrpeConfig { gamma, ..cfg };
+            let bounds = WindowBounds::new(w, &cfg);
+            for case in 0..500 {
+                let spacing = 20f64.powf(uniform()) - 1.0;
+                let track = |x0: f64, v: f64, h: f64, jitter: f64| -> Vec<[f64; 3]> {
+                    (0..w)
+                        .map(|t| {
+                            let t = t as f64 * 0.1;
+                            [
+                                x0 + v * t * h.cos(),
+                                v * t * h.sin() + jitter * t.sin(),
+                                0.9,
+                            ]
+                        })
+                        .collect()
+                };
+                let a = track(0.0, 2.0 * uniform(), 6.3 * uniform(), 0.0);
+                let b = track(spacing, 12.0 * uniform(), 6.3 * uniform(), 0.3 * uniform());
+                let exact = bucket(
+                    soft_dtw(&a, &b, gamma) / w as f64 * cfg.scale,
+                    cfg.theta,
+                    cfg.num_buckets,
+                );
+                assert_eq!(
+                    window_bucket(&a, &b, 0, w, &cfg, &bounds),
+                    exact,
+                    "γ {gamma}, w {w}, case {case}"
+                );
+            }
+        }
+        // Two parallel tracks spaced so that the scaled distance sits on each log-bucket
+        // boundary θ^((k − 1.5)/8), and just either side of it.
+        for k in 2..cfg.num_buckets {
+            let edge = cfg
+                .theta
+                .powf((k as f64 - 1.5) / (cfg.num_buckets - 2) as f64);
+            for f in [1.0 - 1e-6, 1.0, 1.0 + 1e-6, 1.01, 0.99] {
+                let gap = (edge * f / cfg.scale).sqrt();
+                let a: Vec<[f64; 3]> = (0..w).map(|t| [0.1 * t as f64, 0.0, 0.0]).collect();
+                let b: Vec<[f64; 3]> = (0..w).map(|t| [0.1 * t as f64, gap, 0.0]).collect();
+                assert_eq!(
+                    window_bucket(&a, &b, 0, w, &cfg, &bounds),
+                    exact(&a, &b),
+                    "boundary {k} × {f}"
+                );
+            }
+        }
     }
 
     #[test]
