@@ -42,9 +42,17 @@ def main():
         loss.backward()
         opt.step()
 
+    # The matrix products of one step (forward + backward; elementwise work and Adam are not
+    # counted), as PyTorch's own counter sees them: the step's GFLOP for both implementations,
+    # which share the architecture, to set their times against the machine's peak.
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as counter:
+        train_step()
+    step_gflop = counter.get_total_flops() / 1e9
     train = median_time(train_step, reps)
     model.eval()
-    res = {"impl": "pytorch " + torch.__version__, "variant": variant, "threads": threads, "params": params, "train_step_s": train}
+    res = {"impl": "pytorch " + torch.__version__, "variant": variant, "threads": threads, "params": params, "train_step_s": train, "train_step_gflop": step_gflop}
     with torch.inference_mode():
         for b in (1, 32):
             xb = random_inputs(variant, b, 3, 4)

@@ -41,4 +41,23 @@ print("| --- |" + " --- |" * (2 * len(rs) + 1))
 for key, name in [("train_step_s", "train step (B 32)"), ("infer_b1_s", "inference (B 1)"), ("infer_b32_s", "inference (B 32)")]:
     cells = [f"{r[key]:.4f}" for r in rs] + [f"{t[key]:.4f}"] + [f"{r[key]/t[key]:.2f}" for r in rs]
     print(f"| {name} | " + " | ".join(cells) + " |")
+# Achieved rate of a training step: the step's matrix-product FLOP (PyTorch's counter on the
+# peer, same architecture) over each one's time, against the peak of the cores used: AVX2
+# with two 256-bit FMA units, 2 × 8 f32 lanes × 2 FLOP per cycle, at the clock /proc/cpuinfo
+# reports.
+gflop = t["train_step_gflop"]
+mhz = [float(l.split(":")[1]) for l in open("/proc/cpuinfo") if l.startswith("cpu MHz")]
+flags = next((l for l in open("/proc/cpuinfo") if l.startswith("flags")), "")
+if mhz and " avx2" in flags and " fma" in flags:
+    peak = int(threads) * (sum(mhz) / len(mhz)) / 1000 * 32
+    peak_text = f"{peak:.0f} GFLOP/s ({threads} cores × {sum(mhz) / len(mhz) / 1000:.2f} GHz × 32 FLOP per cycle, AVX2 FMA)"
+else:
+    peak, peak_text = None, "unknown (no AVX2 FMA or no clock in /proc/cpuinfo)"
+print(f"\ntraining step: {gflop:.1f} GFLOP of matrix products (forward + backward); peak {peak_text}")
+print("\n| training step | seconds | GFLOP/s | of peak |")
+print("| --- | --- | --- | --- |")
+for name, r in list(zip(names, rs)) + [(t["impl"], t)]:
+    rate = gflop / r["train_step_s"]
+    share = f"{100 * rate / peak:.1f} %" if peak else "–"
+    print(f"| {name} | {r['train_step_s']:.2f} | {rate:.1f} | {share} |")
 PY
