@@ -142,56 +142,29 @@ fn negative_values_reach_the_range_checks() {
 /// library shows at least one, so `--first 0` used to show one sample without a word.
 #[test]
 fn zero_samples_to_show_is_refused() {
-    let cases: [(&[&str], &str); 4] = [
-        (&["view", "--run", "r", "--first", "0"], "--first"),
+    let cases = [
+        ("view --run r --first 0", "--first"),
         (
-            &[
-                "view",
-                "--run",
-                "r",
-                "--baseline",
-                "b",
-                "--most-different",
-                "0",
-            ],
+            "view --run r --baseline b --most-different 0",
             "--most-different",
         ),
         (
-            &[
-                "view",
-                "--run",
-                "r",
-                "--stream",
-                "f",
-                "--scenes",
-                "s",
-                "--riskiest",
-                "0",
-            ],
+            "view --run r --stream f --scenes s --riskiest 0",
             "--riskiest",
         ),
         (
-            &[
-                "viz",
-                "--run",
-                "r",
-                "--baseline",
-                "b",
-                "--most-different",
-                "0",
-                "--out",
-                "x.png",
-            ],
+            "viz --run r --baseline b --most-different 0 --out x.png",
             "--most-different",
         ),
     ];
-    for (args, option) in cases {
-        let o = vehpose(args);
+    for (line, option) in cases {
+        let args: Vec<&str> = line.split_whitespace().collect();
+        let o = vehpose(&args);
         let t = text(&o);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {t}");
+        assert_eq!(o.status.code(), Some(2), "{line}: {t}");
         assert!(
             t.contains(option) && t.contains("0 samples would show nothing"),
-            "{args:?}: {t}"
+            "{line}: {t}"
         );
     }
 }

@@ -57,6 +57,34 @@ impl Default for TrpeConfig {
 /// `R[i][j] = ‖a_i − b_j‖² + softmin_γ(R[i−1][j−1], R[i−1][j], R[i][j−1])`, `R[0][0] = 0`,
 /// borders `+∞`, `softmin_γ(x) = −γ ln Σ exp(−x/γ)`. Two rolling rows, stable log-sum-exp.
 pub fn soft_dtw(a: &[[f64; 3]], b: &[[f64; 3]], gamma: f64) -> f64 {
+    dtw_recursion(a, b, |x, y, z| {
+        let lo = x.min(y).min(z);
+        if lo.is_infinite() {
+            return lo;
+        }
+        // The cells' exps and logs are most of the soft-DTW's time; these shortcuts give the
+        // same values bit for bit: the minimum's term is exp(0) = 1, a term whose exponent is
+        // below −746 is exp's exact 0, and ln(1) = 0.
+        let term = |v: f64| {
+            let e = (v - lo) / gamma;
+            if e == 0.0 {
+                1.0
+            } else if e > 746.0 {
+                0.0
+            } else {
+                (-e).exp()
+            }
+        };
+        let s = term(x) + term(y) + term(z);
+        if s == 1.0 { lo } else { lo - gamma * s.ln() }
+    })
+}
+
+/// The DTW recursion with squared Euclidean cost, `R[i][j] = cost(i, j) + combine(R[i−1][j−1],
+/// R[i−1][j], R[i][j−1])`, `R[0][0] = 0`, borders `+∞`, over two rolling rows: `combine` is
+/// the soft-min for soft-DTW and the min for hard DTW.
+#[inline(always)]
+fn dtw_recursion(a: &[[f64; 3]], b: &[[f64; 3]], combine: impl Fn(f64, f64, f64) -> f64) -> f64 {
     let m = b.len();
     let mut prev = vec![f64::INFINITY; m + 1];
     let mut cur = vec![f64::INFINITY; m + 1];
@@ -66,28 +94,7 @@ pub fn soft_dtw(a: &[[f64; 3]], b: &[[f64; 3]], gamma: f64) -> f64 {
         for j in 1..=m {
             let bj = &b[j - 1];
             let cost = (ai[0] - bj[0]).powi(2) + (ai[1] - bj[1]).powi(2) + (ai[2] - bj[2]).powi(2);
-            let (x, y, z) = (prev[j - 1], prev[j], cur[j - 1]);
-            let lo = x.min(y).min(z);
-            let soft = if lo.is_infinite() {
-                lo
-            } else {
-                // The cells' exps and logs are most of TRPE's time; these shortcuts give the
-                // same values bit for bit: the minimum's term is exp(0) = 1, a term whose
-                // exponent is below −746 is exp's exact 0, and ln(1) = 0.
-                let term = |v: f64| {
-                    let e = (v - lo) / gamma;
-                    if e == 0.0 {
-                        1.0
-                    } else if e > 746.0 {
-                        0.0
-                    } else {
-                        (-e).exp()
-                    }
-                };
-                let s = term(x) + term(y) + term(z);
-                if s == 1.0 { lo } else { lo - gamma * s.ln() }
-            };
-            cur[j] = cost + soft;
+            cur[j] = cost + combine(prev[j - 1], prev[j], cur[j - 1]);
         }
         std::mem::swap(&mut prev, &mut cur);
     }
@@ -126,20 +133,7 @@ pub fn window_starts(t_in: usize, kernel: usize, l_tokens: usize) -> Vec<usize> 
 /// Hard DTW with squared Euclidean cost: the soft-DTW recursion with `min` for the
 /// soft-min. It bounds soft-DTW from both sides ([`WindowBounds`]) with no `exp` or `ln`.
 pub fn hard_dtw(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
-    let m = b.len();
-    let mut prev = vec![f64::INFINITY; m + 1];
-    let mut cur = vec![f64::INFINITY; m + 1];
-    prev[0] = 0.0;
-    for ai in a {
-        cur[0] = f64::INFINITY;
-        for j in 1..=m {
-            let bj = &b[j - 1];
-            let cost = (ai[0] - bj[0]).powi(2) + (ai[1] - bj[1]).powi(2) + (ai[2] - bj[2]).powi(2);
-            cur[j] = cost + prev[j - 1].min(prev[j]).min(cur[j - 1]);
-        }
-        std::mem::swap(&mut prev, &mut cur);
-    }
-    prev[m]
+    dtw_recursion(a, b, |x, y, z| x.min(y).min(z))
 }
 
 /// The natural log of the number of alignment paths through an `n × m` soft-DTW table
