@@ -163,21 +163,33 @@ pub fn ln_alignment_paths(n: usize, m: usize) -> f64 {
 /// bucket that is the bucket of the soft-DTW itself ([`window_bucket`]).
 #[derive(Debug, Clone, Copy)]
 pub struct WindowBounds {
-    /// `γ ln N` for windows of the length in use.
+    /// Frames per window: the slack holds for this length only.
+    w: usize,
+    /// `γ ln N` for windows of `w` frames.
     slack: f64,
+    /// The argument holds: γ ≥ 0 and θ > 1 (with θ ≤ 1 the log branch of the bucketing
+    /// would not grow with the distance).
+    usable: bool,
 }
 
 impl WindowBounds {
     /// Bounds for windows of `w` frames against windows of `w` frames.
     pub fn new(w: usize, cfg: &TrpeConfig) -> Self {
+        let slack = cfg.gamma * ln_alignment_paths(w, w);
         Self {
-            slack: cfg.gamma * ln_alignment_paths(w, w),
+            w,
+            slack,
+            usable: cfg.gamma >= 0.0 && slack.is_finite() && cfg.theta > 1.0,
         }
     }
 
     /// The bucket of the scaled soft-DTW of the windows `a` and `b` (`w` frames each) when
-    /// the hard-DTW bounds decide it; `None` when they straddle a bucket boundary.
+    /// the hard-DTW bounds decide it; `None` when they straddle a bucket boundary (or the
+    /// windows are not of the length the bounds were made for).
     pub fn bucket(&self, a: &[[f64; 3]], b: &[[f64; 3]], cfg: &TrpeConfig) -> Option<u8> {
+        if !self.usable || a.len() != self.w || b.len() != self.w {
+            return None;
+        }
         let per_frame = cfg.scale / a.len() as f64;
         let hard = hard_dtw(a, b);
         if !hard.is_finite() {
@@ -435,6 +447,17 @@ mod tests {
             total += 1;
             shortcut += usize::from(bounds.bucket(&a, &b, &cfg).is_some());
         }
+        // Bounds made for another window length, or for a θ ≤ 1 (the log buckets would not
+        // grow with the distance), decide nothing.
+        let a6 = &[[0.0; 3]; 6];
+        let b6 = &[[0.0, 3.0, 0.0]; 6];
+        assert_eq!(bounds.bucket(a6, b6, &cfg), None);
+        let shrinking = TrpeConfig { theta: 0.5, ..cfg };
+        assert_eq!(
+            WindowBounds::new(6, &shrinking).bucket(a6, b6, &shrinking),
+            None
+        );
+        assert!(WindowBounds::new(6, &cfg).bucket(a6, b6, &cfg).is_some());
         // Most windows take the shortcut (what makes it worth having).
         assert!(shortcut * 2 > total, "{shortcut} of {total}");
         // Other smoothings and window lengths (a large γ makes the lower bound fall below −1,
