@@ -23,8 +23,9 @@
 //!    while the speed is above 0.4 m/s and stands once it drops below 0.25 m/s (hysteresis);
 //!    a run of one or two frames stands.
 //! 3. *Body*: scaled by (median box height) / (library body height), constant for the
-//!    track. *Walking*: the gait cycle whose scaled speed is nearest (in ratio) to the run's
-//!    mean walking speed is played with its phase advanced by speed / scaled stride length,
+//!    track. *Walking*: the gait cycle whose scaled speed is nearest (in ratio) to the
+//!    track's mean walking speed (over all its runs, so one track keeps one body across its
+//!    gaps) is played with its phase advanced by speed / scaled stride length,
 //!    so the feet's cadence follows the real speed frame by frame (the time warp); the body
 //!    faces the direction of motion. *Standing*: the standing clip is played back and forth
 //!    (no jump at its ends), facing the box heading; it is taken from the same capture as
@@ -444,6 +445,108 @@ pub fn lift_scene(scene: &Scene, lib: &MotionLibrary, report: &mut LiftReport) -
     Ok(out)
 }
 
+/// The box a body occupies at one frame, as a detector would report it for the lift: the
+/// root's horizontal position, from the lowest joint to the head top (plus
+/// [`ANKLE_HEIGHT_M`] below the ankles), 0.6 × 0.6 m, heading the body's facing.
+fn body_box(pose: &Pose, skeleton: crate::skeleton::Skeleton) -> VehicleBox {
+    let bottom = pose.iter().map(|j| j[2]).fold(f64::INFINITY, f64::min) - ANKLE_HEIGHT_M;
+    let top = pose.iter().map(|j| j[2]).fold(f64::NEG_INFINITY, f64::max);
+    let heading = crate::motion_stats::facing(pose, skeleton).map_or(0.0, |f| f[1].atan2(f[0]));
+    VehicleBox {
+        center: [pose[0][0], pose[0][1], 0.5 * (bottom + top)],
+        length: 0.6,
+        width: 0.6,
+        height: top - bottom,
+        heading,
+    }
+}
+
+/// Gives every pedestrian of `scene` (its poses in `skeleton`) a motion-capture body on its
+/// own root track: each pose becomes the box a detector would see ([`body_box`]) and the
+/// box track is lifted ([`lift_scene`]). The trajectories stay the scene's; the bodies
+/// become the library's. Synthetic scenes re-bodied so train a network on real body
+/// motion (issue 29: the demo's networks met the lifted bodies of real logs as motion they
+/// had never seen). Ids and order are kept; box-only agents are kept as they are.
+pub fn rebody_scene(
+    scene: &Scene,
+    skeleton: crate::skeleton::Skeleton,
+    lib: &MotionLibrary,
+    report: &mut LiftReport,
+) -> Result<Scene> {
+    if skeleton != crate::skeleton::Skeleton::Mrt {
+        return Err(Error::Invalid(format!(
+            "scene {}: its poses are in the {skeleton} skeleton, and the lift writes bodies in \
+             the {} skeleton; one scene set holds one skeleton",
+            scene.id,
+            crate::skeleton::Skeleton::Mrt
+        )));
+    }
+    let mut boxed = scene.clone();
+    boxed.pedestrians.clear();
+    for p in &scene.pedestrians {
+        boxed.box_tracks.push(crate::scene::BoxTrack {
+            id: p.id.clone(),
+            category: Some(crate::scene::BOX_PEDESTRIAN.to_string()),
+            boxes: p
+                .poses
+                .iter()
+                .map(|q| q.as_ref().map(|q| body_box(q, skeleton)))
+                .collect(),
+        });
+    }
+    let mut lifted = lift_scene(&boxed, lib, report)?;
+    // The lifted tracks come after the scene's own box-only ones: back to the input order.
+    let mut by_id: std::collections::BTreeMap<String, PedestrianTrack> = lifted
+        .pedestrians
+        .drain(..)
+        .map(|p| (p.id.clone(), p))
+        .collect();
+    lifted.pedestrians = scene
+        .pedestrians
+        .iter()
+        .filter_map(|p| by_id.remove(&p.id))
+        .collect();
+    Ok(lifted)
+}
+
+/// The id suffix of a re-bodied copy ([`rebody_training_scenes`]).
+pub const REBODY_SUFFIX: &str = "+rebody";
+
+/// A training augmentation: the scenes of `set` with the splits `segment` would give them
+/// (`split_seed`, `fractions`; a scene's own split is kept) written into them, and beside
+/// each training scene its re-bodied copy ([`rebody_scene`], id + [`REBODY_SUFFIX`]), so
+/// the training split holds every track with both bodies and validation and test hold the
+/// original scenes only, as they were.
+pub fn rebody_training_scenes(
+    set: &crate::format::SceneSet,
+    lib: &MotionLibrary,
+    split_seed: u64,
+    fractions: [f64; 2],
+    report: &mut LiftReport,
+) -> Result<Vec<Scene>> {
+    let roots: Vec<(String, Option<crate::scene::Split>)> = (0..set.len())
+        .map(|i| set.read_scene_roots(i).map(|r| (r.id, r.split)))
+        .collect::<Result<_>>()?;
+    let ids: Vec<String> = roots.iter().map(|r| r.0.clone()).collect();
+    let assigned = crate::segment::assign_splits(&ids, split_seed, fractions);
+    let mut out = Vec::with_capacity(2 * set.len());
+    for (i, (id, own)) in roots.into_iter().enumerate() {
+        let mut scene = set.read_scene(i)?;
+        let split = own.or_else(|| assigned.get(&id).copied());
+        scene.split = split;
+        if split == Some(crate::scene::Split::Train) {
+            let mut copy = rebody_scene(&scene, set.skeleton(), lib, report)?;
+            copy.id = format!("{id}{REBODY_SUFFIX}");
+            copy.source = format!("{}+rebody", scene.source);
+            out.push(scene);
+            out.push(copy);
+        } else {
+            out.push(scene);
+        }
+    }
+    Ok(out)
+}
+
 /// Lifts every scene of `set` and writes the result as a scene set at `out` (staged: whole
 /// or not at all). The scenes' source becomes `<source>+lift`. The lift's bodies are in the
 /// SPEC §1 skeleton, so a set of another skeleton is refused (one set holds one skeleton).
@@ -500,6 +603,7 @@ fn lift_track(
     }
     let scale = percentile(&mut heights, 0.5) / lib.body_height_m;
     // Runs of consecutive present frames.
+    let mut runs = Vec::new();
     let mut f = 0;
     while f < n {
         if boxes[f].is_none() {
@@ -510,14 +614,46 @@ fn lift_track(
         while f < n && boxes[f].is_some() {
             f += 1;
         }
-        lift_run(times, boxes, start, f, scale, lib, report, &mut out);
+        runs.push((start, f));
+    }
+    // One cycle for the whole track, by its mean walking speed over every run, so that a
+    // track broken by gaps keeps one body (a library of several captures holds several).
+    let (mut sum, mut count) = (0.0, 0usize);
+    for &(start, end) in &runs {
+        let (b, t) = run_boxes(times, boxes, start, end);
+        let m = run_motion(&b, &t);
+        for (s, _) in m.speed.iter().zip(&m.walking).filter(|(_, w)| **w) {
+            sum += s;
+            count += 1;
+        }
+    }
+    let mean_walk = if count == 0 { 1.0 } else { sum / count as f64 };
+    let cycle = lib.cycle_for(mean_walk, scale);
+    for (start, end) in runs {
+        lift_run(
+            times, boxes, start, end, scale, cycle, lib, report, &mut out,
+        );
     }
     out
 }
 
-/// Gives the run of present frames `start..end` of a track its poses in `out`: the gait
-/// cycle nearest the run's walking speed time-warped to the track's speed, blended with a
-/// standing clip where the track stands, turned towards the motion (or the box heading).
+/// The boxes and times (s) of the run of present frames `start..end`.
+fn run_boxes(
+    times: &[i64],
+    boxes: &[Option<VehicleBox>],
+    start: usize,
+    end: usize,
+) -> (Vec<VehicleBox>, Vec<f64>) {
+    (
+        (start..end).map(|f| boxes[f].expect("present")).collect(),
+        (start..end).map(|f| times[f] as f64 / US_PER_S).collect(),
+    )
+}
+
+/// Gives the run of present frames `start..end` of a track its poses in `out`: the track's
+/// gait `cycle` (the one nearest its walking speed) time-warped to the track's speed,
+/// blended with a standing clip where the track stands, turned towards the motion (or the
+/// box heading).
 #[allow(clippy::too_many_arguments)]
 fn lift_run(
     times: &[i64],
@@ -525,25 +661,18 @@ fn lift_run(
     start: usize,
     end: usize,
     scale: f64,
+    cycle: &Clip,
     lib: &MotionLibrary,
     report: &mut LiftReport,
     out: &mut [Option<Pose>],
 ) {
-    let b: Vec<VehicleBox> = (start..end).map(|f| boxes[f].expect("present")).collect();
-    let t: Vec<f64> = (start..end).map(|f| times[f] as f64 / US_PER_S).collect();
+    let (b, t) = run_boxes(times, boxes, start, end);
     let m = b.len();
     let RunMotion {
         vel,
         speed,
         walking,
     } = run_motion(&b, &t);
-    let walk_speeds: Vec<f64> = (0..m).filter(|&i| walking[i]).map(|i| speed[i]).collect();
-    let mean_walk = if walk_speeds.is_empty() {
-        1.0
-    } else {
-        walk_speeds.iter().sum::<f64>() / walk_speeds.len() as f64
-    };
-    let cycle = lib.cycle_for(mean_walk, scale);
     let stand = lib.standing_for(cycle);
     let stride = cycle.stride_m * scale;
     // Every pose of the track gets the cycle's bone lengths (its first frame's).

@@ -422,3 +422,78 @@ fn av2_frame_of_skipped_labels_without_an_ego_pose_is_refused() {
         "{e}"
     );
 }
+
+#[test]
+fn rebody_gives_synthetic_pedestrians_mocap_bodies_on_their_own_tracks() {
+    use vehpose_data::format::{SceneSet, WriteOptions};
+    use vehpose_data::lift::{LiftReport, MotionLibrary, REBODY_SUFFIX, rebody_training_scenes};
+    use vehpose_data::scene::Split;
+    use vehpose_data::synth::{SynthConfig, generate_set};
+    let Some(real) = real() else { return };
+    let motion: Vec<PathBuf> = ["two-person/22_08.bvh", "two-person/23_08.bvh"]
+        .iter()
+        .map(|f| real.join("cmu-mocap").join(f))
+        .collect();
+    let lib = MotionLibrary::build(&motion, &bvh::BvhOptions::default()).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = SynthConfig {
+        scenes: 4,
+        duration_s: 8.0,
+        ..SynthConfig::default()
+    };
+    generate_set(&cfg, tmp.path(), WriteOptions::default()).unwrap();
+    let set = SceneSet::open(tmp.path()).unwrap();
+    let mut report = LiftReport::default();
+    let out = rebody_training_scenes(&set, &lib, 0, [0.5, 0.25], &mut report).unwrap();
+    // The split `segment` would give each scene, written in; a copy beside each training
+    // scene, and none beside the others.
+    let assigned = vehpose_data::segment::assign_splits(
+        &(0..4)
+            .map(|i| set.read_scene(i).unwrap().id)
+            .collect::<Vec<_>>(),
+        0,
+        [0.5, 0.25],
+    );
+    let train = assigned.values().filter(|&&s| s == Split::Train).count();
+    assert_eq!(train, 2);
+    assert_eq!(out.len(), 4 + train);
+    let mut copies = 0;
+    for (i, s) in out.iter().enumerate() {
+        let Some(id) = s.id.strip_suffix(REBODY_SUFFIX) else {
+            assert_eq!(s.split, assigned.get(&s.id).copied());
+            continue;
+        };
+        copies += 1;
+        let original = &out[i - 1];
+        assert_eq!(original.id, id);
+        assert_eq!(
+            (s.split, original.split),
+            (Some(Split::Train), Some(Split::Train))
+        );
+        assert_eq!(s.vehicles, original.vehicles);
+        assert_eq!(s.pedestrians.len(), original.pedestrians.len());
+        for (p, q) in s.pedestrians.iter().zip(&original.pedestrians) {
+            assert_eq!(p.id, q.id);
+            let mut lens = Vec::new();
+            for (a, b) in p.poses.iter().zip(&q.poses) {
+                assert_eq!(
+                    a.is_some(),
+                    b.is_some(),
+                    "a body exactly where there was one"
+                );
+                let (Some(a), Some(b)) = (a, b) else { continue };
+                // The root stays on the track (the capture's sway beside it); the body is
+                // the library's, not the synthetic one.
+                assert!((a[0][0] - b[0][0]).hypot(a[0][1] - b[0][1]) < 0.25);
+                lens.push(bone_lengths(a)[1]);
+            }
+            let (lo, hi) = lens
+                .iter()
+                .fold((f64::MAX, 0.0f64), |(x, y), &v| (x.min(v), y.max(v)));
+            assert!(hi - lo < 1e-9, "one body per track: thigh {lo}..{hi}");
+        }
+        assert_ne!(s.pedestrians, original.pedestrians);
+    }
+    assert_eq!(copies, train);
+    assert!(report.pedestrians > 0 && report.walking_frames > 0);
+}

@@ -6,6 +6,7 @@ use plotters::prelude::*;
 pub use plotters::style::RGBColor;
 use std::path::{Path, PathBuf};
 use std::sync::Once;
+use vehpose_data::motion_stats::MotionStats;
 use vehpose_data::scene::Split;
 use vehpose_data::segment::{FIGURE3_THRESHOLDS, SegmentationReport};
 
@@ -178,6 +179,136 @@ pub fn loss_curves(curves: &[LossCurve], title: &str, path: &Path) -> Result<()>
         return Err(Error::Empty("no finished epoch to plot".into()));
     }
     atomically(path, |tmp| draw_loss_curves(curves, title, tmp))
+}
+
+/// The motion histograms of issue 29: speed, acceleration, turn rate and facing-versus-
+/// travel angle of each labelled set of pedestrians (e.g. synthetic against real), as the
+/// share of each set's values per bin, so that sets of any size compare.
+pub fn motion_histograms(sets: &[(&str, &MotionStats)], path: &Path) -> Result<()> {
+    if sets.iter().all(|(_, m)| m.speed.is_empty()) {
+        return Err(Error::Empty(
+            "no pedestrian frame with a velocity to plot".into(),
+        ));
+    }
+    atomically(path, |tmp| draw_motion_histograms(sets, tmp))
+}
+
+/// One panel of [`motion_histograms`]: a caption, the x axis's description and range, bins,
+/// and which values of a set it counts.
+struct HistogramPanel {
+    caption: &'static str,
+    x_desc: &'static str,
+    range: (f64, f64),
+    bins: usize,
+    values: fn(&MotionStats) -> &[f64],
+}
+
+const MOTION_PANELS: [HistogramPanel; 4] = [
+    HistogramPanel {
+        caption: "speed",
+        x_desc: "horizontal root speed (m/s)",
+        range: (0.0, 3.0),
+        bins: 30,
+        values: |m| &m.speed,
+    },
+    HistogramPanel {
+        caption: "acceleration",
+        x_desc: "|horizontal acceleration| (m/s²)",
+        range: (0.0, 4.0),
+        bins: 32,
+        values: |m| &m.acceleration,
+    },
+    HistogramPanel {
+        caption: "heading change (moving)",
+        x_desc: "turn rate of the travel direction (°/s)",
+        range: (0.0, 180.0),
+        bins: 36,
+        values: |m| &m.turn_rate,
+    },
+    HistogramPanel {
+        caption: "facing vs travel (moving)",
+        x_desc: "angle between body facing and travel (°)",
+        range: (0.0, 180.0),
+        bins: 36,
+        values: |m| &m.facing_vs_travel,
+    },
+];
+
+/// The share of `values` in each of `bins` equal bins over `range`, the last one also
+/// holding everything above it.
+fn histogram_shares(values: &[f64], (lo, hi): (f64, f64), bins: usize) -> Vec<f64> {
+    let mut counts = vec![0usize; bins];
+    for &v in values.iter().filter(|v| v.is_finite()) {
+        let k = (((v - lo) / (hi - lo)) * bins as f64).floor().max(0.0) as usize;
+        counts[k.min(bins - 1)] += 1;
+    }
+    let n = values.len().max(1) as f64;
+    counts.into_iter().map(|c| c as f64 / n).collect()
+}
+
+fn draw_motion_histograms(sets: &[(&str, &MotionStats)], path: &Path) -> Result<()> {
+    register_fonts();
+    let root = BitMapBackend::new(path, (1100, 760)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| draw_err(path, e))?;
+    let (head, body) = root.split_vertically(40);
+    head.titled(
+        "how the pedestrians move (share of frames per bin)",
+        (FONT, 20).into_font().style(FontStyle::Bold),
+    )
+    .map_err(|e| draw_err(path, e))?;
+    for (area, panel) in body.split_evenly((2, 2)).iter().zip(&MOTION_PANELS) {
+        let (lo, hi) = panel.range;
+        let width = (hi - lo) / panel.bins as f64;
+        let shares: Vec<Vec<f64>> = sets
+            .iter()
+            .map(|(_, m)| histogram_shares((panel.values)(m), panel.range, panel.bins))
+            .collect();
+        let top = shares
+            .iter()
+            .flatten()
+            .fold(0.0f64, |a, &b| a.max(b))
+            .max(1e-3)
+            * 1.1;
+        let mut chart = ChartBuilder::on(area)
+            .caption(panel.caption, (FONT, 17))
+            .margin(12)
+            .x_label_area_size(44)
+            .y_label_area_size(56)
+            .build_cartesian_2d(lo..hi, 0.0..top)
+            .map_err(|e| draw_err(path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc(panel.x_desc)
+            .y_desc("share")
+            .label_style((FONT, 13))
+            .axis_desc_style((FONT, 14))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(|e| draw_err(path, e))?;
+        for (((label, m), sh), &colour) in sets.iter().zip(&shares).zip(RUN_COLOURS.iter().cycle())
+        {
+            // A step line: each bin's share across its width.
+            let steps: Vec<(f64, f64)> = sh
+                .iter()
+                .enumerate()
+                .flat_map(|(k, &v)| {
+                    let x = lo + k as f64 * width;
+                    [(x, v), (x + width, v)]
+                })
+                .collect();
+            let n = (panel.values)(m).len();
+            chart
+                .draw_series(LineSeries::new(steps, colour.stroke_width(2)))
+                .map_err(|e| draw_err(path, e))?
+                .label(format!("{label} ({n} frames)"))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+                });
+        }
+        series_legend(&mut chart, path)?;
+    }
+    root.present().map_err(|e| draw_err(path, e))?;
+    Ok(())
 }
 
 fn axis_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
