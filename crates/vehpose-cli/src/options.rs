@@ -152,6 +152,21 @@ pub fn sample_count(s: &str) -> Result<usize, String> {
     }
 }
 
+/// A report tag (`eval --tag`; clap value parser): it goes into a file name, so letters,
+/// digits, `-` and `_` only.
+pub fn tag(s: &str) -> Result<String, String> {
+    if !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    {
+        Ok(s.to_string())
+    } else {
+        Err(format!(
+            "{s:?}: a tag is part of a file name: letters, digits, '-' and '_'"
+        ))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

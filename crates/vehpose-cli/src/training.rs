@@ -315,6 +315,13 @@ pub struct EvalArgs {
     /// Skip the vehicle-reliance counterfactuals (three more forward passes).
     #[arg(long)]
     pub no_reliance: bool,
+    /// Evaluate on another sample folder's split (e.g. the real set of `vehpose real-set`)
+    /// instead of the run's own samples; the report is `eval-SPLIT-TAG.json`.
+    #[arg(long)]
+    pub samples: Option<PathBuf>,
+    /// The report's tag with --samples (default: `other`).
+    #[arg(long, requires = "samples", value_parser = options::tag)]
+    pub tag: Option<String>,
 }
 
 /// `vehpose eval`.
@@ -327,6 +334,11 @@ pub fn eval(a: &EvalArgs, backend: Backend) -> Result<()> {
         horizons: a.horizons.clone(),
         batch_size: a.batch_size,
         reliance: !a.no_reliance,
+        samples: a.samples.clone(),
+        tag: match (&a.samples, &a.tag) {
+            (None, _) => String::new(),
+            (Some(_), tag) => format!("-{}", tag.as_deref().unwrap_or("other")),
+        },
         ..EvalOptions::default()
     };
     let file = eval_run(&a.run, &opts, &backend.inference_device()?)?;
@@ -373,6 +385,10 @@ pub struct CompareArgs {
     /// Evaluation batch size.
     #[arg(long, default_value_t = 64)]
     pub batch_size: usize,
+    /// A real sample set (`vehpose real-set --out DIR` writes `DIR/samples`): every run is
+    /// also evaluated on its test split, and the report gets its real-data rows.
+    #[arg(long)]
+    pub real_samples: Option<PathBuf>,
 }
 
 /// `vehpose compare`.
@@ -393,6 +409,7 @@ pub fn compare(a: &CompareArgs, backend: Backend) -> Result<()> {
             ..SpecOverrides::default()
         },
         batch_size: a.batch_size,
+        real_samples: a.real_samples.clone(),
     };
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let report = vehpose_model::compare::compare(

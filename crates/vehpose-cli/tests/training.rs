@@ -242,6 +242,59 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
     let o = vehpose(&args);
     assert!(o.status.success(), "{}", text(&o));
     assert_eq!(std::fs::read_to_string(cmp.join("compare.md")).unwrap(), md);
+    // Real-data rows on the kept runs: any sample folder stands for the real set here. Each
+    // arm's row is the seeds' mean of `eval --samples` on the same samples.
+    let mut with_real = args.to_vec();
+    with_real.extend(["--real-samples", s(&samples)]);
+    let o = vehpose(&with_real);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(t.contains("kept"), "{t}");
+    let md = std::fs::read_to_string(cmp.join("compare.md")).unwrap();
+    assert!(md.contains("# Real-data rows"), "{md}");
+    assert!(md.contains("| constant velocity | all |"), "{md}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cmp.join("compare.json")).unwrap()).unwrap();
+    let real_jpe = report["real"]["arms"][0]["subsets"][0]["jpe"]
+        .as_array()
+        .unwrap()
+        .last()
+        .unwrap()["mean"]
+        .as_f64()
+        .unwrap();
+    let mut eval_jpe = 0.0;
+    for seed in ["seed-1", "seed-2"] {
+        let run = cmp.join("runs/base").join(seed);
+        let records: Vec<_> = std::fs::read_dir(&run)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().starts_with("records-real-"))
+            .collect();
+        assert_eq!(records.len(), 1, "{}", run.display());
+        let o = vehpose(&[
+            "eval",
+            "--run",
+            s(&run),
+            "--samples",
+            s(&samples),
+            "--tag",
+            "real",
+            "--no-reliance",
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        let ev: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(run.join("eval-test-real.json")).unwrap(),
+        )
+        .unwrap();
+        let h = ev["evaluation"]["model"]["horizons"].as_array().unwrap();
+        eval_jpe += h.last().unwrap()["jpe"].as_f64().unwrap() / 2.0;
+    }
+    assert!(
+        (real_jpe - eval_jpe).abs() < 1e-6 * eval_jpe.max(1.0),
+        "compare's real row {real_jpe} against eval's {eval_jpe}"
+    );
+    let o = vehpose(&["eval", "--run", s(&run), "--tag", "x"]);
+    assert!(!o.status.success(), "--tag without --samples: {}", text(&o));
     // Kept runs must be what the arms ask for: another schedule is refused, naming the run.
     let mut longer = args.to_vec();
     longer.extend(["--epochs", "5"]);

@@ -70,6 +70,7 @@ fn main() {
         pedestrians: &peds,
         boxes: &boxes,
         future: Some(&fut),
+        frame_jitter: &[],
     };
 
     let backend = match args.get(3).map(String::as_str) {
@@ -115,6 +116,7 @@ fn main() {
             pedestrians: &peds,
             boxes: &boxes,
             future: None,
+            frame_jitter: &[],
         };
         let batch = Batch::prepare::<ChaCha8Rng>(&cfg, &raw, &mut IdentityRule::Ordered, &dev);
         let r = if bi == 1 { 4 * reps } else { reps };

@@ -215,6 +215,7 @@ fn preparation_s(
         pedestrians: &pedestrians,
         boxes: &boxes,
         future: None,
+        frame_jitter: &[],
     };
     let t = Instant::now();
     let batch = vehpose_model::Batch::prepare::<rand_chacha::ChaCha8Rng>(

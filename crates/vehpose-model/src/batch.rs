@@ -41,7 +41,7 @@ use crate::dct::dct_matrix;
 use crate::encoding::{IdentityRule, assign, identity, temporal};
 use crate::inputs::{
     InputFrame, InputScaleFit, VEHICLE_CONTEXT_FEATURES, VehicleInput, facing_yaw, root_track,
-    rotate_z, vehicle_context,
+    root_velocity, rotate_z, travel_yaw, vehicle_context,
 };
 use crate::trpe::{cross_buckets, pair_buckets, query_agent_buckets, window_starts};
 
@@ -63,6 +63,9 @@ pub struct RawBatch<'a> {
     pub boxes: &'a [f32],
     /// `[B, P, T_out, 15, 3]`, for training and evaluation.
     pub future: Option<&'a [f32]>,
+    /// Per sample, an extra turn of a turned input frame (radians; training's
+    /// `frame_jitter_deg`); empty for none.
+    pub frame_jitter: &'a [f64],
 }
 
 /// TRPE gather indices and the key segmentation they broadcast over.
@@ -110,8 +113,12 @@ pub struct Batch {
     /// `[B, P, 45]` last observed pose (sample frame).
     pub last_pose: Tensor<3>,
     /// `[B, 3, 3]` per sample: row vectors of the network's facing frame times this are in
-    /// the sample frame (`InputFrame::Facing`; `None` in the sample frame).
+    /// the sample frame (`InputFrame::Facing` and `Travel`; `None` in the sample frame).
     pub frame_rotation: Option<Tensor<3>>,
+    /// `[B, P, 45]` each pedestrian's root velocity (m per frame, sample frame) repeated for
+    /// every joint: the constant-velocity rollout the forecast starts from
+    /// (`model.velocity_prior`; [`crate::inputs::root_velocity`]).
+    pub velocity_prior: Option<Tensor<3>>,
     /// `[B, P, T_out, 45]` ground-truth future displacements.
     pub target_displacements: Option<Tensor<4>>,
     /// `[B, P, T_out, 45]` ground-truth future positions.
@@ -324,17 +331,13 @@ fn vehicle_use(cfg: &ModelConfig, vehicles: usize) -> (usize, bool, bool) {
 
 /// The frame yaw of sample `s` of `raw` under `cfg` (0 in the sample frame).
 fn sample_yaw(cfg: &ModelConfig, raw: &RawBatch<'_>, s: usize) -> f64 {
+    let per = raw.persons * cfg.t_in * J3;
+    let poses = &raw.pedestrians[s * per..(s + 1) * per];
+    let jitter = raw.frame_jitter.get(s).copied().unwrap_or(0.0);
     match cfg.frame {
         InputFrame::Sample => 0.0,
-        InputFrame::Facing => {
-            let per = raw.persons * cfg.t_in * J3;
-            facing_yaw(
-                &raw.pedestrians[s * per..(s + 1) * per],
-                raw.persons,
-                cfg.t_in,
-                cfg.skeleton,
-            )
-        }
+        InputFrame::Facing => facing_yaw(poses, raw.persons, cfg.t_in, cfg.skeleton) + jitter,
+        InputFrame::Travel => travel_yaw(poses, raw.persons, cfg.t_in) + jitter,
     }
 }
 
@@ -497,6 +500,7 @@ struct BatchBuffers {
     tgt_disp: Vec<f32>,
     tgt_pos: Vec<f32>,
     rotation: Vec<f32>,
+    velocity: Vec<f32>,
 }
 
 impl BatchBuffers {
@@ -530,8 +534,9 @@ impl BatchBuffers {
             }),
             tgt_disp: Vec::new(),
             tgt_pos: Vec::new(),
-            rotation: Vec::with_capacity(if lay.cfg.frame == InputFrame::Facing {
-                b_n * 9
+            rotation: Vec::with_capacity(if lay.cfg.frame.turns() { b_n * 9 } else { 0 }),
+            velocity: Vec::with_capacity(if lay.cfg.velocity_prior {
+                b_n * p_n * J3
             } else {
                 0
             }),
@@ -583,6 +588,12 @@ impl BatchBuffers {
             let base = (s * p_n + p) * t_in * J3;
             let last = &raw.pedestrians[base + (t_in - 1) * J3..base + t_in * J3];
             self.last_pose.extend_from_slice(last);
+            if cfg.velocity_prior {
+                let v = root_velocity(&raw.pedestrians[base..base + t_in * J3], t_in);
+                for _ in 0..NUM_JOINTS {
+                    self.velocity.extend(v.map(|x| x as f32));
+                }
+            }
             if let Some(f) = raw.future {
                 let fb = (s * p_n + p) * t_out * J3;
                 let fut = &f[fb..fb + t_out * J3];
@@ -716,8 +727,10 @@ impl BatchBuffers {
             query_input: f(self.query_input, vec![b_n, p_n, J3 * kernel]),
             query_encoding: f(self.query_enc, vec![b_n, p_n, d]),
             last_pose: f(self.last_pose, vec![b_n, p_n, J3]),
-            frame_rotation: (cfg.frame == InputFrame::Facing)
-                .then(|| f(self.rotation, vec![b_n, 3, 3])),
+            frame_rotation: cfg.frame.turns().then(|| f(self.rotation, vec![b_n, 3, 3])),
+            velocity_prior: cfg
+                .velocity_prior
+                .then(|| f(self.velocity, vec![b_n, p_n, J3])),
             target_displacements: with_future.then(|| t4(tgt_disp)),
             target_positions: with_future.then(|| t4(tgt_pos)),
         }
@@ -792,7 +805,7 @@ impl Batch {
         for (s, ((ped_ids, veh_ids), (yaw, mut inputs, trpe))) in
             ids.into_iter().zip(prepared).enumerate()
         {
-            if cfg.frame == InputFrame::Facing {
+            if cfg.frame.turns() {
                 // Row vectors of the facing frame back to the sample frame: x · R(yaw)ᵀ.
                 let (sn, cs) = yaw.sin_cos();
                 buf.rotation
@@ -846,6 +859,7 @@ mod tests {
             pedestrians: &x,
             boxes: &[],
             future: None,
+            frame_jitter: &[],
         };
         let b =
             Batch::prepare::<ChaCha8Rng>(&cfg, &raw, &mut IdentityRule::Ordered, &Device::flex());
@@ -899,6 +913,7 @@ mod tests {
             pedestrians: &ped,
             boxes: &v,
             future: None,
+            frame_jitter: &[],
         };
         let b =
             Batch::prepare::<ChaCha8Rng>(&cfg, &raw, &mut IdentityRule::Ordered, &Device::flex());

@@ -40,6 +40,10 @@ use crate::run::{
 
 /// File of a run's per-sample test records.
 pub const RECORDS_FILE: &str = "records-test.json";
+/// Files of a run's per-sample records on a real set (`--real-samples`), one per set:
+/// `records-real-<digest>.json`, 16 hex digits of the SHA-256 of the set's content digest, so
+/// records of another or a re-segmented set are never taken for these.
+pub const REAL_RECORDS_FILES: &str = "records-real-*.json";
 /// Bootstrap resamples of the confidence intervals.
 pub const BOOTSTRAP_RESAMPLES: usize = 2000;
 
@@ -102,6 +106,9 @@ pub struct CompareSpec {
     pub overrides: SpecOverrides,
     /// Evaluation batch size.
     pub batch_size: usize,
+    /// A real sample set (`vehpose real-set`; its test split, never trained on) on which
+    /// every run is also evaluated: the report's real-data rows.
+    pub real_samples: Option<PathBuf>,
 }
 
 /// Mean and sample standard deviation.
@@ -188,7 +195,13 @@ pub struct CompareReport {
     /// Horizon times (s).
     pub horizons: Vec<f64>,
     pub arms: Vec<ArmSummary>,
+    /// Constant velocity on the same samples and subsets (one value: sd 0).
+    #[serde(default)]
+    pub constant_velocity: Vec<SubsetSummary>,
     pub paired: Vec<PairedDifference>,
+    /// The same comparison on the real set (`CompareSpec::real_samples`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub real: Option<Box<CompareReport>>,
 }
 
 /// The run folder of an arm and seed.
@@ -197,8 +210,58 @@ pub fn run_dir(out: &Path, label: &str, seed: u64) -> PathBuf {
 }
 
 /// Trains (or resumes, or keeps) the run of `arm` and `seed` and returns its per-sample
-/// test records, evaluating it once.
+/// test records and, with a real set, its records there, evaluating it once on each.
 fn ensure_run(
+    spec: &CompareSpec,
+    arm: &Arm,
+    seed: u64,
+    out: &Path,
+    device: &Device,
+    observer: &mut dyn TrainObserver,
+) -> Result<(SampleRecords, Option<SampleRecords>)> {
+    let test = ensure_test_records(spec, arm, seed, out, device, observer)?;
+    let Some(real) = &spec.real_samples else {
+        return Ok((test, None));
+    };
+    let run = run_dir(out, &arm.label, seed);
+    let set = SampleSet::open(real, spec.condition, Split::Test)?;
+    let file = set.content_digest().map(|d| {
+        use sha2::Digest as _;
+        let hex: String = sha2::Sha256::digest(d.as_bytes())[..8]
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        run.join(REAL_RECORDS_FILES.replace('*', &hex))
+    });
+    if let Some(f) = file.as_ref().filter(|f| f.is_file()) {
+        return Ok((test, Some(read_records(f)?)));
+    }
+    let eval_device = device.clone().inner();
+    let model = load_run_model(&run, false, &eval_device)?;
+    let indices: Vec<usize> = (0..set.len()).collect();
+    let rs = RunSpec::load(&run)?;
+    let recs = evaluate_reliance(
+        &model,
+        &set,
+        &indices,
+        &rs.protocol.horizons,
+        spec.batch_size,
+        &eval_device,
+    )?;
+    if let Some(f) = file {
+        write_file_atomic(&f, &serde_json::to_vec(&recs).expect("records serialise"))?;
+    }
+    Ok((test, Some(recs)))
+}
+
+/// Per-sample records written by [`ensure_run`].
+fn read_records(path: &Path) -> Result<SampleRecords> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    serde_json::from_str(&text).map_err(|e| Error::config(path, e.to_string()))
+}
+
+/// The test records of [`ensure_run`]: training the run first unless it was kept.
+fn ensure_test_records(
     spec: &CompareSpec,
     arm: &Arm,
     seed: u64,
@@ -221,8 +284,7 @@ fn ensure_run(
     create_or_check_run(&run, &wanted, &format!("arm {:?}", arm.label))?;
     if records.is_file() {
         observer.kept(&run);
-        let text = std::fs::read_to_string(&records).map_err(|e| Error::io(&records, e))?;
-        return serde_json::from_str(&text).map_err(|e| Error::config(&records, e.to_string()));
+        return read_records(&records);
     }
     train_run(&run, device, &SessionOptions::default(), observer)?;
     let rs = RunSpec::load(&run)?;
@@ -274,17 +336,41 @@ pub fn compare(
             ),
         ));
     }
+    if let Some(real) = &spec.real_samples {
+        let set = SampleSet::open(real, spec.condition, Split::Test)?;
+        if set.len() < 2 {
+            return Err(Error::config(
+                set.dir(),
+                format!(
+                    "{} real test samples: a comparison needs at least two",
+                    set.len()
+                ),
+            ));
+        }
+    }
     let mut records: Vec<Vec<SampleRecords>> = Vec::new();
+    let mut real_records: Vec<Vec<SampleRecords>> = Vec::new();
     for arm in &spec.arms {
-        let mut per_seed = Vec::new();
+        let (mut per_seed, mut real_per_seed) = (Vec::new(), Vec::new());
         for &seed in &spec.seeds {
             let run = run_dir(out, &arm.label, seed);
             let mut obs = observer(&arm.label, seed, &run);
-            per_seed.push(ensure_run(spec, arm, seed, out, device, obs.as_mut())?);
+            let (test, real) = ensure_run(spec, arm, seed, out, device, obs.as_mut())?;
+            per_seed.push(test);
+            real_per_seed.extend(real);
         }
         records.push(per_seed);
+        real_records.push(real_per_seed);
     }
-    let report = summarise(spec, &records)?;
+    let mut report = summarise(spec, &records)?;
+    if let Some(real) = &spec.real_samples {
+        let real_spec = CompareSpec {
+            samples: real.clone(),
+            real_samples: None,
+            ..spec.clone()
+        };
+        report.real = Some(Box::new(summarise(&real_spec, &real_records)?));
+    }
     write_file_atomic(
         &out.join("compare.json"),
         serde_json::to_string_pretty(&report)
@@ -372,6 +458,27 @@ pub fn summarise(spec: &CompareSpec, records: &[Vec<SampleRecords>]) -> Result<C
             }
         })
         .collect();
+    // Constant velocity is the same for every run: the first run's records.
+    let constant_velocity = Subset::ALL
+        .into_iter()
+        .filter_map(|subset| {
+            let m = members(subset);
+            let mean = |f: &dyn Fn(&SampleRecord) -> f64| {
+                MeanSd::of(&[m.iter().map(|&i| f(&first.samples[i])).sum::<f64>() / m.len() as f64])
+            };
+            let cv = |r: &SampleRecord, h: usize, k: usize| 1000.0 * r.constant_velocity[h][k];
+            let hn = first.horizons.len();
+            (!m.is_empty()).then(|| SubsetSummary {
+                subset,
+                samples: m.len(),
+                jpe: (0..hn).map(|h| mean(&|r| cv(r, h, 0))).collect(),
+                jpe_overall: mean(&|r| (0..hn).map(|h| cv(r, h, 0)).sum::<f64>() / hn as f64),
+                ape_last: mean(&|r| cv(r, last, 1)),
+                fde_last: mean(&|r| cv(r, last, 2)),
+                reliance: Vec::new(),
+            })
+        })
+        .collect();
     let mut paired = Vec::new();
     for (a, arm) in spec.arms.iter().enumerate().skip(1) {
         for subset in Subset::ALL {
@@ -400,7 +507,9 @@ pub fn summarise(spec: &CompareSpec, records: &[Vec<SampleRecords>]) -> Result<C
             .map(|&h| h as f64 / first.fps)
             .collect(),
         arms,
+        constant_velocity,
         paired,
+        real: None,
     })
 }
 
@@ -484,11 +593,23 @@ fn paired_difference(
 }
 
 impl CompareReport {
-    /// Markdown: per arm and subset the metrics over seeds, then the paired comparisons.
+    /// Markdown: per arm and subset the metrics over seeds, then the paired comparisons;
+    /// then the same on the real set.
     pub fn markdown(&self) -> String {
+        let mut s = self.markdown_section("# Comparison on");
+        if let Some(real) = &self.real {
+            s.push_str(
+                &real.markdown_section("\n# Real-data rows (never trained on): the same runs on"),
+            );
+        }
+        s
+    }
+
+    /// One sample set's tables under a heading that starts with `title`.
+    fn markdown_section(&self, title: &str) -> String {
         let last = self.horizons.last().copied().unwrap_or(0.0);
         let mut s = format!(
-            "# Comparison on {} {} (test split), seeds {}\n\nMean ± standard deviation over \
+            "{title} {} {} (test split), seeds {}\n\nMean ± standard deviation over \
              the seeds, mm. JPE at each horizon; FDE {last:.1}s is the pelvis's error at the \
              last horizon; \"moved\" is how far the forecasts move (mean over joints and \
              frames) when the vehicles are swapped with another sample's, removed, or moved \
@@ -540,6 +661,19 @@ impl CompareReport {
                 );
                 s.push_str(&format!("| {} |\n", row.join(" | ")));
             }
+        }
+        for sub in &self.constant_velocity {
+            let mut row = vec![
+                "constant velocity".to_string(),
+                sub.subset.name().into(),
+                sub.samples.to_string(),
+            ];
+            row.extend(sub.jpe.iter().map(|m| format!("{:.1}", m.mean)));
+            row.extend(
+                [sub.jpe_overall, sub.ape_last, sub.fde_last].map(|m| format!("{:.1}", m.mean)),
+            );
+            row.extend(kinds.iter().map(|_| "–".to_string()));
+            s.push_str(&format!("| {} |\n", row.join(" | ")));
         }
         if !self.paired.is_empty() {
             s.push_str(&format!(
@@ -645,6 +779,7 @@ mod tests {
             ],
             overrides: SpecOverrides::default(),
             batch_size: 8,
+            real_samples: None,
         };
         let base = |i: usize, seed: u64| 0.1 + 0.01 * i as f64 + 0.002 * seed as f64;
         let recs = vec![

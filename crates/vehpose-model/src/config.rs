@@ -122,7 +122,8 @@ pub struct ModelConfig {
     /// TRPE distance and bucketing.
     pub trpe: TrpeConfig,
     /// The frame the network sees (`sample`: the paper's; `facing`: turned so that the
-    /// pedestrians face +x). See [`crate::inputs`] for why.
+    /// pedestrians face +x; `travel`: turned to their direction of travel, or their facing
+    /// when they stand). See [`crate::inputs`] for why.
     pub frame: InputFrame,
     /// What the vehicle encoder sees (`paper`: corner-displacement DCT; `relative`: corner
     /// positions relative to the pedestrians).
@@ -142,6 +143,14 @@ pub struct ModelConfig {
     /// it comes), through a small MLP, max-pooled over the vehicles. Any variant that sees
     /// vehicles; not in the paper.
     pub vehicle_context: bool,
+    /// The forecast starts from the constant-velocity rollout of each pedestrian: every
+    /// joint moves on with the root's mean horizontal velocity over the last observed
+    /// frames ([`crate::inputs::root_velocity`]), and the network predicts the correction.
+    /// Without it the network predicts the displacements from the last pose (the paper's),
+    /// so a network that meets tracks unlike its training ones drifts from their motion;
+    /// with it, what it has not learned falls back to constant velocity (issue 29: real
+    /// tracks, where the demo's networks placed the pelvis worse than constant velocity).
+    pub velocity_prior: bool,
     /// The joint layout of the poses the network reads and writes: it picks the joints of
     /// each TBPM body part and the facing joints. Taken from the training samples when the
     /// run is created; runs written before it was recorded are the SPEC §1 skeleton's.
@@ -179,6 +188,7 @@ impl ModelConfig {
             input_scale: None,
             decoder_reads_vehicles: false,
             vehicle_context: false,
+            velocity_prior: false,
             skeleton: Skeleton::Mrt,
         }
     }

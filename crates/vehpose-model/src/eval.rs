@@ -531,6 +531,7 @@ fn forecast_batch(
         pedestrians: &observed,
         boxes: &corners,
         future: None,
+        frame_jitter: &[],
     };
     let batch = Batch::prepare::<ChaCha8Rng>(cfg, &raw, &mut IdentityRule::Ordered, device);
     let positions: Vec<f32> = model

@@ -97,6 +97,11 @@ impl EvalFile {
 #[derive(Debug, Clone, PartialEq)]
 pub struct EvalOptions {
     pub split: Split,
+    /// Another sample folder to evaluate on (e.g. the real set of `vehpose real-set`,
+    /// never trained on) instead of the run's own; its `split`
+    /// of the run's condition. Give it a `tag` so that its report does not replace the
+    /// run's own.
+    pub samples: Option<PathBuf>,
     /// The last checkpoint instead of the best on validation.
     pub last: bool,
     /// Horizon frames (1-based); the protocol's when `None`.
@@ -114,6 +119,7 @@ impl Default for EvalOptions {
     fn default() -> Self {
         EvalOptions {
             split: Split::Test,
+            samples: None,
             last: false,
             horizons: None,
             batch_size: 64,
@@ -137,8 +143,15 @@ impl EvalOptions {
 pub fn eval_run(run: &Path, opts: &EvalOptions, device: &Device) -> Result<EvalFile> {
     let spec = RunSpec::load(run)?;
     let model = load_run_model(run, opts.last, device)?;
-    let set = SampleSet::open(&spec.samples, spec.condition, opts.split)?;
-    if let Some(why) = spec.changed_samples(&set) {
+    let set = SampleSet::open(
+        opts.samples.as_deref().unwrap_or(&spec.samples),
+        spec.condition,
+        opts.split,
+    )?;
+    // Another set is not the run's own: its sample digest is of those.
+    if opts.samples.is_none()
+        && let Some(why) = spec.changed_samples(&set)
+    {
         tracing::warn!(
             "{}: {why}; the numbers are of the samples there now",
             set.dir().display()

@@ -33,7 +33,28 @@ pub enum InputFrame {
     /// pedestrians' mean facing direction at the last observed frame ([`facing_yaw`]) is +x;
     /// forecasts are turned back, so outputs and metrics stay in the sample frame.
     Facing,
+    /// Turned so that the pedestrians' direction of travel over the last quarter of the
+    /// observed window ([`travel_yaw`]) is +x; not turned (the sample frame) when they move
+    /// less than [`TRAVEL_MIN_M`] in it. The body alone misleads on real tracks: 22 % of
+    /// the moving pedestrians of lifted real logs face more than 90° away from where they
+    /// walk (issue 29), where the synthetic ones always face their way; and a standing
+    /// body's facing tells a network trained on the synthetic street, whose waiting
+    /// pedestrians mostly walk off, which way to send it, where real ones mostly stay.
+    Travel,
 }
+
+impl InputFrame {
+    /// Whether the network sees the sample turned (and its forecasts are turned back).
+    pub fn turns(self) -> bool {
+        self != InputFrame::Sample
+    }
+}
+
+/// The least horizontal distance (m) the group's mean root travels over the last quarter
+/// of the observed window (0.5 s in every protocol) for [`InputFrame::Travel`] to take
+/// its direction: 0.15 m is 0.3 m/s, below the slowest walk and above the sway of a
+/// standing body.
+pub const TRAVEL_MIN_M: f64 = 0.15;
 
 /// The features the vehicle encoder (and the `vehicle-center` pseudo part) gets per token.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -290,6 +311,48 @@ pub fn facing_yaw(poses: &[f32], persons: usize, t_in: usize, skeleton: Skeleton
     d[1].atan2(d[0])
 }
 
+/// The frames the travel direction and the velocity prior look back over: the last quarter
+/// of the observed window (5 frames at 10 Hz, 12 at 25 fps), at least one.
+pub fn lookback(t_in: usize) -> usize {
+    (t_in / 4).clamp(1, t_in - 1)
+}
+
+/// The horizontal displacement of the group's mean root over the last [`lookback`] frames
+/// of `[P, T_in, 15, 3]` poses.
+fn mean_root_travel(poses: &[f32], persons: usize, t_in: usize) -> [f64; 2] {
+    let j3 = NUM_JOINTS * 3;
+    let from = t_in - 1 - lookback(t_in);
+    let mut d = [0.0; 2];
+    for p in 0..persons {
+        let at = |t: usize, a: usize| poses[(p * t_in + t) * j3 + ROOT * 3 + a] as f64;
+        for (a, v) in d.iter_mut().enumerate() {
+            *v += (at(t_in - 1, a) - at(from, a)) / persons as f64;
+        }
+    }
+    d
+}
+
+/// The yaw of [`InputFrame::Travel`]: the direction of the group's mean root displacement
+/// over the last [`lookback`] frames when it is at least [`TRAVEL_MIN_M`], else 0 (not
+/// turned).
+pub fn travel_yaw(poses: &[f32], persons: usize, t_in: usize) -> f64 {
+    let d = mean_root_travel(poses, persons, t_in);
+    if d[0].hypot(d[1]) >= TRAVEL_MIN_M {
+        d[1].atan2(d[0])
+    } else {
+        0.0
+    }
+}
+
+/// Pedestrian `p`'s root velocity (m per frame) for the velocity prior: its mean
+/// horizontal displacement per frame over the last [`lookback`] frames (z 0, so the
+/// pelvis's bob is not carried on), from `[T_in, 15, 3]` poses.
+pub fn root_velocity(poses: &[f32], t_in: usize) -> [f64; 3] {
+    let d = mean_root_travel(poses, 1, t_in);
+    let n = lookback(t_in) as f64;
+    [d[0] / n, d[1] / n, 0.0]
+}
+
 /// Rotates every `[x, y, z]` of `values` about z by `angle` (radians), in place.
 pub fn rotate_z(values: &mut [f64], angle: f64) {
     let (s, c) = angle.sin_cos();
@@ -456,6 +519,56 @@ mod tests {
         assert!((facing_yaw(&two, 2, 1, Skeleton::Mrt) - 0.3).abs() < 1e-5);
         // No skeleton: 0.
         assert_eq!(facing_yaw(&[0.0; 45], 1, 1, Skeleton::Mrt), 0.0);
+    }
+
+    /// `frames` of `body(facing)` whose root moves `step` per frame along `travel`.
+    fn walking(facing: f64, travel: f64, step: f64, frames: usize) -> Vec<f32> {
+        let one = body(facing);
+        (0..frames)
+            .flat_map(|t| {
+                let (dx, dy) = (
+                    (step * t as f64 * travel.cos()) as f32,
+                    (step * t as f64 * travel.sin()) as f32,
+                );
+                one.chunks_exact(3)
+                    .flat_map(move |j| [j[0] + dx, j[1] + dy, j[2]])
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn travel_takes_the_way_walked_and_no_turn_when_standing() {
+        // Walking backwards-sideways: facing 0.3 rad, travelling 2.0 rad at 0.1 m/frame.
+        let moving = walking(0.3, 2.0, 0.1, 20);
+        assert!((travel_yaw(&moving, 1, 20) - 2.0).abs() < 1e-5);
+        assert!((facing_yaw(&moving, 1, 20, Skeleton::Mrt) - 0.3).abs() < 1e-5);
+        // 0.02 m/frame over the last 5 frames is 0.1 m < TRAVEL_MIN_M: not turned.
+        let standing = walking(0.3, 2.0, 0.02, 20);
+        assert_eq!(travel_yaw(&standing, 1, 20), 0.0);
+        // Only the last quarter counts: standing still there after walking off.
+        let mut stopped = walking(0.3, 2.0, 0.1, 20);
+        let last = stopped[14 * 45..15 * 45].to_vec();
+        for t in 15..20 {
+            stopped[t * 45..(t + 1) * 45].copy_from_slice(&last);
+        }
+        assert_eq!(travel_yaw(&stopped, 1, 20), 0.0);
+    }
+
+    #[test]
+    fn root_velocity_is_the_mean_horizontal_step_over_the_lookback() {
+        assert_eq!(lookback(20), 5);
+        assert_eq!(lookback(50), 12);
+        assert_eq!(lookback(2), 1);
+        let mut p = walking(0.0, 0.5, 0.08, 20);
+        // A vertical bob at the end is not carried on.
+        for t in 15..20 {
+            p[t * 45 + ROOT * 3 + 2] += 0.01 * t as f32;
+        }
+        let v = root_velocity(&p, 20);
+        assert!((v[0] - 0.08 * 0.5f64.cos()).abs() < 1e-6, "{v:?}");
+        assert!((v[1] - 0.08 * 0.5f64.sin()).abs() < 1e-6, "{v:?}");
+        assert_eq!(v[2], 0.0);
     }
 
     #[test]

@@ -541,8 +541,16 @@ impl VehPoseModel {
             let rows: Tensor<3> = out.reshape([b, p * 2 * t * NUM_JOINTS, 3]); //     [B,P·2T·15,3]
             out = rows.matmul(rot.clone()).reshape([b * p, 2 * t, J3]); //            [B·P,2T,45]
         }
-        let disp = out.clone().narrow(1, 0, t).reshape([b, p, t, J3]); //          [B,P,T,45]
-        let offs = out.narrow(1, t, t).reshape([b, p, t, J3]); //                  [B,P,T,45]
+        let mut disp = out.clone().narrow(1, 0, t).reshape([b, p, t, J3]); //      [B,P,T,45]
+        let mut offs = out.narrow(1, t, t).reshape([b, p, t, J3]); //              [B,P,T,45]
+        if let Some(v) = &batch.velocity_prior {
+            // The constant-velocity rollout: v per frame, v·(τ + 1) after τ + 1 frames.
+            let v: Tensor<4> = v.clone().unsqueeze_dim(2); //                         [B,P,1,45]
+            let ramp: Vec<f32> = (1..=t).map(|k| k as f32).collect();
+            let steps = Tensor::<4>::from_data(TensorData::new(ramp, [1, 1, t, 1]), &v.device()); // [1,1,T,1]
+            disp = disp + v.clone(); //                                                 [B,P,T,45]
+            offs = offs + v * steps; //                                                 [B,P,T,45]
+        }
         let last: Tensor<4> = batch.last_pose.clone().unsqueeze_dim(2); //         [B,P,1,45]
         Prediction {
             displacements: disp,

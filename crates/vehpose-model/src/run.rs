@@ -60,6 +60,7 @@ pub const RUN: OutputKind = OutputKind {
         "eval-*.json",
         "eval-*.md",
         crate::compare::RECORDS_FILE,
+        crate::compare::REAL_RECORDS_FILES,
     ],
 };
 
@@ -757,6 +758,7 @@ fn train_epoch(
         if tc.rotate {
             windows.rotate_random(&mut rng);
         }
+        windows.jitter_frame(tc.frame_jitter_deg, &mut rng);
         Ok(Batch::prepare(
             &spec.model,
             &windows.raw(true),

@@ -42,6 +42,12 @@ pub struct TrainConfig {
     pub lr_schedule: LrSchedule,
     /// What the loss compares (paper: the displacements).
     pub loss: LossTarget,
+    /// In a turned input frame (`model.frame` `facing` or `travel`), turn each training
+    /// sample's frame by a further uniform random angle within ± this many degrees (0: the
+    /// exact frame). The network then sees its canonical direction only roughly, so it
+    /// cannot lean on the synthetic street's exact geometry (issue 29); evaluation always
+    /// uses the exact frame.
+    pub frame_jitter_deg: f64,
 }
 
 /// The learning rate over a run.
@@ -107,6 +113,7 @@ impl Default for TrainConfig {
             eval_batch_size: 64,
             lr_schedule: LrSchedule::Constant,
             loss: LossTarget::Displacements,
+            frame_jitter_deg: 0.0,
         }
     }
 }
@@ -133,6 +140,12 @@ impl TrainConfig {
             if v == Some(0) {
                 return bad(field, "must be at least 1".into());
             }
+        }
+        if !(0.0..=180.0).contains(&self.frame_jitter_deg) {
+            return bad(
+                "frame_jitter_deg",
+                format!("must be in 0–180°, not {}", self.frame_jitter_deg),
+            );
         }
         Ok(())
     }
@@ -235,6 +248,9 @@ pub struct SplitWindows {
     pub corners: Vec<f32>,
     /// `[B, P, T_out, 15, 3]`.
     pub future: Vec<f32>,
+    /// Per sample, the extra turn of its input frame (radians; empty: none), drawn by
+    /// [`SplitWindows::jitter_frame`].
+    pub frame_jitter: Vec<f64>,
 }
 
 impl SplitWindows {
@@ -261,7 +277,18 @@ impl SplitWindows {
             observed,
             corners,
             future,
+            frame_jitter: Vec::new(),
         }
+    }
+
+    /// Draws every sample's frame jitter, uniform within ± `deg` degrees (none for 0).
+    pub fn jitter_frame<R: Rng>(&mut self, deg: f64, rng: &mut R) {
+        self.frame_jitter = if deg > 0.0 {
+            let r = deg.to_radians();
+            (0..self.batch).map(|_| rng.random_range(-r..=r)).collect()
+        } else {
+            Vec::new()
+        };
     }
 
     /// Rotates every sample about the vertical axis through its origin (the group's mean root
@@ -296,6 +323,7 @@ impl SplitWindows {
             pedestrians: &self.observed,
             boxes: &self.corners,
             future: with_future.then_some(&self.future[..]),
+            frame_jitter: &self.frame_jitter,
         }
     }
 }

@@ -115,6 +115,7 @@ impl Data {
             pedestrians: &self.peds,
             boxes: &self.boxes,
             future: Some(&self.future),
+            frame_jitter: &[],
         }
     }
     /// Reorders the persons of every sample by `perm` (new person i = old perm[i]).
@@ -466,12 +467,14 @@ fn turned(v: &[f32], angle: f32) -> Vec<f32> {
 #[test]
 fn in_the_facing_frame_forecasts_turn_with_the_sample() {
     let _turn = backend_lock();
-    // The network sees every sample turned to face +x, so a sample turned about the vertical
-    // axis through its origin gets the same forecast, turned the same way; in the paper's
-    // sample frame it does not.
+    // The network sees every sample turned to face +x (or, in the travel frame, to walk
+    // along +x: the pedestrians drift at 0.1 m per frame, so every group moves), so a
+    // sample turned about the vertical axis through its origin gets the same forecast,
+    // turned the same way; in the paper's sample frame it does not.
     let device = Device::flex();
     for (frame, equivariant) in [
         (vehpose_model::inputs::InputFrame::Facing, true),
+        (vehpose_model::inputs::InputFrame::Travel, true),
         (vehpose_model::inputs::InputFrame::Sample, false),
     ] {
         let cfg = ModelConfig {
@@ -480,7 +483,13 @@ fn in_the_facing_frame_forecasts_turn_with_the_sample() {
             ..tiny(Variant::Full)
         };
         let model = cfg.init(&device);
-        let d = synth(&cfg, 2, 2, 2, 21);
+        let mut d = synth(&cfg, 2, 2, 2, 21);
+        let (ti, to) = (cfg.t_in, cfg.t_out);
+        for (values, frames, from) in [(&mut d.peds, ti, 0), (&mut d.future, to, ti)] {
+            for (i, v) in values.chunks_exact_mut(3).enumerate() {
+                v[1] += 0.1 * (from + (i / 15) % frames) as f32;
+            }
+        }
         let angle = 1.1f32;
         let t = Data {
             peds: turned(&d.peds, angle),
@@ -835,4 +844,53 @@ fn the_squared_loss_is_the_mean_squared_joint_distance_and_the_step_reports_its_
         (reported - mse.sqrt()).abs() <= 1e-5 * reported,
         "{reported} vs √{mse}"
     );
+}
+
+#[test]
+fn the_velocity_prior_adds_the_constant_velocity_rollout_of_each_root() {
+    let _turn = backend_lock();
+    // Same weights, the batch prepared with and without the prior: the forecasts differ by
+    // exactly v·(τ + 1) at future frame τ, v the root's mean horizontal step over the last
+    // quarter of the observed frames, for every joint.
+    let device = Device::flex();
+    for variant in [Variant::Tbiformer, Variant::Full] {
+        let cfg = tiny(variant);
+        let with = ModelConfig {
+            velocity_prior: true,
+            ..cfg.clone()
+        };
+        let model = cfg.init(&device);
+        let d = synth(&cfg, 2, 2, 1, 5);
+        let a: Vec<f32> = outputs(&cfg, &model, &d, &device)
+            .to_data()
+            .try_to_vec()
+            .unwrap();
+        let b: Vec<f32> = outputs(&with, &model, &d, &device)
+            .to_data()
+            .try_to_vec()
+            .unwrap();
+        let (ti, to) = (cfg.t_in, cfg.t_out);
+        let n = vehpose_model::inputs::lookback(ti);
+        for s in 0..d.b * d.p {
+            let root = |t: usize, a: usize| d.peds[(s * ti + t) * 45 + a] as f64;
+            let v = [
+                (root(ti - 1, 0) - root(ti - 1 - n, 0)) / n as f64,
+                (root(ti - 1, 1) - root(ti - 1 - n, 1)) / n as f64,
+                0.0,
+            ];
+            for tau in 0..to {
+                for j in 0..15 {
+                    for (ax, va) in v.iter().enumerate() {
+                        let i = (s * to + tau) * 45 + j * 3 + ax;
+                        let want = va * (tau + 1) as f64;
+                        let got = (b[i] - a[i]) as f64;
+                        assert!(
+                            (got - want).abs() < 1e-4,
+                            "{variant:?} s{s} τ{tau} j{j}: {got} vs {want}"
+                        );
+                    }
+                }
+            }
+        }
+    }
 }
