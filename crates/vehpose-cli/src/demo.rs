@@ -5,12 +5,18 @@
 use anyhow::{Context, Result, bail};
 use std::path::Path;
 use std::time::Instant;
+use vehpose_data::format::SceneSet;
 use vehpose_data::format::{OpenOptions, WriteOptions};
+use vehpose_data::motion_stats::MotionStats;
+use vehpose_data::real_set::{
+    DEFAULT_REAL_DIR, RealSetOptions, SAMPLES_DIR, SCENES_DIR, build_real_set,
+};
 use vehpose_data::scene::Split;
 use vehpose_data::segment::SegmentSetOptions;
 use vehpose_data::staging::write_file_atomic;
 use vehpose_model::demo::{
-    DEMO_PAPER_FORM_CONFIG, DemoOutcome, DemoPlan, VIEWER_SAMPLES, report_markdown,
+    DEMO_PAPER_FORM_CONFIG, DemoOutcome, DemoPlan, MOTION_FIGURE, RealRows, VIEWER_SAMPLES,
+    report_markdown,
 };
 use vehpose_model::experiments::{EvalFile, EvalOptions, eval_run};
 use vehpose_model::run::{RunSpec, SessionOptions, SpecOverrides, create_run, train_run};
@@ -84,6 +90,7 @@ pub fn demo(a: &DemoArgs, backend: Backend) -> Result<()> {
         curves.push(loss_curve(variant.name(), &history(&run)?));
         evals.push(file);
     }
+    let real = demo_real(a, &evals, backend)?;
     demo_figures(&a.out, backend)?;
     let curves_path = a.out.join("loss_curves.png");
     vehpose_viz::loss_curves(&curves, "demo: tbiformer vs full", &curves_path)?;
@@ -102,6 +109,20 @@ pub fn demo(a: &DemoArgs, backend: Backend) -> Result<()> {
             total_seconds: t_start.elapsed().as_secs_f64(),
             viewer: cfg!(feature = "viewer"),
             table1: &table1,
+            real: match &real {
+                DemoReal::Absent(why) => RealRows::Absent(why),
+                DemoReal::Evaluated {
+                    source,
+                    tbiformer,
+                    full,
+                    facing_away,
+                } => RealRows::Evaluated {
+                    source,
+                    tbiformer: tbiformer.as_ref(),
+                    full: full.as_ref(),
+                    facing_away: *facing_away,
+                },
+            },
         },
     );
     let report_path = a.out.join("report.md");
@@ -152,6 +173,80 @@ fn demo_data(a: &DemoArgs, plan: &DemoPlan) -> Result<std::path::PathBuf> {
         out: None,
     })?;
     Ok(samples_dir)
+}
+
+/// The demo's real-data step: what its report says of the real set.
+enum DemoReal {
+    Absent(String),
+    Evaluated {
+        source: String,
+        tbiformer: Box<EvalFile>,
+        full: Box<EvalFile>,
+        facing_away: [f64; 2],
+    },
+}
+
+/// Builds the real evaluation set into `out/real` (from `--real`, or the default folder
+/// when it exists), scores both trained networks on it (`eval-test-real.json` in their
+/// runs) and draws the synthetic and real pedestrians' motion side by side.
+fn demo_real(a: &DemoArgs, evals: &[EvalFile], backend: Backend) -> Result<DemoReal> {
+    let dir = match &a.real {
+        _ if a.no_real => return Ok(DemoReal::Absent("`--no-real` was given".into())),
+        Some(dir) => dir.clone(),
+        None if Path::new(DEFAULT_REAL_DIR).is_dir() => DEFAULT_REAL_DIR.into(),
+        None => {
+            return Ok(DemoReal::Absent(format!(
+                "no real data at {DEFAULT_REAL_DIR} (give `--real DIR`)"
+            )));
+        }
+    };
+    let out = a.out.join("real");
+    println!(
+        "\n== real set from {} → {} (never trained on)",
+        dir.display(),
+        out.display()
+    );
+    let report = build_real_set(
+        &RealSetOptions {
+            overwrite: true,
+            ..RealSetOptions::new(&dir)
+        },
+        &out,
+    )
+    .with_context(|| format!("building the real set from {}", dir.display()))?;
+    print!("{report}");
+    let opts = EvalOptions {
+        samples: Some(out.join(SAMPLES_DIR)),
+        tag: "-real".into(),
+        ..EvalOptions::default()
+    };
+    let mut files = Vec::new();
+    for file in evals {
+        println!("\n== eval {} on the real set", file.variant);
+        let real = eval_run(&file.run, &opts, &backend.inference_device()?)?;
+        println!("{}", real.markdown());
+        files.push(real);
+    }
+    let synthetic = MotionStats::of_set(&SceneSet::open(&a.out.join("scenes"))?)?;
+    let real_motion = MotionStats::of_set(&SceneSet::open(&out.join(SCENES_DIR))?)?;
+    vehpose_viz::motion_histograms(
+        &[("synthetic", &synthetic), ("real (lifted)", &real_motion)],
+        &a.out.join(MOTION_FIGURE),
+    )?;
+    let [tbiformer, full]: [EvalFile; 2] = files
+        .try_into()
+        .map_err(|_| anyhow::anyhow!("the demo trains two models"))?;
+    Ok(DemoReal::Evaluated {
+        facing_away: [&synthetic, &real_motion].map(|m| m.share_facing_away(90.0)),
+        source: format!(
+            "{} ({} logs: {})",
+            dir.display(),
+            report.logs.len(),
+            report.log_names().join(", ")
+        ),
+        tbiformer: Box::new(tbiformer),
+        full: Box::new(full),
+    })
 }
 
 /// Trains one of the demo's networks into `run` and evaluates it on the test split.

@@ -5,13 +5,16 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::time::Instant;
+use vehpose_data::format::write_scenes;
 use vehpose_data::format::{SceneSet, WriteOptions};
 use vehpose_data::import::bvh::{BvhOptions, CMU_UNIT_M};
 use vehpose_data::import::mrt::MrtOptions;
 use vehpose_data::import::skelmo::{self, BetasChoice, MotionFps, SkelmoOptions};
 use vehpose_data::import::waymo_v2::SegmentFiles;
 use vehpose_data::import::{Import, av2, bvh, files_in, mrt, waymo_v2, womd, write_import};
-use vehpose_data::lift::{MotionLibrary, lift_set};
+use vehpose_data::lift::{
+    LiftReport, MotionLibrary, lift_set, rebody_scene, rebody_training_scenes,
+};
 
 /// Where an import or lift writes.
 #[derive(Args, Debug)]
@@ -156,8 +159,30 @@ pub struct LiftArgs {
     /// Metres per BVH unit.
     #[arg(long, default_value_t = CMU_UNIT_M)]
     unit_scale: f64,
+    /// Pedestrians that have a skeleton too (a synthetic set): `all` gives every one the
+    /// library's body on its own track; `train` keeps the scenes and adds a re-bodied copy
+    /// of each training scene (the splits `segment --split-seed --split` would give, written
+    /// into the scenes), so a network trains on both bodies and is validated and tested on
+    /// the original ones.
+    #[arg(long, value_enum)]
+    rebody: Option<Rebody>,
+    /// With `--rebody train`: the seed of the split by scene (as `segment --split-seed`).
+    #[arg(long, default_value_t = 0)]
+    split_seed: u64,
+    /// With `--rebody train`: the train and validation fractions (as `segment --split`).
+    #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [0.7, 0.15])]
+    split: Vec<f64>,
     #[command(flatten)]
     output: Output,
+}
+
+/// `lift --rebody`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rebody {
+    /// Every pedestrian gets the library's body.
+    All,
+    /// Each training scene gets a re-bodied copy beside it.
+    Train,
 }
 
 fn write_options(o: &Output) -> WriteOptions {
@@ -288,7 +313,30 @@ pub fn lift(a: &LiftArgs) -> Result<()> {
     };
     let lib = MotionLibrary::build(&expand(&a.motion, ".bvh")?, &opts)?;
     let set = SceneSet::open(&a.scenes)?;
-    let (manifest, report) = lift_set(&set, &lib, &a.output.out, write_options(&a.output))?;
+    let (manifest, report) = match a.rebody {
+        None => lift_set(&set, &lib, &a.output.out, write_options(&a.output))?,
+        Some(how) => {
+            let mut report = LiftReport {
+                cycles: lib.cycles.len(),
+                standing_clips: lib.standing.len(),
+                ..LiftReport::default()
+            };
+            let scenes = match how {
+                Rebody::All => (0..set.len())
+                    .map(|i| rebody_scene(&set.read_scene(i)?, set.skeleton(), &lib, &mut report))
+                    .collect::<vehpose_data::Result<Vec<_>>>()?,
+                Rebody::Train => rebody_training_scenes(
+                    &set,
+                    &lib,
+                    a.split_seed,
+                    [a.split[0], a.split[1]],
+                    &mut report,
+                )?,
+            };
+            let manifest = write_scenes(&a.output.out, &scenes, write_options(&a.output))?;
+            (manifest, report)
+        }
+    };
     println!(
         "motion library: {} gait cycle(s) at {} m/s, {} standing clip(s), body height {:.2} m",
         report.cycles,

@@ -19,6 +19,7 @@ mod demo;
 mod export;
 mod import;
 mod options;
+mod real_set;
 mod stream;
 mod training;
 #[cfg(feature = "viewer")]
@@ -60,6 +61,9 @@ enum Command {
     Synth(SynthArgs),
     /// Summarise a scene set: scenes, durations, frame rates, agents, gaps, extents.
     Inspect(InspectArgs),
+    /// How the pedestrians of scene sets move: speed, acceleration, turn rate and the angle
+    /// between facing and travel, as a table and side-by-side histograms.
+    Motion(MotionArgs),
     /// Resample a scene set to another frame rate (SPEC §3).
     Resample(ResampleArgs),
     /// Cut scenes into the sample sets of every condition (N_p, K) and split (paper §2.2).
@@ -97,6 +101,10 @@ enum Command {
     /// Give every box-only pedestrian of a real driving log a motion-capture body that
     /// follows its track.
     Lift(import::LiftArgs),
+    /// The real evaluation set in one step: import every driving log of a real data folder,
+    /// lift its pedestrians with its motion capture, resample to 10 Hz, segment (native10hz,
+    /// stride 5, every sample in the test split).
+    RealSet(real_set::RealSetArgs),
     /// Write a sample set in another program's format (the TBIFormer reference's arrays).
     Export(export::ExportArgs),
     /// Replay a scene set through the streaming forecaster as if live: one JSON line per
@@ -182,6 +190,17 @@ struct InspectArgs {
 }
 
 #[derive(Args, Debug)]
+struct MotionArgs {
+    /// A scene set to describe, `LABEL=DIR` or `DIR` (repeat to compare, e.g.
+    /// `--scenes synthetic=out/demo/scenes --scenes real=out/demo/real/scenes`).
+    #[arg(long = "scenes", required = true)]
+    scenes: Vec<String>,
+    /// The histograms of speed, acceleration, turn rate and facing against travel (PNG).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
 struct ResampleArgs {
     /// Input scene set.
     #[arg(long)]
@@ -231,6 +250,56 @@ struct DemoArgs {
     /// chain the paper's data takes).
     #[arg(long, value_enum, default_value_t = options::SkeletonArg::Mrt)]
     skeleton: options::SkeletonArg,
+    /// Real data to build the real evaluation set from (`vehpose real-set`): both networks
+    /// are also scored there, never trained on it. Default: ../shared/data/real when it
+    /// exists.
+    #[arg(long, conflicts_with = "no_real")]
+    real: Option<PathBuf>,
+    /// No real-data rows, even where real data is found.
+    #[arg(long)]
+    no_real: bool,
+}
+
+/// `vehpose motion`.
+fn motion(a: &MotionArgs) -> Result<()> {
+    use vehpose_data::motion_stats::{MOVING_SPEED, MotionStats};
+    let mut sets = Vec::new();
+    for s in &a.scenes {
+        let (label, dir) = match s.split_once('=') {
+            Some((l, d)) if !l.is_empty() => (l.to_string(), PathBuf::from(d)),
+            _ => (s.clone(), PathBuf::from(s)),
+        };
+        let set = SceneSet::open(&dir)?;
+        sets.push((label, MotionStats::of_set(&set)?));
+    }
+    let median = |v: &[f64]| {
+        let mut v = v.to_vec();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    println!(
+        "| scenes | frames | moving (≥ {MOVING_SPEED} m/s) | median speed (m/s) | median |acc| \
+         (m/s²) | median turn (°/s) | facing > 45° from travel | > 90° |\n| --- | --- | --- | \
+         --- | --- | --- | --- | --- |"
+    );
+    for (label, m) in &sets {
+        println!(
+            "| {label} | {} | {:.1} % | {:.2} | {:.2} | {:.1} | {:.1} % | {:.1} % |",
+            m.speed.len(),
+            100.0 * m.share_moving(),
+            median(&m.speed),
+            median(&m.acceleration),
+            median(&m.turn_rate),
+            100.0 * m.share_facing_away(45.0),
+            100.0 * m.share_facing_away(90.0)
+        );
+    }
+    if let Some(out) = &a.out {
+        let refs: Vec<(&str, &MotionStats)> = sets.iter().map(|(l, m)| (l.as_str(), m)).collect();
+        vehpose_viz::motion_histograms(&refs, out)?;
+        println!("wrote {}", out.display());
+    }
+    Ok(())
 }
 
 fn main() {
@@ -312,9 +381,11 @@ fn run(cli: Cli) -> Result<()> {
         Command::Synth(a) => synth(&a),
         Command::Import(a) => import::import(&a),
         Command::Lift(a) => import::lift(&a),
+        Command::RealSet(a) => real_set::real_set(&a),
         Command::Export(a) => export::export(&a),
         Command::Stream(a) => stream::stream(&a, backend),
         Command::Inspect(a) => inspect(&a.path, a.json),
+        Command::Motion(a) => motion(&a),
         Command::Resample(a) => resample(&a),
         Command::Segment(a) => segment(&a),
         Command::Stats(a) => stats(&a),

@@ -161,6 +161,10 @@ max_batches = 3
 max_validation = 64
 "#;
 
+/// The figure of the synthetic and the real pedestrians' motion (speed, acceleration,
+/// turn rate, facing against travel) in the demo's folder.
+pub const MOTION_FIGURE: &str = "motion_histograms.png";
+
 /// What the demo measured, for its report.
 #[derive(Debug, Clone, Copy)]
 pub struct DemoOutcome<'a> {
@@ -178,6 +182,79 @@ pub struct DemoOutcome<'a> {
     pub viewer: bool,
     /// Table 1 of the samples (Markdown), empty when absent.
     pub table1: &'a str,
+    /// Both networks on the real set (`vehpose real-set`), or why there is none.
+    pub real: RealRows<'a>,
+}
+
+/// The demo report's real-data rows: the demo's two networks on a real evaluation set
+/// (real pedestrian and vehicle tracks with motion-capture bodies, never trained on).
+#[derive(Debug, Clone, Copy)]
+pub enum RealRows<'a> {
+    /// No real set: why (no real data found, or the user asked for none).
+    Absent(&'a str),
+    /// The evaluations on the real set's test split, and what it was built from.
+    Evaluated {
+        /// The logs and motion capture the set was built from (one line).
+        source: &'a str,
+        tbiformer: &'a EvalFile,
+        full: &'a EvalFile,
+        /// Share of the moving frames whose body faces more than 90° away from its travel,
+        /// in the synthetic scenes and in the real ones ([`MOTION_FIGURE`]).
+        facing_away: [f64; 2],
+    },
+}
+
+/// The report's section on the real set: the same table as the synthetic test's, then
+/// FDE against constant velocity (issue 29: on real tracks the pelvis is where a network
+/// trained on synthetic scenes can fall behind the simplest baseline).
+fn write_real_rows(s: &mut String, real: &RealRows) -> std::fmt::Result {
+    writeln!(s, "## Real tracks (never trained on)\n")?;
+    let (source, tbi, full, facing_away) = match real {
+        RealRows::Absent(why) => return writeln!(s, "No real-data rows: {why}.\n"),
+        RealRows::Evaluated {
+            source,
+            tbiformer,
+            full,
+            facing_away,
+        } => (source, tbiformer, full, facing_away),
+    };
+    writeln!(
+        s,
+        "The demo's networks, trained on the synthetic scenes only, on the real set \
+         (`vehpose real-set`: {source}; {} samples of {}).\n",
+        full.evaluation.samples, full.condition
+    )?;
+    let rows = vec![
+        ("tbiformer (pedestrians only)", &tbi.evaluation.model),
+        ("full (ours)", &full.evaluation.model),
+        ("zero velocity", &full.evaluation.zero_velocity),
+        ("constant velocity", &full.evaluation.constant_velocity),
+    ];
+    writeln!(
+        s,
+        "{}",
+        crate::eval::evaluation_markdown("Real-track errors (mm); bold is best", &rows)
+    )?;
+    let fde =
+        |r: &vehpose_data::metrics::MetricReport| r.horizons.last().map_or(f64::NAN, |h| h.fde);
+    let cv = fde(&full.evaluation.constant_velocity);
+    let pct = |v: f64| 100.0 * (v / cv - 1.0);
+    let (t, f) = (fde(&tbi.evaluation.model), fde(&full.evaluation.model));
+    writeln!(
+        s,
+        "FDE (pelvis) at the last horizon against constant velocity's {cv:.1} mm: tbiformer \
+         {t:.1} mm ({:+.1} %), full {f:.1} mm ({:+.1} %).\n",
+        pct(t),
+        pct(f)
+    )?;
+    writeln!(
+        s,
+        "How the pedestrians move in the synthetic scenes and in the real ones (moving \
+         bodies facing more than 90° away from their travel: {:.1} % synthetic, {:.1} % \
+         real):\n\n![motion histograms]({MOTION_FIGURE})\n",
+        100.0 * facing_away[0],
+        100.0 * facing_away[1]
+    )
 }
 
 /// The demo's `report.md`: the test errors of both networks beside the baselines, the
@@ -238,6 +315,7 @@ fn write_report(
         "JPE at 1.0 s: full {f:.1} mm, tbiformer {t:.1} mm ({:+.1} %), constant velocity {cv:.1} mm.\n",
         100.0 * (f - t) / t
     )?;
+    write_real_rows(s, &o.real)?;
     if let (Some(rt), Some(rf)) = (&tbi.reliance, &full.reliance) {
         writeln!(
             s,
