@@ -40,8 +40,8 @@ use crate::config::ModelConfig;
 use crate::dct::dct_matrix;
 use crate::encoding::{IdentityRule, assign, identity, temporal};
 use crate::inputs::{
-    InputFrame, InputScaleFit, VEHICLE_CONTEXT_FEATURES, VehicleInput, facing_yaw, root_track,
-    root_velocity, rotate_z, travel_yaw, vehicle_context,
+    InputFrame, InputScaleFit, VEHICLE_CONTEXT_FEATURES, VehicleInput, facing_yaw,
+    moving_facing_yaw, root_track, root_velocity, rotate_z, travel_yaw, vehicle_context,
 };
 use crate::trpe::{cross_buckets, pair_buckets, query_agent_buckets, window_starts};
 
@@ -338,6 +338,9 @@ fn sample_yaw(cfg: &ModelConfig, raw: &RawBatch<'_>, s: usize) -> f64 {
         InputFrame::Sample => 0.0,
         InputFrame::Facing => facing_yaw(poses, raw.persons, cfg.t_in, cfg.skeleton) + jitter,
         InputFrame::Travel => travel_yaw(poses, raw.persons, cfg.t_in) + jitter,
+        InputFrame::FacingMoving => {
+            moving_facing_yaw(poses, raw.persons, cfg.t_in, cfg.skeleton) + jitter
+        }
     }
 }
 

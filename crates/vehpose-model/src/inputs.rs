@@ -41,6 +41,12 @@ pub enum InputFrame {
     /// body's facing tells a network trained on the synthetic street, whose waiting
     /// pedestrians mostly walk off, which way to send it, where real ones mostly stay.
     Travel,
+    /// Turned as [`InputFrame::Facing`] when the pedestrians move at least [`TRAVEL_MIN_M`]
+    /// over the last quarter of the observed window, not turned when they stand
+    /// ([`moving_facing_yaw`]): where the lifted bodies of real logs face their travel, the
+    /// body's facing is the steadier direction of the two; and a standing body's facing
+    /// does not send the forecast off where a real pedestrian mostly stays (issue 29).
+    FacingMoving,
 }
 
 impl InputFrame {
@@ -344,6 +350,17 @@ pub fn travel_yaw(poses: &[f32], persons: usize, t_in: usize) -> f64 {
     }
 }
 
+/// The yaw of [`InputFrame::FacingMoving`]: the body's [`facing_yaw`] when the group's mean
+/// root moves at least [`TRAVEL_MIN_M`] over the last [`lookback`] frames, else 0.
+pub fn moving_facing_yaw(poses: &[f32], persons: usize, t_in: usize, skeleton: Skeleton) -> f64 {
+    let d = mean_root_travel(poses, persons, t_in);
+    if d[0].hypot(d[1]) >= TRAVEL_MIN_M {
+        facing_yaw(poses, persons, t_in, skeleton)
+    } else {
+        0.0
+    }
+}
+
 /// Pedestrian `p`'s root velocity (m per frame) for the velocity prior: its mean
 /// horizontal displacement per frame over the last [`lookback`] frames (z 0, so the
 /// pelvis's bob is not carried on), from `[T_in, 15, 3]` poses.
@@ -546,6 +563,9 @@ mod tests {
         // 0.02 m/frame over the last 5 frames is 0.1 m < TRAVEL_MIN_M: not turned.
         let standing = walking(0.3, 2.0, 0.02, 20);
         assert_eq!(travel_yaw(&standing, 1, 20), 0.0);
+        // The facing of a mover, none of a stander.
+        assert!((moving_facing_yaw(&moving, 1, 20, Skeleton::Mrt) - 0.3).abs() < 1e-5);
+        assert_eq!(moving_facing_yaw(&standing, 1, 20, Skeleton::Mrt), 0.0);
         // Only the last quarter counts: standing still there after walking off.
         let mut stopped = walking(0.3, 2.0, 0.1, 20);
         let last = stopped[14 * 45..15 * 45].to_vec();

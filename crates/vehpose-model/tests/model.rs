@@ -475,6 +475,7 @@ fn in_the_facing_frame_forecasts_turn_with_the_sample() {
     for (frame, equivariant) in [
         (vehpose_model::inputs::InputFrame::Facing, true),
         (vehpose_model::inputs::InputFrame::Travel, true),
+        (vehpose_model::inputs::InputFrame::FacingMoving, true),
         (vehpose_model::inputs::InputFrame::Sample, false),
     ] {
         let cfg = ModelConfig {
