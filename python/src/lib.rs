@@ -30,6 +30,7 @@ fn _vehpose(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scenes::write_scenes, m)?)?;
     m.add_function(wrap_pyfunction!(scenes::synth, m)?)?;
     m.add_function(wrap_pyfunction!(scenes::segment, m)?)?;
+    m.add_function(wrap_pyfunction!(scenes::build_real_set, m)?)?;
     m.add_function(wrap_pyfunction!(scenes::joint_names, m)?)?;
     m.add_function(wrap_pyfunction!(scenes::box_corners, m)?)?;
     m.add_function(wrap_pyfunction!(scenes::import_womd, m)?)?;

@@ -473,6 +473,27 @@ pub fn segment<'py>(
     Ok(d)
 }
 
+/// Builds the real evaluation set at `out` from the real logs and motion capture under
+/// `real` (the CLI's `vehpose real-set`: import, lift, resample to 10 Hz, segment with
+/// every sample in the test split). Returns the report (`real_set.json`) as a dict.
+#[pyfunction]
+#[pyo3(signature = (real, out, overwrite = false))]
+pub fn build_real_set<'py>(
+    py: Python<'py>,
+    real: PathBuf,
+    out: PathBuf,
+    overwrite: bool,
+) -> PyResult<Bound<'py, PyAny>> {
+    let opts = vehpose_data::real_set::RealSetOptions {
+        overwrite,
+        ..vehpose_data::real_set::RealSetOptions::new(real)
+    };
+    let report = py
+        .detach(|| vehpose_data::real_set::build_real_set(&opts, &out))
+        .map_err(to_py)?;
+    to_python(py, &report)
+}
+
 /// The joint names of `skeleton`, in storage order.
 #[pyfunction]
 #[pyo3(signature = (skeleton = "mrt"))]

@@ -3,6 +3,7 @@ samples equal the scenes they were cut from and the CLI's export, forecasts equa
 `vehpose predict`, evaluation equals `vehpose eval`, metrics equal their definitions."""
 
 import json
+import pathlib
 import subprocess
 import threading
 import time
@@ -358,3 +359,24 @@ def test_metrics_equal_their_definition_and_the_eval_report():
     bad[0, 0, 0, 0, 0] = np.inf
     with pytest.raises(ValueError, match="non-finite"):
         metrics.jpe(pred, bad, [1])
+
+
+def test_build_real_set_equals_the_cli(tmp_path, cli):
+    real = pathlib.Path(__file__).resolve().parents[3] / "shared" / "data" / "real"
+    if not real.is_dir():
+        pytest.skip(f"the real sample data folder {real} is absent")
+    report = vehpose.build_real_set(real, tmp_path / "real")
+    ss = vehpose.open_samples(tmp_path / "real" / "samples", (1, 2), "test")
+    counts = {(c["np"], c["k"]): c for c in report["samples"]}
+    assert len(ss) == counts[(1, 2)]["test"] > 200 and counts[(1, 2)]["train"] == 0
+    assert {log["name"] for log in report["logs"]} >= {"637f20cafde22ff8"}
+    done = subprocess.run(
+        [cli, "real-set", "--real", str(real), "--out", str(tmp_path / "cli")],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    theirs = json.loads((tmp_path / "cli" / "real_set.json").read_text())
+    assert theirs["samples"] == report["samples"] and theirs["logs"] == report["logs"]
+    with pytest.raises(vehpose.VehposeError, match="exists and is not empty"):
+        vehpose.build_real_set(real, tmp_path / "real")

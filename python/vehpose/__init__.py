@@ -5,7 +5,8 @@ The Rust library behind the ``vehpose`` command line, over numpy arrays:
 * scene sets: :func:`open_scenes`, :func:`write_scenes`, :func:`synth`, the importers
   (:func:`import_womd`, :func:`import_av2`, :func:`import_waymo_v2`, :func:`import_skelmo`,
   :func:`import_mrt`, :func:`import_bvh`);
-* sample sets: :func:`segment`, :func:`open_samples`;
+* sample sets: :func:`segment`, :func:`open_samples`; the real evaluation set:
+  :func:`build_real_set` (never trained on; ``Run.evaluate`` scores a run there);
 * trained runs: :func:`train`, :func:`load_run`, then ``Run.predict`` / ``Run.predict_scenes`` /
   ``Run.evaluate``;
 * the paper's metrics: :mod:`vehpose.metrics`.
@@ -27,6 +28,7 @@ from ._vehpose import (
     __version__,
     backends,
     box_corners,
+    build_real_set,
     import_av2,
     import_bvh,
     import_mrt,
@@ -53,6 +55,7 @@ __all__ = [
     "__version__",
     "backends",
     "box_corners",
+    "build_real_set",
     "import_av2",
     "import_bvh",
     "import_mrt",

@@ -188,6 +188,9 @@ def segment(
     counts_only: bool = False,
     verify: bool = True,
 ) -> Dict[str, Any]: ...
+def build_real_set(
+    real: _Path, out: _Path, overwrite: bool = False
+) -> Dict[str, Any]: ...
 def open_samples(
     path: _Path, condition: Tuple[int, int] = ..., split: str = "test"
 ) -> SampleSet: ...

@@ -3,13 +3,16 @@
 //! with the tables, the loss curves and the figures.
 
 use anyhow::{Context, Result, bail};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 use vehpose_data::format::SceneSet;
+use vehpose_data::format::write_scenes;
 use vehpose_data::format::{OpenOptions, WriteOptions};
+use vehpose_data::import::bvh::BvhOptions;
+use vehpose_data::lift::{LiftReport, MotionLibrary, rebody_training_scenes};
 use vehpose_data::motion_stats::MotionStats;
 use vehpose_data::real_set::{
-    DEFAULT_REAL_DIR, RealSetOptions, SAMPLES_DIR, SCENES_DIR, build_real_set,
+    DEFAULT_REAL_DIR, RealSetOptions, SAMPLES_DIR, SCENES_DIR, build_real_set, other_motion,
 };
 use vehpose_data::scene::Split;
 use vehpose_data::segment::SegmentSetOptions;
@@ -23,7 +26,7 @@ use vehpose_model::run::{RunSpec, SessionOptions, SpecOverrides, create_run, tra
 use vehpose_model::{Backend, Variant};
 
 use crate::training::{Progress, history, loss_curve};
-use crate::{DemoArgs, StatsArgs};
+use crate::{DemoArgs, StatsArgs, options};
 
 /// The file that marks a folder as a demo's output, so that a demo run again over it
 /// replaces its own outputs without `--overwrite`.
@@ -69,7 +72,8 @@ pub fn demo(a: &DemoArgs, backend: Backend) -> Result<()> {
         &a.out.join(DEMO_MARKER),
         b"This folder holds the outputs of `vehpose demo`, which may replace them.\n",
     )?;
-    let samples_dir = demo_data(a, &plan)?;
+    let real_dir = real_folder(a);
+    let (samples_dir, bodies) = demo_data(a, &plan, real_dir.as_ref().ok())?;
     let config_path = a.out.join("demo.toml");
     write_file_atomic(&config_path, plan.config.as_bytes())?;
     if !plan.quick {
@@ -90,7 +94,10 @@ pub fn demo(a: &DemoArgs, backend: Backend) -> Result<()> {
         curves.push(loss_curve(variant.name(), &history(&run)?));
         evals.push(file);
     }
-    let real = demo_real(a, &evals, backend)?;
+    let real = match &real_dir {
+        Ok(dir) => demo_real(a, dir, &evals, backend)?,
+        Err(why) => DemoReal::Absent(why.clone()),
+    };
     demo_figures(&a.out, backend)?;
     let curves_path = a.out.join("loss_curves.png");
     vehpose_viz::loss_curves(&curves, "demo: tbiformer vs full", &curves_path)?;
@@ -109,6 +116,7 @@ pub fn demo(a: &DemoArgs, backend: Backend) -> Result<()> {
             total_seconds: t_start.elapsed().as_secs_f64(),
             viewer: cfg!(feature = "viewer"),
             table1: &table1,
+            training_bodies: &bodies,
             real: match &real {
                 DemoReal::Absent(why) => RealRows::Absent(why),
                 DemoReal::Evaluated {
@@ -135,9 +143,16 @@ pub fn demo(a: &DemoArgs, backend: Backend) -> Result<()> {
     Ok(())
 }
 
-/// The demo's data: synthetic scenes, inspected, segmented with the native 10 Hz protocol,
-/// and their statistics. Returns the samples folder.
-fn demo_data(a: &DemoArgs, plan: &DemoPlan) -> Result<std::path::PathBuf> {
+/// The demo's data: synthetic scenes, inspected; with motion capture of other people than
+/// the real set's bodies under the real data folder (`real_set::other_motion`), a
+/// re-bodied copy of each training scene beside it (`scenes-train/`; issue 29: bodies like
+/// the lifted real ones); segmented with the native 10 Hz protocol, and their statistics.
+/// Returns the samples folder and what the training bodies were.
+fn demo_data(
+    a: &DemoArgs,
+    plan: &DemoPlan,
+    real_dir: Option<&PathBuf>,
+) -> Result<(PathBuf, String)> {
     let scenes_dir = a.out.join("scenes");
     println!(
         "== vehpose demo: synthetic scenes → {}",
@@ -148,9 +163,59 @@ fn demo_data(a: &DemoArgs, plan: &DemoPlan) -> Result<std::path::PathBuf> {
         skeleton: a.skeleton.into(),
         ..WriteOptions::default()
     };
-    crate::run_synth(&plan.synth_config(a.seed), &scenes_dir, write)?;
+    crate::run_synth(&plan.synth_config(a.seed), &scenes_dir, write.clone())?;
     println!("\n== inspect {}", scenes_dir.display());
     crate::inspect(&scenes_dir, false)?;
+    let motion = match real_dir {
+        Some(dir) => other_motion(dir)?,
+        None => Vec::new(),
+    };
+    let (segmented, bodies) = if motion.is_empty() || a.skeleton != options::SkeletonArg::Mrt {
+        (scenes_dir.clone(), "the synthetic bodies only".to_string())
+    } else {
+        let train_dir = a.out.join("scenes-train");
+        let names: Vec<String> = motion
+            .iter()
+            .map(|m| {
+                m.file_name()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+                    .into_owned()
+            })
+            .collect();
+        println!(
+            "\n== training scenes with motion-capture bodies ({}) → {}",
+            names.join(", "),
+            train_dir.display()
+        );
+        let lib = MotionLibrary::build(&motion, &BvhOptions::default())?;
+        let split = SegmentSetOptions::default();
+        let mut report = LiftReport::default();
+        let synthetic = SceneSet::open(&scenes_dir)?;
+        let scenes = rebody_training_scenes(
+            &synthetic,
+            &lib,
+            split.split_seed,
+            split.split_fractions,
+            &mut report,
+        )?;
+        write_scenes(&train_dir, &scenes, write)?;
+        println!(
+            "{} training scenes re-bodied: {} pedestrians, {} walking and {} standing frames",
+            scenes.len() - synthetic.len(),
+            report.pedestrians,
+            report.walking_frames,
+            report.standing_frames
+        );
+        (
+            train_dir,
+            format!(
+                "the synthetic bodies and, in a copy of each training scene, motion-capture \
+                 bodies on the same tracks ({}; `vehpose lift --rebody train`)",
+                names.join(", ")
+            ),
+        )
+    };
     let samples_dir = a.out.join("samples");
     println!(
         "\n== segment (native 10 Hz protocol: 2 s observed, 1 s forecast) → {}",
@@ -161,7 +226,7 @@ fn demo_data(a: &DemoArgs, plan: &DemoPlan) -> Result<std::path::PathBuf> {
         ..SegmentSetOptions::default()
     };
     crate::run_segment(
-        &scenes_dir,
+        &segmented,
         &OpenOptions::default(),
         &plan.segment_config(),
         &opts,
@@ -172,7 +237,7 @@ fn demo_data(a: &DemoArgs, plan: &DemoPlan) -> Result<std::path::PathBuf> {
         samples: samples_dir.clone(),
         out: None,
     })?;
-    Ok(samples_dir)
+    Ok((samples_dir, bodies))
 }
 
 /// The demo's real-data step: what its report says of the real set.
@@ -186,20 +251,23 @@ enum DemoReal {
     },
 }
 
-/// Builds the real evaluation set into `out/real` (from `--real`, or the default folder
-/// when it exists), scores both trained networks on it (`eval-test-real.json` in their
-/// runs) and draws the synthetic and real pedestrians' motion side by side.
-fn demo_real(a: &DemoArgs, evals: &[EvalFile], backend: Backend) -> Result<DemoReal> {
-    let dir = match &a.real {
-        _ if a.no_real => return Ok(DemoReal::Absent("`--no-real` was given".into())),
-        Some(dir) => dir.clone(),
-        None if Path::new(DEFAULT_REAL_DIR).is_dir() => DEFAULT_REAL_DIR.into(),
-        None => {
-            return Ok(DemoReal::Absent(format!(
-                "no real data at {DEFAULT_REAL_DIR} (give `--real DIR`)"
-            )));
-        }
-    };
+/// The real data folder of the demo (`--real`, or the default folder when it exists), or
+/// why there is none.
+fn real_folder(a: &DemoArgs) -> std::result::Result<PathBuf, String> {
+    match &a.real {
+        _ if a.no_real => Err("`--no-real` was given".into()),
+        Some(dir) => Ok(dir.clone()),
+        None if Path::new(DEFAULT_REAL_DIR).is_dir() => Ok(DEFAULT_REAL_DIR.into()),
+        None => Err(format!(
+            "no real data at {DEFAULT_REAL_DIR} (give `--real DIR`)"
+        )),
+    }
+}
+
+/// Builds the real evaluation set into `out/real` from `dir`, scores both trained networks
+/// on it (`eval-test-real.json` in their runs) and draws the synthetic and real
+/// pedestrians' motion side by side.
+fn demo_real(a: &DemoArgs, dir: &Path, evals: &[EvalFile], backend: Backend) -> Result<DemoReal> {
     let out = a.out.join("real");
     println!(
         "\n== real set from {} → {} (never trained on)",
@@ -209,7 +277,7 @@ fn demo_real(a: &DemoArgs, evals: &[EvalFile], backend: Backend) -> Result<DemoR
     let report = build_real_set(
         &RealSetOptions {
             overwrite: true,
-            ..RealSetOptions::new(&dir)
+            ..RealSetOptions::new(dir)
         },
         &out,
     )

@@ -464,6 +464,25 @@ fn discover(
     Ok(())
 }
 
+/// The BVH files under `real_dir` that a real set's lift leaves out (those of
+/// [`TWO_PERSON_DIR`] folders): captures of other people than the bodies the real set's
+/// pedestrians get, so a network can train on motion-capture bodies
+/// ([`crate::lift::rebody_training_scenes`]) without training on the evaluation's bodies.
+pub fn other_motion(real_dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut found = Inputs::default();
+    if !real_dir.is_dir() {
+        return Ok(Vec::new());
+    }
+    discover(
+        real_dir,
+        0,
+        false,
+        &RealSetOptions::new(real_dir),
+        &mut found,
+    )?;
+    Ok(found.bvh_left_out)
+}
+
 /// `p` relative to `root` for the report (the root's own name when `p` is the root).
 fn rel(root: &Path, p: &Path) -> String {
     match p.strip_prefix(root) {

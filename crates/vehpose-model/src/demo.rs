@@ -182,6 +182,8 @@ pub struct DemoOutcome<'a> {
     pub viewer: bool,
     /// Table 1 of the samples (Markdown), empty when absent.
     pub table1: &'a str,
+    /// What bodies the networks trained on (one phrase).
+    pub training_bodies: &'a str,
     /// Both networks on the real set (`vehpose real-set`), or why there is none.
     pub real: RealRows<'a>,
 }
@@ -289,6 +291,7 @@ fn write_report(
         full.evaluation.samples,
         o.total_seconds
     )?;
+    writeln!(s, "Training bodies: {}.\n", o.training_bodies)?;
     for (name, secs) in o.train_seconds {
         writeln!(s, "- training {name}: {secs:.0} s")?;
     }
@@ -371,6 +374,6 @@ fn write_report(
     writeln!(s, "{}", o.table1)?;
     writeln!(
         s,
-        "## Files\n\n- runs: `runs/tbiformer`, `runs/full` (checkpoints, `metrics.jsonl`, `loss.png`, `eval-test.json`)\n- samples: `samples/` (Table 1, Figure 3)\n- scenes: `scenes/`"
+        "## Files\n\n- runs: `runs/tbiformer`, `runs/full` (checkpoints, `metrics.jsonl`, `loss.png`, `eval-test.json`)\n- samples: `samples/` (Table 1, Figure 3)\n- scenes: `scenes/` (with `scenes-train/`, the training scenes with their motion-capture copies, when the demo found motion capture)\n- real set: `real/` (`real_set.json`, `scenes/`, `samples/`), when the demo found real data"
     )
 }
