@@ -256,6 +256,11 @@ enum DemoReal {
 fn real_folder(a: &DemoArgs) -> std::result::Result<PathBuf, String> {
     match &a.real {
         _ if a.no_real => Err("`--no-real` was given".into()),
+        _ if a.skeleton != options::SkeletonArg::Mrt => Err(
+            "the real set's lifted bodies are in the SPEC §1 (MRT) skeleton and these \
+             networks read Waymo-3DSkelMo's joints"
+                .into(),
+        ),
         Some(dir) => Ok(dir.clone()),
         None if Path::new(DEFAULT_REAL_DIR).is_dir() => Ok(DEFAULT_REAL_DIR.into()),
         None => Err(format!(

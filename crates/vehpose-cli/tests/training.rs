@@ -12,9 +12,67 @@ const TINY: &str = "preset = \"tiny\"\n[train]\nlearning_rate = 1e-3\nbatch_size
 fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate() {
     let tmp = tempfile::tempdir().unwrap();
     let demo = tmp.path().join("demo");
-    let o = vehpose(&["demo", "--quick", "--out", s(&demo)]);
+    // With the shared real data: the real set, both networks scored there, and the
+    // training scenes' motion-capture copies; without it, the report says so.
+    let real =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real");
+    let mut args = vec!["demo", "--quick", "--out", s(&demo)];
+    if real.is_dir() {
+        args.extend(["--real", s(&real)]);
+    } else {
+        eprintln!(
+            "the real sample data folder {} is absent: the demo's real rows are not checked",
+            real.display()
+        );
+    }
+    let o = vehpose(&args);
     let t = text(&o);
     assert!(o.status.success(), "{t}");
+    let report = std::fs::read_to_string(demo.join("report.md")).unwrap();
+    assert!(
+        report.contains("## Real tracks (never trained on)"),
+        "{report}"
+    );
+    if real.is_dir() {
+        for f in [
+            "real/real_set.json",
+            "runs/full/eval-test-real.json",
+            "runs/tbiformer/eval-test-real.json",
+            "motion_histograms.png",
+            "scenes-train/manifest.json",
+        ] {
+            assert!(demo.join(f).is_file(), "{f} missing\n{t}");
+        }
+        for needle in [
+            "Real-track errors",
+            "against constant velocity",
+            "motion-capture bodies",
+            "22_08.bvh",
+        ] {
+            assert!(
+                report.contains(needle),
+                "{needle} not in the report:\n{report}"
+            );
+        }
+        // The report's real rows are `eval --samples` of the same runs on the real set.
+        let ev: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(demo.join("runs/full/eval-test-real.json")).unwrap(),
+        )
+        .unwrap();
+        let fde = ev["evaluation"]["model"]["horizons"]
+            .as_array()
+            .unwrap()
+            .last()
+            .unwrap()["fde"]
+            .as_f64()
+            .unwrap();
+        assert!(
+            report.contains(&format!("full {fde:.1} mm")),
+            "{fde} not in\n{report}"
+        );
+    } else {
+        assert!(report.contains("No real-data rows"), "{report}");
+    }
     for f in [
         "report.md",
         "loss_curves.png",

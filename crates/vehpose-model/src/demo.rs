@@ -88,7 +88,8 @@ impl DemoPlan {
 /// short schedule, and enough epochs for a few minutes per model on 2 cores. The `[model]`
 /// switches are what makes the vehicle-conditioned network use its vehicles (issue 13;
 /// `vehpose_model::inputs`): both networks see each sample turned to face its pedestrian's
-/// direction, with standardised inputs; the vehicle encoder sees where each vehicle is
+/// direction when it moves and unturned when it stands (`facing-moving`: the plain facing
+/// frame sent real standing pedestrians walking; issue 29), with standardised inputs; the vehicle encoder sees where each vehicle is
 /// relative to the pedestrian (4 corner groups, the vertical edges), the decoder reads
 /// the vehicle tokens, and each decoder query gets the vehicle context (where each vehicle
 /// is, how it moves, when and how close it comes; `vehpose_model::inputs::vehicle_context`).
@@ -99,7 +100,7 @@ pub const DEMO_CONFIG: &str = r#"# vehpose demo: a small network trained for a f
 preset = "small"
 
 [model]
-frame = "facing"
+frame = "facing-moving"
 standardize = true
 vehicle_input = "relative"
 decoder_reads_vehicles = true
@@ -123,7 +124,7 @@ pub const DEMO_PAPER_FORM_CONFIG: &str = r#"# vehpose demo, the paper's vehicle 
 preset = "small"
 
 [model]
-frame = "facing"
+frame = "facing-moving"
 standardize = true
 vehicle_input = "paper"
 decoder_reads_vehicles = false
@@ -144,7 +145,7 @@ pub const QUICK_CONFIG: &str = r#"# vehpose demo --quick: a tiny network, a few 
 preset = "tiny"
 
 [model]
-frame = "facing"
+frame = "facing-moving"
 standardize = true
 vehicle_input = "relative"
 decoder_reads_vehicles = true
