@@ -27,6 +27,7 @@ __all__ = [
     "segment",
     "joint_names",
     "box_corners",
+    "build_real_set",
     "import_womd",
     "import_av2",
     "import_waymo_v2",

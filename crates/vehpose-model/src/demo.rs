@@ -223,7 +223,7 @@ fn write_real_rows(s: &mut String, real: &RealRows) -> std::fmt::Result {
     };
     writeln!(
         s,
-        "The demo's networks, trained on the synthetic scenes only, on the real set \
+        "The demo's networks, trained on synthetic scenes only (never on these logs), on the real set \
          (`vehpose real-set`: {source}; {} samples of {}).\n",
         full.evaluation.samples, full.condition
     )?;
