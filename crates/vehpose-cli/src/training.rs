@@ -439,6 +439,10 @@ pub struct GridArgs {
     /// Vehicle counts K (the paper: 1,2,3,4).
     #[arg(long, value_delimiter = ',', default_values_t = [1, 2, 3, 4])]
     pub k: Vec<usize>,
+    /// A real sample set (`vehpose real-set --out DIR` writes `DIR/samples`): every cell's
+    /// runs are also evaluated there, into `table2-real.md`, `.json`, `.csv`.
+    #[arg(long)]
+    pub real_samples: Option<PathBuf>,
 }
 
 /// `vehpose grid`: the paper's Table 2.
@@ -448,6 +452,7 @@ pub fn grid(a: &GridArgs, backend: Backend) -> Result<()> {
         np: a.np.clone(),
         k: a.k.clone(),
         config: a.cfg.table_config(None)?,
+        real_samples: a.real_samples.clone(),
     };
     let cells = experiments::grid(
         &spec,
@@ -457,6 +462,13 @@ pub fn grid(a: &GridArgs, backend: Backend) -> Result<()> {
     )?;
     println!("{}", experiments::table2_markdown(&cells));
     println!("wrote {}/table2.md, .json and .csv", a.out.display());
+    if a.real_samples.is_some() {
+        let real = a.out.join("table2-real.md");
+        let md = std::fs::read_to_string(&real)
+            .with_context(|| format!("reading {}", real.display()))?;
+        println!("\n{md}");
+        println!("wrote {}, .json and .csv", real.display());
+    }
     Ok(())
 }
 

@@ -520,6 +520,25 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
     assert!(table.contains("Relative change"), "{table}");
     let o = vehpose(&args);
     assert!(text(&o).contains("finished earlier, kept"), "{}", text(&o));
+    // Real-data rows on the kept cells (the same samples stand for the real set here): the
+    // same table, from `eval --samples` of each cell's runs.
+    let mut with_real = args.to_vec();
+    with_real.extend(["--real-samples", s(&samples)]);
+    let o = vehpose(&with_real);
+    assert!(o.status.success(), "{}", text(&o));
+    let real = std::fs::read_to_string(grid.join("table2-real.md")).unwrap();
+    assert!(
+        real.contains("Real-data rows") && real.contains("1P TBIFormer 1.0s"),
+        "{real}"
+    );
+    let cells: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(grid.join("table2-real.json")).unwrap())
+            .unwrap();
+    let ev: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(grid.join("np1_k1/full/eval-test-real.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(cells[0]["ours"], ev["evaluation"]["model"]);
     // A kept cell made with another configuration is refused, not reported as the new one.
     let mut longer = args.to_vec();
     longer.extend(["--epochs", "2"]);

@@ -357,6 +357,10 @@ pub struct GridSpec {
     /// Vehicle counts K (the paper: 1, 2, 3, 4).
     pub k: Vec<usize>,
     pub config: TableConfig,
+    /// A real sample set (`vehpose real-set`, never trained on): every cell's runs are
+    /// also evaluated on its test split of the cell's condition (`eval-test-real.json`),
+    /// and `table2-real.md`, `.json` and `.csv` hold Table 2 there.
+    pub real_samples: Option<PathBuf>,
 }
 
 /// One cell of Table 2: both networks on one condition.
@@ -383,7 +387,7 @@ pub fn grid(
     refuse_repeats("K", &spec.k, out)?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let eval = EvalOptions::default();
-    let mut cells = Vec::new();
+    let (mut cells, mut real_cells) = (Vec::new(), Vec::new());
     for &np in &spec.np {
         for &k in &spec.k {
             let condition = Condition { np, k };
@@ -404,14 +408,21 @@ pub fn grid(
             let tbi = cell(Variant::Tbiformer, observer)?;
             let ours = cell(Variant::Full, observer)?;
             if let (Some(t), Some(o)) = (tbi, ours) {
-                cells.push(GridCell {
-                    condition,
-                    samples: o.evaluation.samples,
-                    tbiformer: t.evaluation.model,
-                    ours: o.evaluation.model,
-                    zero_velocity: o.evaluation.zero_velocity,
-                    constant_velocity: o.evaluation.constant_velocity,
-                });
+                if let Some(real) = &spec.real_samples
+                    && SampleSet::open(real, condition, Split::Test).is_ok_and(|s| !s.is_empty())
+                {
+                    let opts = EvalOptions {
+                        samples: Some(real.clone()),
+                        tag: "-real".into(),
+                        reliance: false,
+                        ..EvalOptions::default()
+                    };
+                    let eval_device = device.clone().inner();
+                    let [t, o] = [Variant::Tbiformer, Variant::Full]
+                        .map(|v| eval_run(&base.join(v.name()), &opts, &eval_device));
+                    real_cells.push(GridCell::of(condition, t?, o?));
+                }
+                cells.push(GridCell::of(condition, t, o));
             }
         }
     }
@@ -425,7 +436,35 @@ pub fn grid(
     let json = serde_json::to_string_pretty(&cells).expect("table 2 serialises");
     write_file_atomic(&out.join("table2.json"), json.as_bytes())?;
     write_file_atomic(&out.join("table2.csv"), table2_csv(&cells).as_bytes())?;
+    if let Some(real) = &spec.real_samples {
+        let md = format!(
+            "## Real-data rows: the same runs on {} (never trained on)\n\n{}",
+            real.display(),
+            table2_markdown(&real_cells)
+        );
+        write_file_atomic(&out.join("table2-real.md"), md.as_bytes())?;
+        let json = serde_json::to_string_pretty(&real_cells).expect("table 2 serialises");
+        write_file_atomic(&out.join("table2-real.json"), json.as_bytes())?;
+        write_file_atomic(
+            &out.join("table2-real.csv"),
+            table2_csv(&real_cells).as_bytes(),
+        )?;
+    }
     Ok(cells)
+}
+
+impl GridCell {
+    /// The cell of `condition` from both networks' evaluations on the same samples.
+    fn of(condition: Condition, tbiformer: EvalFile, ours: EvalFile) -> Self {
+        GridCell {
+            condition,
+            samples: ours.evaluation.samples,
+            tbiformer: tbiformer.evaluation.model,
+            ours: ours.evaluation.model,
+            zero_velocity: ours.evaluation.zero_velocity,
+            constant_velocity: ours.evaluation.constant_velocity,
+        }
+    }
 }
 
 const METRICS: [&str; 3] = ["MPJPE", "APE", "FDE"];
