@@ -236,22 +236,33 @@ fn ensure_run(
     if let Some(f) = file.as_ref().filter(|f| f.is_file()) {
         return Ok((test, Some(read_records(f)?)));
     }
-    let eval_device = device.clone().inner();
-    let model = load_run_model(&run, false, &eval_device)?;
-    let indices: Vec<usize> = (0..set.len()).collect();
-    let rs = RunSpec::load(&run)?;
-    let recs = evaluate_reliance(
-        &model,
-        &set,
-        &indices,
-        &rs.protocol.horizons,
-        spec.batch_size,
-        &eval_device,
-    )?;
+    let recs = records_on(&run, &set, spec.batch_size, device)?;
     if let Some(f) = file {
         write_file_atomic(&f, &serde_json::to_vec(&recs).expect("records serialise"))?;
     }
     Ok((test, Some(recs)))
+}
+
+/// The per-sample records of the best model of `run` on every sample of `set`, on the
+/// inference form of the training `device`.
+fn records_on(
+    run: &Path,
+    set: &SampleSet,
+    batch_size: usize,
+    device: &Device,
+) -> Result<SampleRecords> {
+    let eval_device = device.clone().inner();
+    let model = load_run_model(run, false, &eval_device)?;
+    let indices: Vec<usize> = (0..set.len()).collect();
+    let rs = RunSpec::load(run)?;
+    evaluate_reliance(
+        &model,
+        set,
+        &indices,
+        &rs.protocol.horizons,
+        batch_size,
+        &eval_device,
+    )
 }
 
 /// Per-sample records written by [`ensure_run`].
@@ -288,18 +299,8 @@ fn ensure_test_records(
     }
     train_run(&run, device, &SessionOptions::default(), observer)?;
     let rs = RunSpec::load(&run)?;
-    let eval_device = device.clone().inner();
-    let model = load_run_model(&run, false, &eval_device)?;
     let test = SampleSet::open(&rs.samples, rs.condition, Split::Test)?;
-    let indices: Vec<usize> = (0..test.len()).collect();
-    let recs = evaluate_reliance(
-        &model,
-        &test,
-        &indices,
-        &rs.protocol.horizons,
-        spec.batch_size,
-        &eval_device,
-    )?;
+    let recs = records_on(&run, &test, spec.batch_size, device)?;
     let json = serde_json::to_vec(&recs).expect("records serialise");
     write_file_atomic(&records, &json)?;
     Ok(recs)

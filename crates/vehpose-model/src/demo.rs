@@ -207,6 +207,18 @@ pub enum RealRows<'a> {
     },
 }
 
+/// Both networks' errors beside the two baselines (those of `full`'s evaluation: the same
+/// samples), as a Markdown table.
+fn both_networks_table(title: &str, tbi: &EvalFile, full: &EvalFile) -> String {
+    let rows = vec![
+        ("tbiformer (pedestrians only)", &tbi.evaluation.model),
+        ("full (ours)", &full.evaluation.model),
+        ("zero velocity", &full.evaluation.zero_velocity),
+        ("constant velocity", &full.evaluation.constant_velocity),
+    ];
+    crate::eval::evaluation_markdown(title, &rows)
+}
+
 /// The report's section on the real set: the same table as the synthetic test's, then
 /// FDE against constant velocity (issue 29: on real tracks the pelvis is where a network
 /// trained on synthetic scenes can fall behind the simplest baseline).
@@ -227,16 +239,10 @@ fn write_real_rows(s: &mut String, real: &RealRows) -> std::fmt::Result {
          (`vehpose real-set`: {source}; {} samples of {}).\n",
         full.evaluation.samples, full.condition
     )?;
-    let rows = vec![
-        ("tbiformer (pedestrians only)", &tbi.evaluation.model),
-        ("full (ours)", &full.evaluation.model),
-        ("zero velocity", &full.evaluation.zero_velocity),
-        ("constant velocity", &full.evaluation.constant_velocity),
-    ];
     writeln!(
         s,
         "{}",
-        crate::eval::evaluation_markdown("Real-track errors (mm); bold is best", &rows)
+        both_networks_table("Real-track errors (mm); bold is best", tbi, full)
     )?;
     let fde =
         |r: &vehpose_data::metrics::MetricReport| r.horizons.last().map_or(f64::NAN, |h| h.fde);
@@ -296,16 +302,10 @@ fn write_report(
     for (name, secs) in o.train_seconds {
         writeln!(s, "- training {name}: {secs:.0} s")?;
     }
-    let rows = vec![
-        ("tbiformer (pedestrians only)", &tbi.evaluation.model),
-        ("full (ours)", &full.evaluation.model),
-        ("zero velocity", &full.evaluation.zero_velocity),
-        ("constant velocity", &full.evaluation.constant_velocity),
-    ];
     writeln!(
         s,
         "\n{}",
-        crate::eval::evaluation_markdown("Test errors (mm); bold is best", &rows)
+        both_networks_table("Test errors (mm); bold is best", tbi, full)
     )?;
     let last =
         |r: &vehpose_data::metrics::MetricReport| r.horizons.last().map_or(f64::NAN, |h| h.jpe);
