@@ -3,23 +3,10 @@
 //! written here, and bad input (non-zero exit, a message naming the file and the record, no
 //! output folder, no staging folder left behind).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 mod common;
-use common::{s, text, vehpose};
-
-fn real() -> Option<PathBuf> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!(
-            "skipped: the real sample data folder {} is absent",
-            dir.display()
-        );
-        None
-    }
-}
+use common::{real, s, text, vehpose};
 
 /// Runs `vehpose import ARGS --out OUT`, then `inspect OUT`; returns the inspect text.
 fn import_and_inspect(args: &[&str], out: &Path) -> String {

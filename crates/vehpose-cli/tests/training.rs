@@ -14,16 +14,10 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
     let demo = tmp.path().join("demo");
     // With the shared real data: the real set, both networks scored there, and the
     // training scenes' motion-capture copies; without it, the report says so.
-    let real =
-        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real");
+    let real = common::real();
     let mut args = vec!["demo", "--quick", "--out", s(&demo)];
-    if real.is_dir() {
-        args.extend(["--real", s(&real)]);
-    } else {
-        eprintln!(
-            "the real sample data folder {} is absent: the demo's real rows are not checked",
-            real.display()
-        );
+    if let Some(dir) = &real {
+        args.extend(["--real", s(dir)]);
     }
     let o = vehpose(&args);
     let t = text(&o);
@@ -33,7 +27,7 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
         report.contains("## Real tracks (never trained on)"),
         "{report}"
     );
-    if real.is_dir() {
+    if real.is_some() {
         for f in [
             "real/real_set.json",
             "runs/full/eval-test-real.json",

@@ -2,23 +2,12 @@
 //! figures. Each test skips, saying so, when that folder is absent.
 
 use std::path::PathBuf;
+
+mod common;
+use common::real;
 use vehpose_data::import::{av2, bvh, waymo_v2, womd};
 use vehpose_data::scene::{BOX_CYCLIST, BOX_PEDESTRIAN};
 use vehpose_data::skeleton::bone_lengths;
-
-/// `../shared/data/real` beside the repository, located from this crate's folder.
-fn real() -> Option<PathBuf> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!(
-            "skipped: the real sample data folder {} is absent",
-            dir.display()
-        );
-        None
-    }
-}
 
 #[test]
 fn womd_scenario_has_83_tracks_and_91_steps_at_10_hz() {

@@ -2,26 +2,13 @@
 //! saying so, when that folder is absent), and its errors on folders without logs or motion.
 
 mod common;
+use common::real;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use vehpose_data::real_set::{RealSetOptions, build_real_set, read_report};
 use vehpose_data::samples::{Condition, SampleSet};
 use vehpose_data::scene::Split;
-
-/// `../shared/data/real` beside the repository, located from this crate's folder.
-fn real() -> Option<PathBuf> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!(
-            "skipped: the real sample data folder {} is absent",
-            dir.display()
-        );
-        None
-    }
-}
 
 /// Every file under `dir` (relative path → bytes).
 fn files(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {

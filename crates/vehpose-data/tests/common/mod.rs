@@ -9,7 +9,7 @@ use arrow::datatypes::{DataType, Field, Schema};
 use arrow::record_batch::RecordBatch;
 use parquet::arrow::ArrowWriter;
 use std::f64::consts::FRAC_PI_2;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use vehpose_data::import::waymo_v2::{self, SegmentFiles};
 
@@ -167,5 +167,20 @@ pub fn waymo_fixture(dir: &Path, f32s: bool) -> SegmentFiles {
     SegmentFiles {
         lidar_box: Some(lb),
         vehicle_pose: vp,
+    }
+}
+
+/// `../shared/data/real` beside the repository, located from this crate's folder, or
+/// `None` (saying so) when it is absent: tests that read it skip.
+pub fn real() -> Option<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real");
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        eprintln!(
+            "skipped: the real sample data folder {} is absent",
+            dir.display()
+        );
+        None
     }
 }
