@@ -331,6 +331,7 @@ fn scene_from_dict(value: &Bound<'_, PyAny>, index: usize) -> PyResult<Scene> {
                 boxes: v.boxes,
             })
             .collect(),
+        interactions: Default::default(),
     };
     scene.validate().map_err(|e| bad_argument(&at, e))?;
     Ok(scene)

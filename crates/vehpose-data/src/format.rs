@@ -84,6 +84,7 @@
 //! absent), timestamps not strictly increasing per (scene, agent), timestamps not in the
 //! frames table, and content hash mismatches.
 
+pub mod interactions;
 mod manifest;
 pub(crate) mod read;
 mod schema;

@@ -116,6 +116,13 @@ pub struct Summary {
     pub box_tracks: BTreeMap<String, usize>,
     /// Present (box-only track, frame) boxes.
     pub box_track_frames: usize,
+    /// Interaction events per kind (synthetic scenes; imported ones have none).
+    pub events: BTreeMap<String, usize>,
+    /// Scenes with vehicle effects (counterfactual replays), and their non-zero entries
+    /// (pedestrian, frame) and those of at least 0.25 m at the last horizon.
+    pub effect_scenes: usize,
+    pub effect_entries: usize,
+    pub effect_entries_025: usize,
     /// Bounds over all joints and box corners; `None` when nothing is present.
     pub extents: Option<Extents>,
     /// The set's content hash.
@@ -134,6 +141,8 @@ struct SceneStats {
     box_frames: usize,
     box_tracks: BTreeMap<String, usize>,
     box_track_frames: usize,
+    events: BTreeMap<String, usize>,
+    effects: Option<(usize, usize)>,
     extents: Extents,
 }
 
@@ -176,7 +185,17 @@ impl SceneStats {
                 }
             }
         }
+        let mut events = BTreeMap::new();
+        for e in &s.interactions.events {
+            *events.entry(e.kind.name().to_string()).or_default() += 1;
+        }
+        let effects = s.interactions.effects.as_ref().map(|fx| {
+            let big = fx.entries.iter().filter(|e| e.last_m() >= 0.25).count();
+            (fx.entries.len(), big)
+        });
         SceneStats {
+            events,
+            effects,
             duration_s: s.duration_s(),
             rate: s.frame_rate_hz(),
             frames: s.num_frames(),
@@ -255,6 +274,15 @@ pub fn summarize(set: &SceneSet) -> Result<Summary> {
         vehicle_box_frames: stats.iter().map(|s| s.box_frames).sum(),
         box_tracks,
         box_track_frames: stats.iter().map(|s| s.box_track_frames).sum(),
+        events: stats.iter().fold(BTreeMap::new(), |mut m, s| {
+            for (k, v) in &s.events {
+                *m.entry(k.clone()).or_default() += v;
+            }
+            m
+        }),
+        effect_scenes: stats.iter().filter(|s| s.effects.is_some()).count(),
+        effect_entries: stats.iter().filter_map(|s| s.effects).map(|e| e.0).sum(),
+        effect_entries_025: stats.iter().filter_map(|s| s.effects).map(|e| e.1).sum(),
         extents: (!extents.is_empty()).then_some(extents),
         content_hash: m.content_hash.clone(),
     })
@@ -353,6 +381,28 @@ impl fmt::Display for Summary {
                  boxes; `vehpose lift` gives the pedestrians a body)",
                 counts(&self.box_tracks),
                 self.box_track_frames
+            )?;
+        }
+        if !self.events.is_empty() {
+            writeln!(
+                f,
+                "  interaction events: {} ({})",
+                self.events.values().sum::<usize>(),
+                counts(&self.events)
+            )?;
+        }
+        if self.effect_scenes > 0 {
+            writeln!(
+                f,
+                "  vehicle effects:    {} scene(s) replayed without vehicles: {} (pedestrian, \
+                 frame) with an effect, {} of ≥ 0.25 m at the last horizon",
+                self.effect_scenes, self.effect_entries, self.effect_entries_025
+            )?;
+        } else {
+            writeln!(
+                f,
+                "  vehicle effects:    none (only synthetic scenes know what the pedestrians \
+                 would have done without the vehicles)"
             )?;
         }
         match &self.extents {

@@ -18,6 +18,7 @@ pub mod forecast;
 pub mod format;
 pub mod import;
 pub mod inspect;
+pub mod interactions;
 pub mod lift;
 pub mod metrics;
 pub mod motion_stats;

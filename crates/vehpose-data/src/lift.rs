@@ -506,6 +506,10 @@ pub fn rebody_scene(
         .iter()
         .filter_map(|p| by_id.remove(&p.id))
         .collect();
+    // The tracks are the same (new bodies on the same paths): so are their interactions.
+    let mut interactions = scene.interactions.clone();
+    interactions.retain_tracks_of(&lifted);
+    lifted.interactions = interactions;
     Ok(lifted)
 }
 

@@ -164,6 +164,7 @@ mod tests {
             }],
             vehicles: Vec::new(),
             box_tracks: Vec::new(),
+            interactions: Default::default(),
         }
     }
 

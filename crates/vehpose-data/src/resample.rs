@@ -10,6 +10,7 @@
 
 use crate::error::{Error, Result};
 use crate::geometry::{VehicleBox, lerp_angle};
+use crate::interactions::Interactions;
 use crate::scene::{BoxTrack, PedestrianTrack, Scene, US_PER_S, VehicleTrack};
 use crate::skeleton::Pose;
 
@@ -189,6 +190,11 @@ pub fn resample_scene(scene: &Scene, opts: &ResampleOptions) -> Result<Scene> {
                 boxes: resample_track(src, &b.boxes, &dst, gap),
             })
             .collect(),
+        // Events are times, kept; effects are per frame, kept only on the same time base.
+        interactions: Interactions {
+            events: scene.interactions.events.clone(),
+            effects: scene.interactions.effects.clone().filter(|_| dst == *src),
+        },
         timestamps_us: dst,
     })
 }
@@ -219,6 +225,9 @@ pub fn resample_set(
                     .retain(|p| p.poses.iter().any(Option::is_some));
                 s.vehicles.retain(|v| v.boxes.iter().any(Option::is_some));
                 s.box_tracks.retain(|b| b.boxes.iter().any(Option::is_some));
+                let mut kept = std::mem::take(&mut s.interactions);
+                kept.retain_tracks_of(&s);
+                s.interactions = kept;
                 Ok(s)
             })
             .collect::<Result<Vec<_>>>()?;
@@ -390,6 +399,7 @@ pub fn cubic_window(
         pedestrians,
         vehicles,
         box_tracks: Vec::new(),
+        interactions: Default::default(),
     }
 }
 
@@ -554,6 +564,7 @@ mod tests {
             }],
             vehicles: vec![],
             box_tracks: vec![],
+            interactions: Default::default(),
         };
         let out = resample_scene(&scene, &ResampleOptions::new(25.0)).unwrap();
         assert_eq!(out.num_frames(), 26);

@@ -126,6 +126,9 @@ pub struct Scene {
     /// Road users with boxes but no skeleton (see [`BoxTrack`]); empty for synthetic scenes
     /// and for sets written before this table existed.
     pub box_tracks: Vec<BoxTrack>,
+    /// What the scene's maker knows of the vehicles' part in the pedestrians' motion
+    /// (synthetic scenes: events and counterfactual vehicle effects; empty elsewhere).
+    pub interactions: crate::interactions::Interactions,
 }
 
 /// What is wrong with a scene that violates the model's invariants.
@@ -322,6 +325,7 @@ mod tests {
             }],
             vehicles: vec![],
             box_tracks: vec![],
+            interactions: Default::default(),
         }
     }
 

@@ -906,6 +906,7 @@ mod tests {
             pedestrians: peds,
             vehicles: vehs,
             box_tracks: vec![],
+            interactions: Default::default(),
         }
     }
 

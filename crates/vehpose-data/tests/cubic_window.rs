@@ -83,6 +83,7 @@ fn scene(n: usize) -> Scene {
                 .collect(),
         }],
         box_tracks: vec![],
+        interactions: Default::default(),
     }
 }
 

@@ -83,6 +83,7 @@ fn import_lines(text: &str) -> Import {
         pedestrians: Vec::new(),
         vehicles: Vec::new(),
         box_tracks: Vec::new(),
+        interactions: Default::default(),
     };
     let rows: Vec<(usize, &str, &str, f64, f64)> = text
         .lines()

@@ -177,6 +177,7 @@ fn user_folder_without_manifest_opens() {
             boxes: vec![None, None, Some(vb), None],
         }],
         box_tracks: vec![],
+        interactions: Default::default(),
     };
     assert_eq!(set.read_scene(0).unwrap(), expected);
     let all = set.read_all().unwrap();
@@ -244,6 +245,7 @@ fn shard_folders_without_manifest_open() {
             }],
             vehicles: vec![],
             box_tracks: vec![],
+            interactions: Default::default(),
         })
         .collect();
     write_scenes(
@@ -291,6 +293,7 @@ fn missing_files_and_folders() {
         }],
         vehicles: vec![],
         box_tracks: vec![],
+        interactions: Default::default(),
     };
     write_scenes(&dir, std::slice::from_ref(&s), WriteOptions::default()).unwrap();
     std::fs::remove_file(dir.join("vehicles/part-00000.parquet")).unwrap();
@@ -328,6 +331,7 @@ fn changed_file_fails_the_hash() {
         }],
         vehicles: vec![],
         box_tracks: vec![],
+        interactions: Default::default(),
     };
     write_scenes(&dir, std::slice::from_ref(&s), WriteOptions::default()).unwrap();
     let frames = dir.join("frames/part-00000.parquet");
@@ -377,6 +381,7 @@ fn timestamp_not_in_native_frames_table() {
         }],
         vehicles: vec![],
         box_tracks: vec![],
+        interactions: Default::default(),
     };
     write_scenes(&dir, std::slice::from_ref(&s), WriteOptions::default()).unwrap();
     write(
@@ -846,6 +851,7 @@ fn write_one_pedestrian_set(dir: &std::path::Path, timestamps_us: Vec<i64>) {
         }],
         vehicles: vec![],
         box_tracks: vec![],
+        interactions: Default::default(),
     };
     write_scenes(dir, std::slice::from_ref(&s), WriteOptions::default()).unwrap();
 }

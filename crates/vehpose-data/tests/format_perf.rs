@@ -76,6 +76,7 @@ fn scene(i: usize) -> Scene {
         pedestrians,
         vehicles,
         box_tracks: vec![],
+        interactions: Default::default(),
     }
 }
 

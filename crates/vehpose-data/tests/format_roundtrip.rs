@@ -104,6 +104,7 @@ fn scene(id: &str, split: Option<Split>) -> Scene {
         } else {
             vec![]
         },
+        interactions: Default::default(),
     }
 }
 
@@ -123,6 +124,7 @@ fn scenes() -> Vec<Scene> {
         pedestrians: vec![],
         vehicles: vec![],
         box_tracks: vec![],
+        interactions: Default::default(),
     });
     v.push(Scene {
         id: "no-frames".into(),
@@ -132,6 +134,7 @@ fn scenes() -> Vec<Scene> {
         pedestrians: vec![],
         vehicles: vec![],
         box_tracks: vec![],
+        interactions: Default::default(),
     });
     v[1].vehicles.clear();
     v[2].pedestrians.truncate(1);
@@ -499,6 +502,7 @@ fn random_scene_sets_round_trip_exactly() {
                             boxes: boxes(&mut rng),
                         })
                         .collect(),
+                    interactions: Default::default(),
                 }
             })
             .collect();

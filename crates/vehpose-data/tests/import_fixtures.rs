@@ -104,6 +104,7 @@ fn waymo_v2_skeletons_join_by_track_id() {
         }],
         vehicles: vec![],
         box_tracks: vec![],
+        interactions: Default::default(),
     };
     let skdir = tmp.path().join("skeletons");
     vehpose_data::format::write_scenes(&skdir, &[sk], Default::default()).unwrap();

@@ -298,6 +298,7 @@ fn lift_walks_at_the_track_speed_and_stands_when_the_track_stands() {
             category: Some("pedestrian".into()),
             boxes,
         }],
+        interactions: Default::default(),
     };
     let mut report = LiftReport::default();
     let lifted = lift_scene(&scene, &lib, &mut report).unwrap();

@@ -66,6 +66,7 @@ fn scene(id: &str, n: usize, peds: &[f64], vehs: &[f64]) -> Scene {
             })
             .collect(),
         box_tracks: vec![],
+        interactions: Default::default(),
     }
 }
 

@@ -117,3 +117,52 @@ fn invalid_parameters_write_nothing() {
     )
     .unwrap();
 }
+
+/// The interaction events and vehicle effects of synthetic scenes survive the round trip
+/// through the format exactly, and a set resampled to another rate keeps the events (times)
+/// but not the effects (per frame of the old time base).
+#[test]
+fn events_and_vehicle_effects_round_trip() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = SynthConfig {
+        scenes: 2,
+        duration_s: 9.0,
+        fps: 10.0,
+        crosser_fraction: 0.7,
+        vehicles_per_lane_per_s: 0.4,
+        ..SynthConfig::default()
+    };
+    let dir = tmp.path().join("set");
+    generate_set(&cfg, &dir, WriteOptions::default()).unwrap();
+    let set = SceneSet::open(&dir).unwrap();
+    let (mut events, mut entries) = (0, 0);
+    for i in 0..2 {
+        let read = set.read_scene(i).unwrap();
+        assert_eq!(read, generate_scene(&cfg, i).0, "scene {i}");
+        let fx = read.interactions.effects.as_ref().expect("computed");
+        assert_eq!(fx.horizon, 10);
+        events += read.interactions.events.len();
+        entries += fx.entries.len();
+        assert_eq!(set.manifest().scenes[i].effect_horizon, Some(10));
+    }
+    assert!(
+        events > 0 && entries > 0,
+        "{events} events, {entries} effects"
+    );
+    let summary = vehpose_data::inspect::summarize(&set).unwrap();
+    assert_eq!(summary.events.values().sum::<usize>(), events);
+
+    let slow = tmp.path().join("slow");
+    let opts = vehpose_data::resample::ResampleOptions {
+        fps: 5.0,
+        max_gap_s: vehpose_data::resample::MAX_GAP_S,
+    };
+    vehpose_data::resample::resample_set(&set, &opts, &slow, WriteOptions::default()).unwrap();
+    let slow = SceneSet::open(&slow).unwrap();
+    let s = slow.read_scene(0).unwrap();
+    assert!(s.interactions.effects.is_none());
+    assert_eq!(
+        s.interactions.events,
+        set.read_scene(0).unwrap().interactions.events
+    );
+}

@@ -75,6 +75,7 @@ fn street(frames: usize) -> Scene {
             })
             .collect(),
         box_tracks: vec![],
+        interactions: Default::default(),
     }
 }
 

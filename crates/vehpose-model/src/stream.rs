@@ -384,6 +384,7 @@ impl Forecaster {
                 })
                 .collect(),
             box_tracks: Vec::new(),
+            interactions: Default::default(),
         }
     }
 

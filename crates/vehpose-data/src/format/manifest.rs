@@ -75,12 +75,23 @@ pub struct ShardFiles {
     /// Box-only tracks: only in shards that have some (optional in native sets too).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub box_tracks: Option<String>,
+    /// Interaction events ([`crate::interactions`]): only in shards that have some.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub events: Option<String>,
+    /// Vehicle effects ([`crate::interactions`]): only in shards whose scenes have them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vehicle_effects: Option<String>,
 }
 
 impl ShardFiles {
-    /// The files in manifest (hash) order: pedestrians, vehicles, frames, box tracks.
+    /// The files in manifest (hash) order: pedestrians, vehicles, frames, box tracks,
+    /// events, vehicle effects (the last three only where present, so older sets hash as
+    /// before).
     pub fn iter(&self) -> impl Iterator<Item = &str> {
-        self.by_table().into_iter().filter_map(|f| f.as_deref())
+        self.by_table()
+            .into_iter()
+            .chain([&self.events, &self.vehicle_effects])
+            .filter_map(|f| f.as_deref())
     }
 
     /// The files in [`Table::ALL`](super::Table::ALL) order.
@@ -123,6 +134,12 @@ pub struct SceneEntry {
     /// Number of box-only tracks (left out of the JSON when zero).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub box_tracks: usize,
+    /// Number of interaction events (left out of the JSON when zero).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub events: usize,
+    /// Horizon (frames) of the scene's vehicle effects, when it has them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub effect_horizon: Option<usize>,
 }
 
 /// The manifest of a scene set (`manifest.json`). It holds nothing but what follows from the

@@ -11,6 +11,7 @@ use super::schema::{
 };
 use crate::error::{Error, Result};
 use crate::geometry::VehicleBox;
+use crate::interactions::Interactions;
 use crate::scene::{BoxTrack, PedestrianTrack, Scene, SceneRoots, US_PER_S, VehicleTrack};
 use crate::skeleton::{NUM_JOINTS, Pose, ROOT, Skeleton};
 use arrow::array::{Array, ArrayRef, AsArray, Float64Array, Int64Array, RecordBatch, StringArray};
@@ -276,6 +277,18 @@ impl SceneSet {
                     loaded: OnceLock::new(),
                 });
             }
+            for rel in [&shard.events, &shard.vehicle_effects]
+                .into_iter()
+                .flatten()
+            {
+                let path = dir.join(rel);
+                if !path.is_file() {
+                    return Err(not_found(
+                        &path,
+                        &format!("data file listed in {MANIFEST_FILE} is missing"),
+                    ));
+                }
+            }
             shard_index.push(index);
         }
         Ok((files, shard_index))
@@ -343,6 +356,8 @@ impl SceneSet {
                 vehicles: by_table[1].get(i).map(|f| f.1.clone()),
                 frames: by_table[2].get(i).map(|f| f.1.clone()),
                 box_tracks: by_table[3].get(i).map(|f| f.1.clone()),
+                events: None,
+                vehicle_effects: None,
             })
             .collect();
         let hash = content_hash(dir, shards.iter().flat_map(ShardFiles::iter))?;
@@ -766,6 +781,53 @@ impl SceneSet {
         }
     }
 
+    /// The interactions of the scene of `entry` (its tracks read into `scene`) from its
+    /// shard's optional tables; the manifest's counts must match them.
+    fn read_interactions(&self, entry: &SceneEntry, scene: &Scene) -> Result<Interactions> {
+        let mpath = self.dir.join(MANIFEST_FILE);
+        let shard = &self.manifest.shards[entry.shard];
+        let missing = |what: &str| {
+            fmt_err(
+                &mpath,
+                format!(
+                    "scene {:?} has {what}, but its shard {} lists no {what} file",
+                    entry.id, entry.shard
+                ),
+            )
+        };
+        if entry.events > 0 && shard.events.is_none() {
+            return Err(missing("interaction events"));
+        }
+        if entry.effect_horizon.is_some() && shard.vehicle_effects.is_none() {
+            return Err(missing("vehicle effects"));
+        }
+        if entry.events == 0 && entry.effect_horizon.is_none() {
+            return Ok(Interactions::default());
+        }
+        let events = shard.events.as_ref().map(|r| self.dir.join(r));
+        let effects = shard.vehicle_effects.as_ref().map(|r| self.dir.join(r));
+        let got = super::interactions::read_interactions(
+            scene,
+            events.as_deref(),
+            effects.as_deref(),
+            entry.row_group,
+            entry.effect_horizon,
+        )?;
+        if got.events.len() != entry.events {
+            return Err(fmt_err(
+                &mpath,
+                format!(
+                    "scene {:?} should have {} interaction events, but {} holds {}",
+                    entry.id,
+                    entry.events,
+                    events.as_deref().unwrap_or(Path::new("")).display(),
+                    got.events.len()
+                ),
+            ));
+        }
+        Ok(got)
+    }
+
     /// Turns an accumulator into the scene, checking it against the manifest entry.
     fn finish_scene(
         &self,
@@ -773,7 +835,7 @@ impl SceneSet {
         loc: &Location,
         acc: SceneAcc<Pose>,
     ) -> Result<Scene> {
-        let scene = Scene {
+        let mut scene = Scene {
             id: entry.id.clone(),
             source: entry.source.clone(),
             split: entry.split,
@@ -798,8 +860,10 @@ impl SceneSet {
                     boxes: a.slots,
                 })
                 .collect(),
+            interactions: Default::default(),
         };
         if self.native {
+            scene.interactions = self.read_interactions(entry, &scene)?;
             let file = |t: usize| {
                 loc.parts[t]
                     .first()
@@ -1158,6 +1222,8 @@ impl Scan {
                 pedestrians: s.agents[0].len(),
                 vehicles: s.agents[1].len(),
                 box_tracks: s.agents[3].len(),
+                events: 0,
+                effect_horizon: None,
             });
             locations.push(Location {
                 parts: s.loc.parts,

@@ -2,6 +2,7 @@
 //! target, then the manifest, then one rename into place — so a reader never sees a
 //! partial set, and a failed or abandoned write leaves nothing behind.
 
+use super::interactions;
 use super::manifest::{Counts, MANIFEST_FILE, Manifest, SceneEntry, ShardFiles, content_hash};
 use super::schema::{
     BOX_TRACK_SCHEMA, FRAME_SCHEMA, POSE_VALUES, Table, VEHICLE_SCHEMA, pedestrian_schema,
@@ -61,7 +62,7 @@ struct ShardRecord {
     counts: Counts,
 }
 
-/// A scene set folder: its manifest and the four tables' shard folders.
+/// A scene set folder: its manifest and the tables' shard folders.
 pub const SCENE_SET: OutputKind = OutputKind {
     name: "scene set",
     marker: MANIFEST_FILE,
@@ -71,6 +72,8 @@ pub const SCENE_SET: OutputKind = OutputKind {
         "vehicles",
         "frames",
         "box_tracks",
+        interactions::EVENTS,
+        interactions::VEHICLE_EFFECTS,
     ],
 };
 
@@ -368,11 +371,16 @@ fn write_shard_files(
     skeleton: Skeleton,
 ) -> Result<ShardRecord> {
     let with_boxes = scenes.iter().any(|s| !s.box_tracks.is_empty());
+    let with_events = scenes.iter().any(|s| !s.interactions.events.is_empty());
+    let with_effects = scenes.iter().any(|s| s.interactions.effects.is_some());
+    let part = |name: &str| format!("{name}/part-{index:05}.parquet");
     let files = ShardFiles {
         pedestrians: Some(shard_file(Table::Pedestrians, index)),
         vehicles: Some(shard_file(Table::Vehicles, index)),
         frames: Some(shard_file(Table::Frames, index)),
         box_tracks: with_boxes.then(|| shard_file(Table::BoxTracks, index)),
+        events: with_events.then(|| part(interactions::EVENTS)),
+        vehicle_effects: with_effects.then(|| part(interactions::VEHICLE_EFFECTS)),
     };
     let open = |rel: &Option<String>, schema: &SchemaRef| {
         TableWriter::create(staging.join(rel.as_deref().expect("native shard")), schema)
@@ -388,6 +396,15 @@ fn write_shard_files(
         }
         None => None,
     };
+    let optional = |rel: &Option<String>, schema: &SchemaRef| -> Result<Option<TableWriter>> {
+        let Some(rel) = rel else { return Ok(None) };
+        let path = staging.join(rel);
+        let sub = path.parent().expect("in a folder");
+        std::fs::create_dir_all(sub).map_err(|e| Error::io(sub, e))?;
+        TableWriter::create(path, schema).map(Some)
+    };
+    let mut events = optional(&files.events, &interactions::EVENT_SCHEMA)?;
+    let mut effects = optional(&files.vehicle_effects, &interactions::EFFECT_SCHEMA)?;
     let mut entries = Vec::with_capacity(scenes.len());
     let mut counts = Counts::default();
     for (rg, scene) in scenes.iter().enumerate() {
@@ -402,6 +419,12 @@ fn write_shard_files(
             let (cols, rows) = box_columns(scene, tracks.map(|t| (&t.id, &t.category, &t.boxes)));
             w.write_row_group(&cols)?;
             counts.box_rows += rows as u64;
+        }
+        if let Some(w) = &mut events {
+            w.write_row_group(&interactions::event_columns(scene))?;
+        }
+        if let Some(w) = &mut effects {
+            w.write_row_group(&interactions::effect_columns(scene))?;
         }
         frames.write_row_group(&[
             repeat_str(&scene.id, scene.num_frames()),
@@ -426,7 +449,12 @@ fn write_shard_files(
             pedestrians: scene.pedestrians.len(),
             vehicles: scene.vehicles.len(),
             box_tracks: scene.box_tracks.len(),
+            events: scene.interactions.events.len(),
+            effect_horizon: scene.interactions.effects.as_ref().map(|e| e.horizon),
         });
+    }
+    for w in [events, effects].into_iter().flatten() {
+        w.finish()?;
     }
     peds.finish()?;
     vehs.finish()?;

@@ -503,6 +503,7 @@ pub fn import(files: &[PathBuf], opts: &BvhOptions, one_scene: Option<&str>) -> 
                     }],
                     vehicles: vec![],
                     box_tracks: vec![],
+                    interactions: Default::default(),
                 });
             }
         }
@@ -551,6 +552,7 @@ pub fn import(files: &[PathBuf], opts: &BvhOptions, one_scene: Option<&str>) -> 
                 pedestrians,
                 vehicles: vec![],
                 box_tracks: vec![],
+                interactions: Default::default(),
             });
         }
     }

@@ -276,6 +276,7 @@ pub(crate) fn scene_from_observations(
         pedestrians: vec![],
         vehicles,
         box_tracks: boxes,
+        interactions: Default::default(),
     };
     scene
         .validate()

@@ -223,6 +223,7 @@ pub fn import(files: &[PathBuf], opts: &MrtOptions) -> Result<Import> {
                 pedestrians,
                 vehicles: vec![],
                 box_tracks: vec![],
+                interactions: Default::default(),
             });
         }
     }

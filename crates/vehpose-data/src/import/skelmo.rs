@@ -1219,6 +1219,7 @@ mod tests {
                 ],
             }],
             box_tracks: vec![],
+            interactions: Default::default(),
         };
         extend_time_base(&mut s, [33_333, 66_667, 100_000]);
         assert_eq!(s.timestamps_us, vec![0, 33_333, 66_667, 100_000]);

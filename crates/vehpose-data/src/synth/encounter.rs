@@ -127,7 +127,8 @@ pub fn simulate_encounter(e: &Encounter) -> EncounterOutcome {
     }
     let cw_far = street.crosswalks[0].width / 2.0;
     let mut world = World::new(street, e.duration_s, vehicles, Vec::new(), vec![ped], 0.0);
-    world.run(&mut rng_for(seed, 3));
+    let initial = world.clone();
+    world.run();
     let crossing_start_s = world.peds[0].cross_start;
     let (mut vehicle_passed_s, mut vehicle_min_speed) = (None, f64::INFINITY);
     if let Some(v) = world.finished.first().or(world.vehicles.first()) {
@@ -149,11 +150,14 @@ pub fn simulate_encounter(e: &Encounter) -> EncounterOutcome {
         dropout_prob: 0.0,
         ..SynthConfig::default()
     };
+    let horizon = super::effect_horizon_frames(&cfg);
+    let effects = initial.vehicle_effects(&world, &cfg, horizon);
     let (scene, stats) = world.into_scene(
         &cfg,
         "encounter".into(),
         &mut super::sim::Xoshiro::new(seed, 4),
         &mut super::sim::Xoshiro::new(seed, 5),
+        Some((horizon, effects)),
     );
     EncounterOutcome {
         scene,

@@ -129,6 +129,9 @@ pub struct SynthConfig {
     /// Fraction of crossers who walk straight onto the road when it looks clear 2.5 m
     /// before the curb; the others always stop there to look first, whatever the traffic.
     pub rolling_prob: f64,
+    /// Horizon (s) of the vehicle effects computed by counterfactual replay for every
+    /// pedestrian and frame ([`crate::interactions`]); 0 computes none.
+    pub effect_horizon_s: f64,
 }
 
 impl Default for SynthConfig {
@@ -146,6 +149,7 @@ impl Default for SynthConfig {
             crosser_fraction: 0.45,
             jaywalk_prob: 0.2,
             rolling_prob: pedestrians::ROLLING_PROB,
+            effect_horizon_s: 1.0,
         }
     }
 }
@@ -171,6 +175,7 @@ impl SynthConfig {
             ("crosser_fraction", self.crosser_fraction),
             ("jaywalk_prob", self.jaywalk_prob),
             ("rolling_prob", self.rolling_prob),
+            ("effect_horizon_s", self.effect_horizon_s),
         ];
         if let Some((name, v)) = finite.iter().find(|(_, v)| !v.is_finite()) {
             return bad(format!("{name} must be a finite number, got {v}"));
@@ -191,6 +196,12 @@ impl SynthConfig {
             return bad(format!(
                 "{} s at {} fps is more than a million frames per scene",
                 self.duration_s, self.fps
+            ));
+        }
+        if !(0.0..=10.0).contains(&self.effect_horizon_s) {
+            return bad(format!(
+                "effect_horizon_s must be in [0, 10] seconds, got {}",
+                self.effect_horizon_s
             ));
         }
         if self.pedestrians_per_scene < 0.0 || self.pedestrians_per_scene > 1000.0 {
@@ -401,7 +412,6 @@ mod stream {
     pub const STREET: u64 = 0;
     pub const TRAFFIC: u64 = 1;
     pub const PEDESTRIANS: u64 = 2;
-    pub const SIM: u64 = 3;
     pub const NOISE: u64 = 4;
     pub const DROPOUT: u64 = 5;
 }
@@ -429,12 +439,18 @@ pub fn generate_scene(cfg: &SynthConfig, index: usize) -> (Scene, InteractionSta
     }
     let seed = scene_seed(cfg.seed, index);
     let (mut world, _) = build_world(cfg, seed);
-    world.run(&mut rng_for(seed, stream::SIM));
+    let initial = (cfg.effect_horizon_s > 0.0).then(|| world.clone());
+    world.run();
+    let effects = initial.map(|w| {
+        let horizon = effect_horizon_frames(cfg);
+        (horizon, w.vehicle_effects(&world, cfg, horizon))
+    });
     world.into_scene(
         cfg,
         format!("synth-{index:06}"),
         &mut sim::Xoshiro::new(seed, stream::NOISE),
         &mut sim::Xoshiro::new(seed, stream::DROPOUT),
+        effects,
     )
 }
 
@@ -461,6 +477,11 @@ pub(crate) fn build_world(cfg: &SynthConfig, seed: u64) -> (sim::World, Vec<f64>
         sim::World::new(street, cfg.duration_s, initial, arrivals, peds, sim::WARMUP),
         rates,
     )
+}
+
+/// The frames of the vehicle-effect horizon: `effect_horizon_s` at `fps`, rounded.
+pub fn effect_horizon_frames(cfg: &SynthConfig) -> usize {
+    (cfg.effect_horizon_s * cfg.fps).round() as usize
 }
 
 /// Generates the `cfg.scenes` scenes of a set and writes them as a native scene set at

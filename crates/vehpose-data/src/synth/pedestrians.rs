@@ -11,8 +11,10 @@
 
 use super::SynthConfig;
 use super::body::{BodyParams, BodySample};
+use super::sim::Xoshiro;
 use super::street::{HIGH, LOW, Street};
 use super::vehicles::{PedView, SAFETY_MARGIN, Vehicle};
+use crate::interactions::EventKind;
 use rand::Rng;
 use rand_distr::{Distribution, Normal, Poisson};
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
@@ -187,6 +189,21 @@ pub(crate) struct Ped {
     pub cross_start: Option<f64>,
     pub rec_first: usize,
     pub rec: Vec<BodySample>,
+    /// The pedestrian's own stream of in-simulation random decisions (how long to look at a
+    /// curb), so a replay with other vehicles draws the same numbers (issue 30).
+    pub rng: Xoshiro,
+    /// Interaction events inside the window, in time order (issue 30).
+    pub log: Vec<EventMark>,
+}
+
+/// One logged interaction event: `kind` because of the vehicle of arrival order `vehicle`,
+/// from `start` to `end` (s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct EventMark {
+    pub kind: EventKind,
+    pub vehicle: Option<usize>,
+    pub start: f64,
+    pub end: f64,
 }
 
 /// What a pedestrian wants this step.
@@ -301,6 +318,8 @@ impl Ped {
             cross_start: None,
             rec_first: 0,
             rec: Vec::new(),
+            rng: Xoshiro::new(rng.random(), 0),
+            log: Vec::new(),
         }
     }
 
@@ -455,11 +474,11 @@ impl Ped {
     }
 
     /// One simulation step.
-    pub fn step<R: Rng>(&mut self, c: &StepCtx, me: usize, rng: &mut R) {
+    pub fn step(&mut self, c: &StepCtx, me: usize) {
         if !self.alive {
             return;
         }
-        let Some(d) = self.decide(c, rng) else {
+        let Some(d) = self.decide(c) else {
             self.alive = false;
             return;
         };
@@ -471,7 +490,7 @@ impl Ped {
 
     /// Runs the plan: returns what the pedestrian wants now, `None` when it leaves the scene.
     /// Up to 8 tasks may end or turn into others in one step; after that the pedestrian stands.
-    fn decide<R: Rng>(&mut self, c: &StepCtx, rng: &mut R) -> Option<Desire> {
+    fn decide(&mut self, c: &StepCtx) -> Option<Desire> {
         for _ in 0..8 {
             let task = *self.tasks.get(self.ti)?;
             let step = match task {
@@ -492,7 +511,7 @@ impl Ped {
                     // Just arrived: note when, and draw how long to look before crossing.
                     if arrived.is_nan() {
                         arrived = c.t;
-                        look = rng.random_range(0.4..1.5);
+                        look = self.rng.random_range(0.4..1.5);
                     }
                     self.wait_at_curb(c, spot, arrived, look, clear_since, blocked)
                 }
@@ -603,6 +622,24 @@ impl Ped {
         true
     }
 
+    /// Logs `kind` now, because of vehicle `j` (of `c.vehicles`): one more step of the last
+    /// event when it is the same kind and vehicle and ended the step before.
+    fn mark(&mut self, c: &StepCtx, kind: EventKind, j: Option<usize>) {
+        let vehicle = j.map(|j| c.vehicles[j].order);
+        let t = c.t;
+        match self.log.last_mut() {
+            Some(e) if e.kind == kind && e.vehicle == vehicle && e.end >= t - 1.5 * c.dt => {
+                e.end = t;
+            }
+            _ => self.log.push(EventMark {
+                kind,
+                vehicle,
+                start: t,
+                end: t,
+            }),
+        }
+    }
+
     /// A pause task: stand (looking about a little) until its end time, set on its first step.
     fn hold_pause(&mut self, t: f64, dur: f64, until: f64, face: Option<f64>) -> TaskStep {
         let until = if until.is_nan() { t + dur } else { until };
@@ -640,6 +677,9 @@ impl Ped {
         }
         if blocked >= 0.4 && c.in_window {
             self.events.waited = true;
+            if is_blocked {
+                self.mark(c, EventKind::WaitedAtCurb, look_at);
+            }
         }
         if ready && !clear_since.is_nan() && t - clear_since >= self.reaction {
             self.start_crossing(c, spot, blocked >= 0.4, yielding);
@@ -658,15 +698,16 @@ impl Ped {
 
     /// Turns the curb wait into a crossing from now on, recording the crossing (and whether
     /// it started after waiting for a vehicle, or on one yielding) inside the window.
-    fn start_crossing(&mut self, c: &StepCtx, spot: Spot, waited: bool, yielding: bool) {
+    fn start_crossing(&mut self, c: &StepCtx, spot: Spot, waited: bool, yielding: Option<usize>) {
         let t = c.t;
         if c.in_window {
             self.events.crossed = true;
             self.events.jaywalked = spot.cw.is_none();
             if waited {
                 self.events.started_after = true;
-                if yielding {
+                if yielding.is_some() {
                     self.events.started_on_yield = true;
+                    self.mark(c, EventKind::CrossedOnYield, yielding);
                 }
             }
         }
@@ -702,6 +743,11 @@ impl Ped {
         // Threats are noticed a reaction delay after stepping off.
         let (threat, look_at) = self.crossing_threat(c, &spot, self.cross_speed());
         let threat = threat.filter(|_| t - since >= self.reaction);
+        let mark = |p: &mut Self, kind| {
+            if c.in_window {
+                p.mark(c, kind, look_at);
+            }
+        };
         let off_curb = sigma * (self.pos[1] - c.street.curb[spot.side]);
         if let Some(th) = threat {
             match self.reaction(&th, off_curb, hurry) {
@@ -710,6 +756,7 @@ impl Ped {
                     if c.in_window {
                         self.events.stepped_back = true;
                     }
+                    mark(self, EventKind::SteppedBack);
                     let to = [self.pos[0], c.street.curb_offset(spot.side, 0.5)];
                     self.tasks[self.ti] = Task::StepBack { spot, to };
                     return TaskStep::Continue;
@@ -720,6 +767,7 @@ impl Ped {
                     }
                     hesitating = true;
                     clear_since = f64::NAN;
+                    mark(self, EventKind::StoppedOnRoad);
                 }
                 Reaction::Hurry => {
                     if !hurry && c.in_window {
@@ -727,6 +775,7 @@ impl Ped {
                     }
                     hurry = true;
                     hesitating = false;
+                    mark(self, EventKind::Hurried);
                 }
             }
         } else if hesitating {
@@ -834,14 +883,14 @@ impl Ped {
     /// the lanes of the near half of the road — if it reaches the crossing line within the
     /// critical gap; unless it is visibly stopping for them (yielding at this crosswalk and
     /// slow or braking).
-    fn curb_check(&self, c: &StepCtx, spot: &Spot) -> (bool, Option<usize>, bool) {
+    fn curb_check(&self, c: &StepCtx, spot: &Spot) -> (bool, Option<usize>, Option<usize>) {
         let gap = if self.distracted {
             0.45 * self.crit_gap
         } else {
             self.crit_gap
         };
         let mut blocked = false;
-        let mut yielding = false;
+        let mut yielding = None;
         let mut best: Option<(f64, usize)> = None;
         let band = 1.0;
         for j in Self::nearest_per_lane(c, spot.x, band)
@@ -856,7 +905,7 @@ impl Ped {
                 best = Some((tta, j));
             }
             if spot.cw.is_some() && v.yield_cw == spot.cw && (v.v < 2.0 || v.a < -0.5) {
-                yielding = true;
+                yielding.get_or_insert(j);
                 continue;
             }
             let near_half = spot.sign() * c.street.lanes[v.lane].y < 0.0;

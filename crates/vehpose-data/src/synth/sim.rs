@@ -17,14 +17,18 @@ use super::street::Street;
 use super::vehicles::{ENTRY_RUN_IN, PedView, Vehicle, VehicleSpec, entry_speed, step_vehicles};
 use super::{InteractionStats, SynthConfig};
 use crate::geometry::VehicleBox;
+use crate::interactions::{
+    CAUSE_REPLAY_M, EffectEntry, InteractionEvent, Interactions, VehicleEffects, norm3,
+};
 use crate::scene::{PedestrianTrack, Scene, VehicleTrack};
+use crate::skeleton::ROOT;
 use crate::skeleton::{NUM_JOINTS, Pose};
 use rand::Rng;
-use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 /// xoshiro256++ (Blackman and Vigna): a small, fast generator for the measurement noise and
 /// dropouts, the bulk of the random numbers of a scene. Seeded by splitmix64.
+#[derive(Clone, Debug)]
 pub(crate) struct Xoshiro([u64; 4]);
 
 impl Xoshiro {
@@ -75,6 +79,99 @@ pub(crate) const DT: f64 = 0.04;
 /// yields, pedestrians into their waits.
 pub(crate) const WARMUP: f64 = 8.0;
 
+/// Which vehicles a replay takes away.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Removal {
+    /// None: the replay must give the recorded world back, bit for bit (a test).
+    #[allow(dead_code)]
+    None,
+    /// Every vehicle on the road and every one yet to arrive.
+    All,
+    /// The vehicle of this arrival order alone.
+    One(usize),
+}
+
+/// Vehicles within this street distance (m) of an affected pedestrian are replayed one at
+/// a time to find the cause.
+const CAUSE_RADIUS_M: f64 = 60.0;
+
+/// A vehicle effect before the output ids are known: pedestrian `ped` (index in the world),
+/// from output frame `frame`, the vehicle of arrival order `cause`.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct RawEffect {
+    pub ped: usize,
+    pub frame: usize,
+    pub delta: Vec<[f64; 3]>,
+    pub cause: Option<usize>,
+    pub cause_m: f64,
+}
+
+/// The noise-free pelvis of `p` at output frames `f + 1 ..= f + horizon` (`at` gives their
+/// steps). A factual pedestrian (`past` = `None`) must be recorded at frame `f` and every one
+/// of them; a replay's (`past` = the factual pedestrian and the step the replay starts after)
+/// takes the steps up to the branch from the factual one and holds its last state once it
+/// has left the street.
+fn pelvis_track(
+    p: &Ped,
+    street: &Place,
+    cfg: &SynthConfig,
+    at: &[(usize, f64)],
+    f: usize,
+    horizon: usize,
+    past: Option<(&Ped, i64)>,
+) -> Option<Vec<[f64; 3]>> {
+    let state = |k: usize| -> Option<BodySample> {
+        match past {
+            None => k
+                .checked_sub(p.rec_first)
+                .and_then(|i| p.rec.get(i))
+                .copied(),
+            Some((fact, kb)) if k as i64 <= kb => k
+                .checked_sub(fact.rec_first)
+                .and_then(|i| fact.rec.get(i))
+                .copied(),
+            // The replay's own recording starts at the step after the branch.
+            Some((fact, kb)) if p.rec.is_empty() => (kb as usize)
+                .checked_sub(fact.rec_first)
+                .and_then(|i| fact.rec.get(i))
+                .copied(),
+            Some(_) => k
+                .checked_sub(p.rec_first)
+                .and_then(|i| p.rec.get(i))
+                .or(p.rec.last())
+                .copied(),
+        }
+    };
+    let sample = |(k, w): (usize, f64)| -> Option<BodySample> {
+        let a = state(k)?;
+        if w == 0.0 {
+            return Some(a);
+        }
+        Some(a.lerp(&state(k + 1)?, w))
+    };
+    if past.is_none() {
+        sample(at[f])?;
+    }
+    let mut pose = [[0.0; 3]; NUM_JOINTS];
+    (f + 1..=f + horizon)
+        .map(|g| {
+            let st = sample(at[g])?;
+            p.body.pose(
+                &st,
+                g as f64 / cfg.fps,
+                street.0,
+                street.1,
+                street.2,
+                &mut pose,
+            );
+            Some(pose[ROOT])
+        })
+        .collect()
+}
+
+/// Where a street lies in the world: cos and sin of its yaw, and its offset.
+type Place = (f64, f64, [f64; 3]);
+
 /// A vehicle that will enter a lane.
 #[derive(Clone, Debug)]
 pub(crate) struct Arrival {
@@ -82,13 +179,16 @@ pub(crate) struct Arrival {
     pub spec: VehicleSpec,
 }
 
-/// The state of one synthetic scene.
+/// The state of one synthetic scene. A clone is a replay that goes on from the same state
+/// (every pedestrian draws its own random numbers, [`Ped::rng`]).
+#[derive(Clone)]
 pub(crate) struct World {
     pub street: Street,
     pub duration: f64,
-    /// First and last step index (t = k · DT); recording starts at k = 0.
-    pub k_start: i64,
+    /// Last step index (t = k · DT); recording starts at k = 0.
     pub k_end: i64,
+    /// The next step to run.
+    k: i64,
     pub vehicles: Vec<Vehicle>,
     /// Pending arrivals per lane, in time order, and the next one to place.
     pub arrivals: Vec<Vec<Arrival>>,
@@ -135,8 +235,8 @@ impl World {
         World {
             street,
             duration,
-            k_start,
             k_end,
+            k: k_start,
             spawned_vehicles: vehicles.len(),
             vehicles,
             finished: Vec::new(),
@@ -150,19 +250,208 @@ impl World {
         }
     }
 
-    /// Runs the whole simulation; `rng` drives the in-simulation random decisions.
-    pub fn run(&mut self, rng: &mut ChaCha8Rng) {
+    /// Runs the whole simulation (what is left of it).
+    pub fn run(&mut self) {
+        while self.begin_step() {
+            self.end_step();
+        }
+    }
+
+    /// The first half of step `k`: arrivals and spawns at its time, then the recording of
+    /// its state (from k = 0 on). False past the end.
+    fn begin_step(&mut self) -> bool {
+        let k = self.k;
+        if k > self.k_end {
+            return false;
+        }
         let steps = (self.k_end + 1).max(0) as usize;
-        for k in self.k_start..=self.k_end {
-            let t = k as f64 * DT;
-            self.spawn(t, steps);
-            if k >= 0 {
-                self.record(k as usize);
+        self.spawn(k as f64 * DT, steps);
+        if k >= 0 {
+            self.record(k as usize);
+        }
+        true
+    }
+
+    /// The second half of step `k`: the motion from it to the next.
+    fn end_step(&mut self) {
+        if self.k < self.k_end {
+            self.step(self.k as f64 * DT);
+        }
+        self.k += 1;
+    }
+
+    /// A replay from now on (between the two halves of a step: this step's state is
+    /// recorded, its motion not yet run) with the vehicles of `removal` taken away; its
+    /// recordings start empty (the past is this world's).
+    fn branch(&mut self, removal: Removal) -> World {
+        let peds: Vec<Vec<BodySample>> = self
+            .peds
+            .iter_mut()
+            .map(|p| std::mem::take(&mut p.rec))
+            .collect();
+        let vehs: Vec<Vec<f64>> = self
+            .vehicles
+            .iter_mut()
+            .map(|v| std::mem::take(&mut v.rec))
+            .collect();
+        let finished = std::mem::take(&mut self.finished);
+        let mut b = self.clone();
+        for (p, rec) in self.peds.iter_mut().zip(peds) {
+            p.rec = rec;
+        }
+        for (v, rec) in self.vehicles.iter_mut().zip(vehs) {
+            v.rec = rec;
+        }
+        self.finished = finished;
+        match removal {
+            Removal::All => {
+                b.vehicles.clear();
+                b.arrivals.iter_mut().for_each(Vec::clear);
             }
-            if k < self.k_end {
-                self.step(t, rng);
+            Removal::One(order) => b.vehicles.retain(|v| v.order != order),
+            Removal::None => {}
+        }
+        b
+    }
+
+    /// Runs a branch made at step `k` (see [`World::branch`]) until step `k_stop` is
+    /// recorded.
+    fn run_branch_to(&mut self, k_stop: i64) {
+        self.end_step();
+        while self.k <= k_stop && self.begin_step() {
+            self.end_step();
+        }
+    }
+
+    /// The vehicle effects of the scene that `self` (the initial world, not yet run) gives
+    /// and `factual` (the same world, run to its end): for every output frame with `horizon`
+    /// frames after it in the scene and every pedestrian whose (noise-free) pose is known
+    /// over those frames, the pelvis in `factual` minus the pelvis in a replay from that
+    /// frame without vehicles; where that is at least [`CAUSE_REPLAY_M`] at the last horizon,
+    /// a replay without each nearby vehicle alone names the one that matters most. Entries
+    /// with a zero effect are left out.
+    pub fn vehicle_effects(
+        mut self,
+        factual: &World,
+        cfg: &SynthConfig,
+        horizon: usize,
+    ) -> Vec<RawEffect> {
+        let n_frames = frame_count(cfg.duration_s, cfg.fps);
+        let at = frame_steps(n_frames, cfg.fps);
+        let mut out = Vec::new();
+        if horizon == 0 || n_frames <= horizon {
+            return out;
+        }
+        // The step after which the vehicles go, per branch frame: the first step at or after
+        // the frame, so the frame's own pose is the factual one.
+        let branch_step = |f: usize| {
+            let (k, w) = at[f];
+            k as i64 + i64::from(w > 0.0)
+        };
+        let last_step = |f: usize| {
+            let (k, w) = at[f + horizon];
+            k as i64 + i64::from(w > 0.0)
+        };
+        let mut f = 0;
+        while self.begin_step() {
+            while f + horizon < n_frames && branch_step(f) == self.k {
+                self.effects_at(factual, cfg, &at, f, horizon, last_step(f), &mut out);
+                f += 1;
+            }
+            if f + horizon >= n_frames {
+                break;
+            }
+            self.end_step();
+        }
+        out
+    }
+
+    /// The effects of frame `f` (this world is between the halves of its branch step).
+    #[allow(clippy::too_many_arguments)]
+    fn effects_at(
+        &mut self,
+        factual: &World,
+        cfg: &SynthConfig,
+        at: &[(usize, f64)],
+        f: usize,
+        horizon: usize,
+        k_stop: i64,
+        out: &mut Vec<RawEffect>,
+    ) {
+        let k_branch = self.k;
+        let street = &(self.street.cos_yaw, self.street.sin_yaw, self.street.offset);
+        // The pedestrians with a known future: their factual pelvis per future frame.
+        let truth: Vec<(usize, Vec<[f64; 3]>)> = factual
+            .peds
+            .iter()
+            .enumerate()
+            .filter_map(|(i, p)| Some((i, pelvis_track(p, street, cfg, at, f, horizon, None)?)))
+            .collect();
+        if truth.is_empty() {
+            return;
+        }
+        let mut b = self.branch(Removal::All);
+        b.run_branch_to(k_stop);
+        let mut entries: Vec<RawEffect> = Vec::new();
+        for (i, fact) in &truth {
+            let past = (&factual.peds[*i], k_branch);
+            let Some(cf) = pelvis_track(&b.peds[*i], street, cfg, at, f, horizon, Some(past))
+            else {
+                continue;
+            };
+            let delta: Vec<[f64; 3]> = fact
+                .iter()
+                .zip(&cf)
+                .map(|(a, c)| [a[0] - c[0], a[1] - c[1], a[2] - c[2]])
+                .collect();
+            if delta.iter().any(|d| d.iter().any(|x| x.abs() > 1e-9)) {
+                entries.push(RawEffect {
+                    ped: *i,
+                    frame: f,
+                    delta,
+                    cause: None,
+                    cause_m: 0.0,
+                });
             }
         }
+        // One vehicle at a time, for the pedestrians the vehicles move enough.
+        let needs: Vec<usize> = (0..entries.len())
+            .filter(|&e| norm3(entries[e].delta.last().expect("horizon ≥ 1")) >= CAUSE_REPLAY_M)
+            .collect();
+        if !needs.is_empty() {
+            let near: Vec<usize> = self
+                .vehicles
+                .iter()
+                .filter(|v| {
+                    needs.iter().any(|&e| {
+                        let p = &self.peds[entries[e].ped];
+                        (v.x() - p.pos[0]).abs() < CAUSE_RADIUS_M
+                    })
+                })
+                .map(|v| v.order)
+                .collect();
+            for order in near {
+                let mut one = self.branch(Removal::One(order));
+                one.run_branch_to(k_stop);
+                for &e in &needs {
+                    let i = entries[e].ped;
+                    let past = (&factual.peds[i], k_branch);
+                    let Some(cf) =
+                        pelvis_track(&one.peds[i], street, cfg, at, f, horizon, Some(past))
+                    else {
+                        continue;
+                    };
+                    let fact = &truth.iter().find(|(j, _)| *j == i).expect("known").1;
+                    let (a, c) = (fact.last().expect("horizon"), cf.last().expect("horizon"));
+                    let m = norm3(&[a[0] - c[0], a[1] - c[1], a[2] - c[2]]);
+                    if m > entries[e].cause_m {
+                        entries[e].cause = Some(order);
+                        entries[e].cause_m = m;
+                    }
+                }
+            }
+        }
+        out.extend(entries);
     }
 
     fn spawn(&mut self, t: f64, steps: usize) {
@@ -216,7 +505,7 @@ impl World {
         }
     }
 
-    fn step(&mut self, t: f64, rng: &mut ChaCha8Rng) {
+    fn step(&mut self, t: f64) {
         let in_window = t >= 0.0 && t <= self.duration;
         self.views.clear();
         self.snaps.clear();
@@ -253,17 +542,20 @@ impl World {
             in_window,
         };
         for (i, p) in self.peds.iter_mut().enumerate() {
-            p.step(&ctx, i, rng);
+            p.step(&ctx, i);
         }
     }
 
-    /// The output scene at `fps` with measurement noise and dropouts, and its statistics.
+    /// The output scene at `fps` with measurement noise and dropouts, its interaction events
+    /// and the vehicle `effects` (their horizon in frames and entries) when computed, and
+    /// its statistics.
     pub fn into_scene(
         self,
         cfg: &SynthConfig,
         id: String,
         noise_rng: &mut Xoshiro,
         drop_rng: &mut Xoshiro,
+        effects: Option<(usize, Vec<RawEffect>)>,
     ) -> (Scene, InteractionStats) {
         let n_frames = frame_count(cfg.duration_s, cfg.fps);
         let timestamps_us: Vec<i64> = (0..n_frames)
@@ -275,10 +567,54 @@ impl World {
             frames: n_frames,
             ..Default::default()
         };
-        let pedestrians = self.pedestrian_tracks(cfg, &at, noise_rng, drop_rng, &mut stats);
+        let (pedestrians, ped_of) =
+            self.pedestrian_tracks(cfg, &at, noise_rng, drop_rng, &mut stats);
         stats.pedestrians = pedestrians.len();
-        let vehicles = self.vehicle_tracks(&at, &mut stats);
+        let (vehicles, veh_of) = self.vehicle_tracks(&at, &mut stats);
         stats.vehicles = vehicles.len();
+        let ped_id = |i: usize| ped_of[i].map(|t| pedestrians[t].id.clone());
+        let veh_id = |o: usize| veh_of.get(&o).map(|&t| vehicles[t].id.clone());
+        let us = |t: f64| (t * 1e6).round() as i64;
+        let mut events = Vec::new();
+        for (i, p) in self.peds.iter().enumerate() {
+            let Some(pid) = ped_id(i) else { continue };
+            for e in p
+                .log
+                .iter()
+                .filter(|e| e.end >= 0.0 && e.start <= cfg.duration_s)
+            {
+                events.push(InteractionEvent {
+                    pedestrian: pid.clone(),
+                    kind: e.kind,
+                    vehicle: e.vehicle.and_then(veh_id),
+                    start_us: us(e.start.max(0.0)),
+                    end_us: us(e.end.min(cfg.duration_s)),
+                });
+            }
+        }
+        let effects = effects.map(|(horizon, raw)| {
+            let mut entries: Vec<(usize, EffectEntry)> = raw
+                .into_iter()
+                .filter_map(|r| {
+                    let t = ped_of[r.ped]?;
+                    Some((
+                        t,
+                        EffectEntry {
+                            pedestrian: pedestrians[t].id.clone(),
+                            frame: r.frame,
+                            delta: r.delta,
+                            cause: r.cause.and_then(veh_id),
+                            cause_m: r.cause_m,
+                        },
+                    ))
+                })
+                .collect();
+            entries.sort_by_key(|(t, e)| (*t, e.frame));
+            VehicleEffects {
+                horizon,
+                entries: entries.into_iter().map(|(_, e)| e).collect(),
+            }
+        });
         let scene = Scene {
             id,
             source: "synthetic".into(),
@@ -287,13 +623,14 @@ impl World {
             pedestrians,
             vehicles,
             box_tracks: vec![],
+            interactions: Interactions { events, effects },
         };
         (scene, stats)
     }
 
     /// The output tracks of the recorded pedestrians, in spawn order: posed at each frame
     /// step `at`, with noise, then detection gaps; pedestrians left with no pose are dropped.
-    /// Adds their rows and events to `stats`.
+    /// Adds their rows and events to `stats`. Also gives each pedestrian's output track.
     fn pedestrian_tracks(
         &self,
         cfg: &SynthConfig,
@@ -301,10 +638,11 @@ impl World {
         noise_rng: &mut Xoshiro,
         drop_rng: &mut Xoshiro,
         stats: &mut InteractionStats,
-    ) -> Vec<PedestrianTrack> {
+    ) -> (Vec<PedestrianTrack>, Vec<Option<usize>>) {
         let p_drop = cfg.dropout_prob / cfg.fps;
         let mut pedestrians = Vec::new();
-        for p in &self.peds {
+        let mut track_of = vec![None; self.peds.len()];
+        for (i, p) in self.peds.iter().enumerate() {
             if p.rec.is_empty() {
                 continue;
             }
@@ -321,23 +659,26 @@ impl World {
             }
             stats.pedestrian_rows += present;
             stats.add_pedestrian(p.kind, &p.events);
+            track_of[i] = Some(pedestrians.len());
             pedestrians.push(PedestrianTrack {
                 id: format!("ped-{:03}", pedestrians.len()),
                 poses,
             });
         }
-        pedestrians
+        (pedestrians, track_of)
     }
 
     /// The output tracks of the recorded vehicles (finished or not), in arrival order: boxes
     /// at each frame step `at` while on the modelled street; vehicles never on it are
-    /// dropped. Adds their rows, yields and courteous drivers to `stats`.
+    /// dropped. Adds their rows, yields and courteous drivers to `stats`. Also gives the
+    /// output track of each arrival order that has one.
     fn vehicle_tracks(
         &self,
         at: &[(usize, f64)],
         stats: &mut InteractionStats,
-    ) -> Vec<VehicleTrack> {
+    ) -> (Vec<VehicleTrack>, std::collections::HashMap<usize, usize>) {
         let mut vehicles = Vec::new();
+        let mut track_of = std::collections::HashMap::new();
         let mut all: Vec<&Vehicle> = self.finished.iter().chain(self.vehicles.iter()).collect();
         all.sort_by_key(|v| v.order);
         for v in all {
@@ -355,13 +696,14 @@ impl World {
             if v.spec.courteous {
                 stats.courteous_vehicles += 1;
             }
+            track_of.insert(v.order, vehicles.len());
             vehicles.push(VehicleTrack {
                 id: format!("veh-{:03}", vehicles.len()),
                 category: Some(v.spec.kind.name().to_string()),
                 boxes,
             });
         }
-        vehicles
+        (vehicles, track_of)
     }
 }
 
@@ -577,4 +919,110 @@ pub(crate) fn initial_traffic<R: Rng>(
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::{Encounter, build_world, scene_seed, simulate_encounter};
+
+    /// A replay that keeps every vehicle, made at any step, gives the recorded world back
+    /// bit for bit: the counterfactual futures differ by the vehicles alone.
+    #[test]
+    fn a_replay_with_every_vehicle_kept_is_bit_identical() {
+        let cfg = SynthConfig {
+            duration_s: 9.0,
+            fps: 10.0,
+            vehicles_per_lane_per_s: 0.4,
+            crosser_fraction: 0.7,
+            ..SynthConfig::default()
+        };
+        let (initial, _) = build_world(&cfg, scene_seed(3, 1));
+        let mut factual = initial.clone();
+        factual.run();
+        let mut stepper = initial;
+        let mut compared = 0;
+        while stepper.begin_step() {
+            if stepper.k % 37 == 5 {
+                let kb = stepper.k;
+                let mut b = stepper.branch(Removal::None);
+                b.run();
+                for (p, q) in factual.peds.iter().zip(&b.peds) {
+                    if q.rec.is_empty() {
+                        assert!(p.rec_first + p.rec.len() <= (kb + 1) as usize);
+                        continue;
+                    }
+                    let from = q.rec_first - p.rec_first;
+                    assert_eq!(&p.rec[from..], &q.rec[..], "replay from step {kb}");
+                    assert_eq!(p.log, q.log);
+                    compared += 1;
+                }
+            }
+            stepper.end_step();
+        }
+        assert!(compared > 20, "{compared} pedestrian replays compared");
+    }
+
+    /// The encounter with its car against the same encounter without it: the effect at the
+    /// first frame is exactly the difference of the two pelvis tracks (the replay without
+    /// vehicles is the empty-road encounter); a car too far away to matter has none, nor has
+    /// the empty road.
+    #[test]
+    fn the_effect_is_the_difference_to_the_empty_road_and_zero_where_no_vehicle_matters() {
+        let base = Encounter {
+            courteous: false,
+            vehicle_distance_m: 30.0,
+            fps: 10.0,
+            ..Encounter::default()
+        };
+        let with = simulate_encounter(&base);
+        let without = simulate_encounter(&Encounter {
+            with_vehicle: false,
+            ..base.clone()
+        });
+        let fx = with.scene.interactions.effects.as_ref().expect("computed");
+        let e = fx.at("ped-000", 0, fx.horizon).expect("horizon");
+        let ped = |s: &Scene, f: usize| s.pedestrians[0].poses[f].expect("present")[ROOT];
+        for h in 1..=fx.horizon {
+            let (a, b) = (ped(&with.scene, h), ped(&without.scene, h));
+            for ax in 0..3 {
+                assert!(
+                    (e.delta[h - 1][ax] - (a[ax] - b[ax])).abs() < 1e-9,
+                    "frame {h} axis {ax}: {:?} vs {a:?} − {b:?}",
+                    e.delta[h - 1]
+                );
+            }
+        }
+        let moved = fx
+            .entries
+            .iter()
+            .map(EffectEntry::last_m)
+            .fold(0.0, f64::max);
+        assert!(
+            moved > 0.1,
+            "the assertive car holds the pedestrian back: {moved}"
+        );
+        assert!(
+            fx.entries
+                .iter()
+                .any(|e| e.cause.as_deref() == Some("veh-000"))
+        );
+        assert!(
+            with.scene
+                .interactions
+                .events
+                .iter()
+                .any(|e| e.kind == crate::interactions::EventKind::WaitedAtCurb
+                    && e.vehicle.as_deref() == Some("veh-000"))
+        );
+        let empty = without.scene.interactions.effects.expect("computed");
+        assert!(empty.entries.is_empty(), "{:?}", empty.entries.first());
+        assert!(without.scene.interactions.events.is_empty());
+        let far = simulate_encounter(&Encounter {
+            vehicle_distance_m: 300.0,
+            ..base
+        });
+        let far_fx = far.scene.interactions.effects.expect("computed");
+        assert!(far_fx.entries.is_empty(), "{:?}", far_fx.entries.first());
+    }
 }
