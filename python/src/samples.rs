@@ -56,11 +56,20 @@ impl PySampleSet {
 
     /// Sample `i`: `poses` `[N_p, T, 15, 3]` and `corners` `[K, T, 8, 3]` (float32, normalised),
     /// `offset` `[3]` (float64), and where it came from: `scene`, `start` (first frame),
-    /// `pedestrians` and `vehicles` (ids).
+    /// `pedestrians` and `vehicles` (ids); for synthetic samples also `vehicle_effect`
+    /// `[N_p, T_out, 3]` (the pelvis with minus without the vehicles, m, per forecast frame)
+    /// and `effect_causes` (per pedestrian, the vehicle id whose removal alone moves it most,
+    /// or None). Real samples have neither key.
     fn __getitem__<'py>(&self, py: Python<'py>, i: isize) -> PyResult<Bound<'py, PyDict>> {
         let i = self.index(i)?;
-        let (data, key) = py
-            .detach(|| Ok::<_, vehpose_data::Error>((self.set.get(i)?, self.set.key(i)?)))
+        let (data, key, effect) = py
+            .detach(|| {
+                Ok::<_, vehpose_data::Error>((
+                    self.set.get(i)?,
+                    self.set.key(i)?,
+                    self.set.vehicle_effect(i)?,
+                ))
+            })
             .map_err(to_py)?;
         let c = self.set.index().condition;
         let t = self.set.index().frames;
@@ -75,6 +84,17 @@ impl PySampleSet {
         d.set_item("start", key.start)?;
         d.set_item("pedestrians", key.pedestrians)?;
         d.set_item("vehicles", key.vehicles)?;
+        if let Some(e) = effect {
+            let h = self.set.effect_frames();
+            d.set_item("vehicle_effect", array(py, e, &[c.np, h, 3])?)?;
+            let causes: Vec<Option<String>> = key
+                .effects
+                .unwrap_or_default()
+                .into_iter()
+                .map(|c| c.cause)
+                .collect();
+            d.set_item("effect_causes", causes)?;
+        }
         Ok(d)
     }
 

@@ -143,6 +143,15 @@ def test_samples_are_the_scenes_they_were_cut_from(scenes, samples_dir):
             np.testing.assert_allclose(s["corners"][k] + s["offset"], corners, atol=1e-4)
 
 
+def test_synthetic_samples_carry_their_vehicle_effect(samples_dir):
+    ss = vehpose.open_samples(samples_dir, condition=(1, 2), split="test")
+    effects = [ss[i]["vehicle_effect"] for i in range(len(ss))]
+    assert all(e.shape == (1, ss.t_out, 3) and e.dtype == np.float32 for e in effects)
+    assert all(len(ss[i]["effect_causes"]) == 1 for i in range(0, len(ss), 7))
+    moved = np.array([np.linalg.norm(e[0, -1]) for e in effects])
+    assert np.isfinite(moved).all() and (moved > 0).any() and (moved == 0).any()
+
+
 def test_batches_stack_samples_in_a_seeded_order(samples_dir):
     ss = vehpose.open_samples(samples_dir, (1, 2), "train")
     b = ss.batch([0, 2, -1])

@@ -72,7 +72,9 @@ class SampleSet:
     def __getitem__(self, i: int, /) -> Dict[str, Any]:
         """``poses`` ``[N_p, T, 15, 3]``, ``corners`` ``[K, T, 8, 3]`` (float32), ``offset``
         ``[3]`` (world = normalised + offset), ``scene``, ``start``, ``pedestrians``,
-        ``vehicles``."""
+        ``vehicles``; synthetic samples also ``vehicle_effect`` ``[N_p, T_out, 3]`` (the
+        pelvis with minus without the vehicles, m) and ``effect_causes`` (vehicle id or None
+        per pedestrian)."""
     def batch(self, indices: Sequence[int]) -> Dict[str, np.ndarray]:
         """``poses`` ``[B, N_p, T, 15, 3]``, ``corners`` ``[B, K, T, 8, 3]``, ``offsets`` ``[B, 3]``."""
     def batches(

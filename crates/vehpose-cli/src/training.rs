@@ -362,9 +362,11 @@ pub struct CompareArgs {
     /// Sample folder written by `vehpose segment`.
     #[arg(long)]
     pub samples: PathBuf,
-    /// The condition N_p,K.
-    #[arg(long, default_value = "1,2", value_parser = options::condition)]
-    pub condition: Condition,
+    /// The condition N_p,K; repeat it (e.g. `--condition 1,2 --condition 2,2 --condition
+    /// 3,2`) to compare at each into `OUT/np{N}_k{K}/` and write the paper's Table 2
+    /// pattern over them, with paired intervals, to `OUT/table2.md`.
+    #[arg(long = "condition", default_value = "1,2", value_parser = options::condition)]
+    pub conditions: Vec<Condition>,
     /// A configuration to train, `LABEL=VARIANT[:CONFIG.toml]` (repeat; the first is the
     /// baseline of the paired comparisons), e.g. `--arm tbiformer=tbiformer:demo.toml
     /// --arm full=full:demo.toml`.
@@ -398,28 +400,63 @@ pub fn compare(a: &CompareArgs, backend: Backend) -> Result<()> {
         .iter()
         .map(|s| vehpose_model::compare::Arm::parse(s).map_err(anyhow::Error::msg))
         .collect::<Result<Vec<_>>>()?;
-    let spec = vehpose_model::compare::CompareSpec {
-        samples: a.samples.clone(),
-        condition: a.condition,
-        seeds: a.seeds.clone(),
-        arms,
-        overrides: SpecOverrides {
-            preset: a.preset.map(Preset::from),
-            epochs: a.epochs,
-            ..SpecOverrides::default()
-        },
-        batch_size: a.batch_size,
-        real_samples: a.real_samples.clone(),
-    };
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let report = vehpose_model::compare::compare(
-        &spec,
-        &a.out,
-        &backend.training_device()?,
-        &mut |label, seed, _run| Box::new(Progress::new(&format!("{label} seed {seed}"), false)),
-    )?;
-    println!("{}", report.markdown());
-    println!("wrote {}", a.out.join("compare.md").display());
+    let several = a.conditions.len() > 1;
+    let mut reports = Vec::new();
+    for &condition in &a.conditions {
+        let spec = vehpose_model::compare::CompareSpec {
+            samples: a.samples.clone(),
+            condition,
+            seeds: a.seeds.clone(),
+            arms: arms.clone(),
+            overrides: SpecOverrides {
+                preset: a.preset.map(Preset::from),
+                epochs: a.epochs,
+                ..SpecOverrides::default()
+            },
+            batch_size: a.batch_size,
+            real_samples: a.real_samples.clone(),
+        };
+        let out = if several {
+            a.out.join(condition.dir_name())
+        } else {
+            a.out.clone()
+        };
+        std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+        let report = vehpose_model::compare::compare(
+            &spec,
+            &out,
+            &backend.training_device()?,
+            &mut |label, seed, _run| {
+                Box::new(Progress::new(&format!("{label} seed {seed}"), false))
+            },
+        )?;
+        println!("{}", report.markdown());
+        println!("wrote {}", out.join("compare.md").display());
+        reports.push(report);
+    }
+    if several {
+        let table = format!(
+            "# Table 2 pattern: {} against {} over N_p (seeds {})\n\nJPE at the last horizon, \
+             mm, mean ± sd over the seeds; paired differences of the seed-averaged errors of \
+             the same test samples with 95 % scene-bootstrap intervals. Per condition: \
+             `np{{N}}_k{{K}}/compare.md`.\n\n{}",
+            arms.iter()
+                .skip(1)
+                .map(|a| a.label.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+            arms[0].label,
+            a.seeds
+                .iter()
+                .map(u64::to_string)
+                .collect::<Vec<_>>()
+                .join(", "),
+            vehpose_model::compare::table2_markdown(&reports)
+        );
+        let path = a.out.join("table2.md");
+        vehpose_data::staging::write_file_atomic(&path, table.as_bytes())?;
+        println!("{table}\nwrote {}", path.display());
+    }
     Ok(())
 }
 

@@ -64,8 +64,41 @@ fn demo_quick_trains_evaluates_and_reports_then_train_eval_predict_grid_ablate()
             report.contains(&format!("full {fde:.1} mm")),
             "{fde} not in\n{report}"
         );
+        // A real set knows no vehicle effects: evaluated without the cause subsets.
+        let subsets: Vec<&str> = ev["reliance"]["subsets"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x["subset"].as_str().unwrap())
+            .collect();
+        assert!(subsets.contains(&"all"), "{subsets:?}");
+        assert!(
+            !subsets.iter().any(|x| x.starts_with("vehicle-")),
+            "{subsets:?}"
+        );
     } else {
         assert!(report.contains("No real-data rows"), "{report}");
+    }
+    // The synthetic test samples know their vehicle effects: the cause subsets, their
+    // shares and full's counterfactual accuracy against tbiformer's zero effect.
+    let ev: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(demo.join("runs/full/eval-test.json")).unwrap(),
+    )
+    .unwrap();
+    let caused = ev["reliance"]["subsets"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["subset"] == "vehicle-free")
+        .expect("a vehicle-free subset");
+    let acc = &caused["effect"];
+    assert!(acc["error_last_mm"].as_f64().unwrap().is_finite(), "{acc}");
+    for needle in [
+        "Where the vehicles cause the motion",
+        "Counterfactual accuracy",
+        "| vehicle-free |",
+    ] {
+        assert!(report.contains(needle), "{needle} not in\n{report}");
     }
     for f in [
         "report.md",

@@ -16,7 +16,11 @@
 //!     origin           f64 [n_w, 3]            world position subtracted in the window
 //!     pedestrian_first u32 [n_w + 1]           first pose row of each window (and the end)
 //!     vehicle_first    u32 [n_w + 1]           first box row of each window (and the end)
+//!     vehicle_effect   f32 [rows_p, t_out, 3] (synthetic sets only) per pedestrian and
+//!                                              forecast frame: the pelvis with minus without
+//!                                              the vehicles (NaN for a window without)
 //! OUT/windows/train/shard-00000.keys.json   per window: scene, start frame, agent ids
+//!                                           (and the vehicle that causes each effect)
 //! OUT/np2_k3/train/index.json               SampleIndex of one condition and split
 //! OUT/np2_k3/train/samples.safetensors
 //!     window      u32 [n]        window number in the split's store
@@ -86,6 +90,9 @@ pub struct WindowData {
     pub poses: Vec<f32>,
     /// `[V][T][7]`.
     pub boxes: Vec<f32>,
+    /// Per pedestrian, the vehicle effect over the forecast frames after the last observed
+    /// one (synthetic scenes with effects; `None` elsewhere).
+    pub effects: Option<Vec<crate::interactions::EffectAt>>,
 }
 
 impl WindowData {
@@ -125,8 +132,33 @@ impl WindowData {
             vehicles: scene.vehicle_ids(vehicles),
             poses,
             boxes,
+            effects: None,
         }
     }
+
+    /// The vehicle effects of `scene`'s `pedestrians` over the `t_out` frames after frame
+    /// `last_observed`; `None` when the scene has none (real data) or not that far.
+    pub fn scene_effects(
+        scene: &Scene,
+        pedestrians: &[usize],
+        last_observed: usize,
+        t_out: usize,
+    ) -> Option<Vec<crate::interactions::EffectAt>> {
+        let fx = scene.interactions.effects.as_ref()?;
+        pedestrians
+            .iter()
+            .map(|&p| fx.at(&scene.pedestrians[p].id, last_observed, t_out))
+            .collect()
+    }
+}
+
+/// What caused a window pedestrian's vehicle effect (`WindowKey::effects`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EffectCause {
+    /// The vehicle whose removal alone moves the pelvis most at the last horizon.
+    pub cause: Option<String>,
+    /// By how much (m).
+    pub cause_m: f64,
 }
 
 /// Where a window came from (one entry of a shard's `keys.json`).
@@ -136,6 +168,9 @@ pub struct WindowKey {
     pub start: usize,
     pub pedestrians: Vec<String>,
     pub vehicles: Vec<String>,
+    /// Per pedestrian, the cause of its vehicle effect (windows with effects only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub effects: Option<Vec<EffectCause>>,
 }
 
 /// Where a sample came from.
@@ -145,6 +180,9 @@ pub struct SampleKey {
     pub start: usize,
     pub pedestrians: Vec<String>,
     pub vehicles: Vec<String>,
+    /// Per pedestrian, the cause of its vehicle effect (synthetic samples only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub effects: Option<Vec<EffectCause>>,
 }
 
 /// One shard of a window store.
@@ -176,7 +214,14 @@ pub struct WindowsIndex {
     /// The joint layout of the poses (the scene set's; left out for the SPEC §1 one).
     #[serde(default, skip_serializing_if = "is_mrt")]
     pub skeleton: Skeleton,
+    /// Forecast frames of the stored vehicle effects (0: none, as for real data).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub effect_frames: usize,
     pub shards: Vec<WindowShardEntry>,
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
 }
 
 fn is_mrt(s: &Skeleton) -> bool {
@@ -307,9 +352,16 @@ pub struct WindowWriter {
     ped_first: Vec<u32>,
     veh_first: Vec<u32>,
     keys: Vec<WindowKey>,
+    effects: Vec<f32>,
 }
 
 impl WindowWriter {
+    /// Stores the windows' vehicle effects over `t_out` forecast frames (NaN for a window
+    /// without); call before the first window.
+    pub fn store_effects(&mut self, t_out: usize) {
+        self.index.effect_frames = t_out;
+    }
+
     /// A writer into `dir` (created) for windows of `frames` frames of poses in `skeleton`.
     pub fn new(
         dir: PathBuf,
@@ -330,6 +382,7 @@ impl WindowWriter {
                 windows: 0,
                 source_manifest_hash,
                 skeleton,
+                effect_frames: 0,
                 shards: Vec::new(),
             },
             shard_bytes: shard_bytes.max(1),
@@ -339,6 +392,7 @@ impl WindowWriter {
             ped_first: vec![0],
             veh_first: vec![0],
             keys: Vec::new(),
+            effects: Vec::new(),
         })
     }
 
@@ -361,11 +415,37 @@ impl WindowWriter {
             .push((self.poses.len() / (t * POSE_VALUES)) as u32);
         self.veh_first
             .push((self.boxes.len() / (t * BOX_VALUES)) as u32);
+        let h = self.index.effect_frames;
+        let mut causes = None;
+        if h > 0 {
+            match &w.effects {
+                Some(fx)
+                    if fx.len() == w.pedestrians.len() && fx.iter().all(|e| e.delta.len() == h) =>
+                {
+                    for e in fx {
+                        self.effects
+                            .extend(e.delta.iter().flatten().map(|&v| v as f32));
+                    }
+                    causes = Some(
+                        fx.iter()
+                            .map(|e| EffectCause {
+                                cause: e.cause.clone(),
+                                cause_m: e.cause_m,
+                            })
+                            .collect(),
+                    );
+                }
+                _ => self
+                    .effects
+                    .extend(std::iter::repeat_n(f32::NAN, w.pedestrians.len() * h * 3)),
+            }
+        }
         self.keys.push(WindowKey {
             scene: w.scene,
             start: w.start,
             pedestrians: w.pedestrians,
             vehicles: w.vehicles,
+            effects: causes,
         });
         self.index.windows += 1;
         if (self.poses.len() + self.boxes.len()) * 4 >= self.shard_bytes {
@@ -413,6 +493,12 @@ impl WindowWriter {
                     vec![n + 1],
                     bytes_of(&self.veh_first),
                 ),
+                (
+                    "vehicle_effect",
+                    Dtype::F32,
+                    vec![rows_p, self.index.effect_frames, 3],
+                    bytes_of(&self.effects),
+                ),
             ],
         )?;
         let keys_sha256 = write_json(&self.dir.join(&keys), &self.keys, false)?;
@@ -431,6 +517,7 @@ impl WindowWriter {
         self.ped_first.truncate(1);
         self.veh_first.truncate(1);
         self.keys.clear();
+        self.effects.clear();
         Ok(())
     }
 
@@ -587,6 +674,8 @@ struct WindowShard {
     map: memmap2::Mmap,
     poses: std::ops::Range<usize>,
     boxes: std::ops::Range<usize>,
+    /// `vehicle_effect` (empty without effects).
+    effects: std::ops::Range<usize>,
     origin: Vec<f64>,
     ped_first: Vec<u32>,
     veh_first: Vec<u32>,
@@ -692,6 +781,15 @@ impl WindowStore {
                 &[rv, t, BOX_VALUES],
             )?
             .unwrap_or(0..0);
+            let effects = tensor_range(
+                &p,
+                &st,
+                Some(&map),
+                "vehicle_effect",
+                Dtype::F32,
+                &[rp, index.effect_frames, 3],
+            )?
+            .unwrap_or(0..0);
             let origin = tensor_vec(&p, &st, "origin", Dtype::F64, &[n, 3])?;
             let ped_first: Vec<u32> =
                 tensor_vec(&p, &st, "pedestrian_first", Dtype::U32, &[n + 1])?;
@@ -712,6 +810,7 @@ impl WindowStore {
                 map,
                 poses,
                 boxes,
+                effects,
                 origin,
                 ped_first,
                 veh_first,
@@ -1185,6 +1284,32 @@ impl SampleSet {
         Ok(b)
     }
 
+    /// Forecast frames of the samples' vehicle effects; 0 when the set has none (real data).
+    pub fn effect_frames(&self) -> usize {
+        self.store.index.effect_frames
+    }
+
+    /// Sample `i`'s vehicle effect `[N_p][effect_frames][3]` (pelvis with minus without the
+    /// vehicles, m, per forecast frame); `None` when the set or its window has none.
+    pub fn vehicle_effect(&self, i: usize) -> Result<Option<Vec<f32>>> {
+        self.check(i)?;
+        let h = self.effect_frames();
+        if h == 0 {
+            return Ok(None);
+        }
+        let c = self.index.condition;
+        let w = self.windows[i] as usize;
+        let (shard, l) = self.store.locate(w);
+        let len = h * 3;
+        let mut out = Vec::with_capacity(c.np * len);
+        for &p in &self.pedestrians[i * c.np..(i + 1) * c.np] {
+            let r = shard.ped_first[l] as usize + p as usize;
+            let at = shard.effects.start + r * len * 4;
+            out.extend(read_values::<f32>(&shard.map[at..at + len * 4]));
+        }
+        Ok((!out.iter().any(|v| v.is_nan())).then_some(out))
+    }
+
     /// The window store the samples refer to.
     pub fn store(&self) -> &WindowStore {
         &self.store
@@ -1225,8 +1350,13 @@ impl SampleSet {
         self.check(i)?;
         let c = self.index.condition;
         let w = self.store.key(self.windows[i] as usize)?;
+        let peds = &self.pedestrians[i * c.np..(i + 1) * c.np];
         Ok(SampleKey {
-            pedestrians: self.pedestrians[i * c.np..(i + 1) * c.np]
+            effects: w
+                .effects
+                .as_ref()
+                .map(|fx| peds.iter().map(|&p| fx[p as usize].clone()).collect()),
+            pedestrians: peds
                 .iter()
                 .map(|&p| w.pedestrians[p as usize].clone())
                 .collect(),

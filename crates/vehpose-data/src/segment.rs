@@ -418,6 +418,10 @@ pub fn window_samples(
             }
         }
         let mut data = WindowData::from_scene(src, at, protocol.window(), &src_peds, &src_vehs);
+        if frames_of.is_none() {
+            data.effects =
+                WindowData::scene_effects(scene, &peds, start + last_obs, protocol.t_out);
+        }
         data.start = start;
         out.push((data, refs));
     }
@@ -542,6 +546,18 @@ pub fn segment_set(
     } else {
         SampleSinks::create(staging.path(), cfg, hash, set.skeleton(), opts.shard_bytes)?
     };
+    // Synthetic scenes that know their vehicle effects far enough: the windows keep them.
+    let t_out = cfg.protocol.t_out;
+    if set
+        .manifest()
+        .scenes
+        .iter()
+        .any(|s| s.effect_horizon.is_some_and(|h| h >= t_out))
+    {
+        for w in sinks.windows.values_mut() {
+            w.store_effects(t_out);
+        }
+    }
     let mut tally = Tally::new(cfg.vehicle_radius);
     let resample = crate::resample::ResampleOptions::new(cfg.protocol.scene_fps());
     let work = |i: usize| segment_scene(set, i, cfg, opts.counts_only, &assigned, &resample);

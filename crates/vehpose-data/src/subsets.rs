@@ -8,7 +8,15 @@
 //!   [`NEAR_VEHICLE_M`] (horizontally) of some pedestrian's root at the last observed frame;
 //! - **speed-change**: for some pedestrian, the mean horizontal root speed over the last
 //!   0.5 s of the forecast differs from that over the last 0.5 s observed by at least
-//!   [`SPEED_CHANGE_MPS`] — starting, stopping, hurrying, stepping back.
+//!   [`SPEED_CHANGE_MPS`] — starting, stopping, hurrying, stepping back;
+//! - **vehicle-caused** (issue 30): for some pedestrian, the vehicle effect at the last
+//!   forecast frame — how far the pelvis is from where it would have been had the vehicles
+//!   vanished at the last observed frame, by the generator's counterfactual replay
+//!   ([`crate::interactions`]) — is at least [`VEHICLE_CAUSED_M`];
+//! - **vehicle-free**: for every pedestrian it is below [`VEHICLE_FREE_M`].
+//!
+//! The last two exist only for samples whose set knows the effects (synthetic sets); a real
+//! set's samples are in neither, so its reports do not show them.
 //!
 //! The Python peer in `bench/vehicles/peer.py` uses the same definitions.
 
@@ -21,6 +29,10 @@ use crate::skeleton::{NUM_JOINTS, ROOT};
 pub const NEAR_VEHICLE_M: f64 = 5.0;
 /// Threshold of the speed-change subset (m/s).
 pub const SPEED_CHANGE_MPS: f64 = 0.5;
+/// Vehicle effect at the last horizon (m) from which a sample is vehicle-caused.
+pub const VEHICLE_CAUSED_M: f64 = 0.25;
+/// Vehicle effect at the last horizon (m) below which a sample is vehicle-free.
+pub const VEHICLE_FREE_M: f64 = 0.05;
 /// Length of the two speed windows of the speed-change subset (s).
 const SPEED_WINDOW_S: f64 = 0.5;
 
@@ -37,11 +49,22 @@ pub enum Subset {
     NearVehicle,
     /// A pedestrian whose speed changes by ≥ 0.5 m/s within the forecast second.
     SpeedChange,
+    /// A pedestrian whose pelvis at the last horizon is ≥ 0.25 m from where it would have
+    /// been without the vehicles (synthetic samples).
+    VehicleCaused,
+    /// Every pedestrian's vehicle effect below 0.05 m (synthetic samples).
+    VehicleFree,
 }
 
 impl Subset {
     /// Every subset, in report order.
-    pub const ALL: [Subset; 3] = [Subset::All, Subset::NearVehicle, Subset::SpeedChange];
+    pub const ALL: [Subset; 5] = [
+        Subset::All,
+        Subset::NearVehicle,
+        Subset::SpeedChange,
+        Subset::VehicleCaused,
+        Subset::VehicleFree,
+    ];
 
     /// Kebab-case name.
     pub fn name(self) -> &'static str {
@@ -49,6 +72,8 @@ impl Subset {
             Subset::All => "all",
             Subset::NearVehicle => "near-vehicle",
             Subset::SpeedChange => "speed-change",
+            Subset::VehicleCaused => "vehicle-caused",
+            Subset::VehicleFree => "vehicle-free",
         }
     }
 
@@ -60,6 +85,13 @@ impl Subset {
                 "a vehicle within 5 m of a pedestrian at the last observed frame"
             }
             Subset::SpeedChange => "a pedestrian's speed changes by ≥ 0.5 m/s within the forecast",
+            Subset::VehicleCaused => {
+                "without the vehicles, a pedestrian's pelvis would be ≥ 0.25 m elsewhere at the \
+                 last horizon (the generator's counterfactual replay)"
+            }
+            Subset::VehicleFree => {
+                "without the vehicles, every pelvis would be within 0.05 m at the last horizon"
+            }
         }
     }
 
@@ -69,6 +101,8 @@ impl Subset {
             Subset::All => true,
             Subset::NearVehicle => f.near_vehicle,
             Subset::SpeedChange => f.speed_change,
+            Subset::VehicleCaused => f.vehicle_caused,
+            Subset::VehicleFree => f.vehicle_free,
         }
     }
 }
@@ -83,6 +117,13 @@ pub struct SampleFlags {
     pub speed_change_mps: f64,
     pub near_vehicle: bool,
     pub speed_change: bool,
+    /// The largest vehicle effect at the last horizon over the pedestrians (m), where known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vehicle_effect_m: Option<f64>,
+    #[serde(default)]
+    pub vehicle_caused: bool,
+    #[serde(default)]
+    pub vehicle_free: bool,
 }
 
 /// Mean horizontal root speed (m/s) over the last `n` frames of a `[frames][15][3]` track.
@@ -95,16 +136,27 @@ fn end_speed(track: &[f32], frames: usize, n: usize, fps: f64) -> f64 {
 }
 
 /// The flags of one sample: `observed` `[P][t_in][15][3]`, `future` `[P][t_out][15][3]`,
-/// `corners` `[K][t_in][8][3]` (observed frames only).
+/// `corners` `[K][t_in][8][3]` (observed frames only), `effect` `[P][t_out][3]` (the vehicle
+/// effect, where known).
+#[allow(clippy::too_many_arguments)]
 pub fn sample_flags(
     observed: &[f32],
     future: &[f32],
     corners: &[f32],
+    effect: Option<&[f32]>,
     persons: usize,
     t_in: usize,
     t_out: usize,
     fps: f64,
 ) -> SampleFlags {
+    let vehicle_effect_m = effect.map(|e| {
+        (0..persons)
+            .map(|p| {
+                let d = &e[(p * t_out + t_out - 1) * 3..(p * t_out + t_out) * 3];
+                (d.iter().map(|&v| (v as f64).powi(2)).sum::<f64>()).sqrt()
+            })
+            .fold(0.0, f64::max)
+    });
     let n = ((SPEED_WINDOW_S * fps).round() as usize).clamp(2, t_in.min(t_out).max(2));
     let mut change = 0.0f64;
     let mut nearest = f64::INFINITY;
@@ -133,6 +185,9 @@ pub fn sample_flags(
         speed_change_mps: change,
         near_vehicle: nearest <= NEAR_VEHICLE_M,
         speed_change: change >= SPEED_CHANGE_MPS,
+        vehicle_effect_m,
+        vehicle_caused: vehicle_effect_m.is_some_and(|m| m >= VEHICLE_CAUSED_M),
+        vehicle_free: vehicle_effect_m.is_some_and(|m| m < VEHICLE_FREE_M),
     }
 }
 
@@ -172,15 +227,43 @@ mod tests {
         let corners: Vec<f32> = (0..t_in)
             .flat_map(|_| car.corners().into_iter().flatten().map(|v| v as f32))
             .collect();
-        let f = sample_flags(&obs, &walk, &corners, 1, t_in, t_out, fps);
+        let f = sample_flags(&obs, &walk, &corners, None, 1, t_in, t_out, fps);
         assert!((f.speed_change_mps - 1.4).abs() < 1e-4, "{f:?}");
         assert!(f.speed_change && f.near_vehicle);
         assert!(
             (f.nearest_vehicle_m - 3.1).abs() < 1e-4,
             "4 m − half the width"
         );
-        let f = sample_flags(&obs, &stand, &[], 1, t_in, t_out, fps);
+        let f = sample_flags(&obs, &stand, &[], None, 1, t_in, t_out, fps);
         assert!(!f.speed_change && !f.near_vehicle && f.nearest_vehicle_m.is_infinite());
         assert!(Subset::All.contains(&f) && !Subset::SpeedChange.contains(&f));
+        // Without known effects a sample is in neither cause subset; with them, the
+        // largest effect at the last horizon decides.
+        assert!(!Subset::VehicleCaused.contains(&f) && !Subset::VehicleFree.contains(&f));
+        let mut effect = vec![0.0f32; 2 * t_out * 3];
+        effect[(t_out - 1) * 3] = 0.3; // person 0, last horizon, x
+        let e = sample_flags(
+            &obs,
+            &stand,
+            &[],
+            Some(&effect[..t_out * 3]),
+            1,
+            t_in,
+            t_out,
+            fps,
+        );
+        assert!(e.vehicle_caused && !e.vehicle_free && e.vehicle_effect_m == Some(0.3f32 as f64));
+        effect[(t_out - 1) * 3] = 0.01;
+        let e = sample_flags(
+            &obs,
+            &stand,
+            &[],
+            Some(&effect[..t_out * 3]),
+            1,
+            t_in,
+            t_out,
+            fps,
+        );
+        assert!(!e.vehicle_caused && e.vehicle_free);
     }
 }

@@ -153,6 +153,19 @@ pub struct SubsetSummary {
     /// Mean forecast change (mm) under each counterfactual, in [`Counterfactual::ALL`]
     /// order of those measured.
     pub reliance: Vec<(Counterfactual, MeanSd)>,
+    /// Counterfactual accuracy over the seeds (mm, and the correlation), where the samples
+    /// know their vehicle effects.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub effect: Option<EffectSummary>,
+}
+
+/// Counterfactual accuracy of an arm over its seeds ([`crate::reliance::EffectAccuracy`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EffectSummary {
+    pub error_last_mm: MeanSd,
+    pub zero_error_last_mm: f64,
+    /// Over the seeds whose correlation is defined (none for a network without vehicles).
+    pub correlation_last: Option<MeanSd>,
 }
 
 /// One arm over its seeds.
@@ -438,7 +451,28 @@ pub fn summarise(spec: &CompareSpec, records: &[Vec<SampleRecords>]) -> Result<C
                         .enumerate()
                         .map(|(k, &c)| (c, seed_mean(&|r| 1000.0 * r.counterfactuals[k].change)))
                         .collect();
+                    let accuracy: Vec<crate::reliance::EffectAccuracy> = per_seed
+                        .iter()
+                        .filter_map(|r| {
+                            crate::reliance::EffectAccuracy::of(
+                                m.iter().filter_map(|&i| r.samples[i].effect.as_ref()),
+                            )
+                        })
+                        .collect();
+                    let effect = (accuracy.len() == per_seed.len()).then(|| {
+                        let corr: Vec<f64> =
+                            accuracy.iter().filter_map(|a| a.correlation_last).collect();
+                        EffectSummary {
+                            error_last_mm: MeanSd::of(
+                                &accuracy.iter().map(|a| a.error_last_mm).collect::<Vec<_>>(),
+                            ),
+                            zero_error_last_mm: accuracy[0].zero_error_last_mm,
+                            correlation_last: (corr.len() == accuracy.len())
+                                .then(|| MeanSd::of(&corr)),
+                        }
+                    });
                     Some(SubsetSummary {
+                        effect,
                         subset,
                         samples: m.len(),
                         jpe: (0..hn).map(|h| seed_mean(&|r| jpe_mm(r, h))).collect(),
@@ -477,6 +511,7 @@ pub fn summarise(spec: &CompareSpec, records: &[Vec<SampleRecords>]) -> Result<C
                 ape_last: mean(&|r| cv(r, last, 1)),
                 fde_last: mean(&|r| cv(r, last, 2)),
                 reliance: Vec::new(),
+                effect: None,
             })
         })
         .collect();
@@ -593,6 +628,86 @@ fn paired_difference(
     }
 }
 
+/// The paper's Table 2 pattern over several conditions (issue 30): per condition and
+/// subset (all, vehicle-caused, vehicle-free; the real set's all), each arm's JPE at the
+/// last horizon (mean ± sd over the seeds) and each arm's paired difference to the
+/// baseline with its scene-bootstrap interval.
+pub fn table2_markdown(reports: &[CompareReport]) -> String {
+    let Some(first) = reports.first() else {
+        return String::new();
+    };
+    let last = first.horizons.last().copied().unwrap_or(0.0);
+    let labels: Vec<&str> = first.arms.iter().map(|a| a.label.as_str()).collect();
+    let mut head = vec!["N_p, K".to_string(), "subset".into(), "samples".into()];
+    head.extend(labels.iter().map(|l| format!("{l} JPE {last:.1}s")));
+    head.extend(
+        labels
+            .iter()
+            .skip(1)
+            .map(|l| format!("{l} − {} [95 % CI]", labels[0])),
+    );
+    let mut s = format!(
+        "| {} |\n|{}\n",
+        head.join(" | "),
+        " --- |".repeat(head.len())
+    );
+    let subsets = [Subset::All, Subset::VehicleCaused, Subset::VehicleFree];
+    let rows = |r: &CompareReport, real: bool, s: &mut String| {
+        for subset in subsets {
+            if real && subset != Subset::All {
+                continue;
+            }
+            let Some(n) = r.arms[0]
+                .subsets
+                .iter()
+                .find(|x| x.subset == subset)
+                .map(|x| x.samples)
+            else {
+                continue;
+            };
+            let mut row = vec![
+                format!("{},{}", r.condition.np, r.condition.k),
+                if real {
+                    "real: all".to_string()
+                } else {
+                    subset.name().to_string()
+                },
+                n.to_string(),
+            ];
+            for arm in &r.arms {
+                row.push(
+                    arm.subsets
+                        .iter()
+                        .find(|x| x.subset == subset)
+                        .and_then(|x| x.jpe.last())
+                        .map_or("–".into(), MeanSd::to_string),
+                );
+            }
+            for arm in r.arms.iter().skip(1) {
+                row.push(
+                    r.paired
+                        .iter()
+                        .find(|p| p.arm == arm.label && p.subset == subset)
+                        .map_or("–".into(), |p| {
+                            format!(
+                                "{:+.1} % [{:+.1}, {:+.1}]",
+                                p.relative_pct, p.interval_pct[0], p.interval_pct[1]
+                            )
+                        }),
+                );
+            }
+            s.push_str(&format!("| {} |\n", row.join(" | ")));
+        }
+    };
+    for r in reports {
+        rows(r, false, &mut s);
+        if let Some(real) = &r.real {
+            rows(real, true, &mut s);
+        }
+    }
+    s
+}
+
 impl CompareReport {
     /// Markdown: per arm and subset the metrics over seeds, then the paired comparisons;
     /// then the same on the real set.
@@ -676,6 +791,38 @@ impl CompareReport {
             row.extend(kinds.iter().map(|_| "–".to_string()));
             s.push_str(&format!("| {} |\n", row.join(" | ")));
         }
+        let with_effect: Vec<(&str, &SubsetSummary)> = self
+            .arms
+            .iter()
+            .flat_map(|a| a.subsets.iter().map(move |s| (a.label.as_str(), s)))
+            .filter(|(_, s)| s.effect.is_some())
+            .collect();
+        if !with_effect.is_empty() {
+            s.push_str(&format!(
+                "\n## Counterfactual accuracy\n\nThe predicted vehicle effect (the pelvis forecast \
+                 with the vehicles minus with them removed) against the true one (the true \
+                 pelvis minus the generator's replay without vehicles), at {last:.1}s, mm, mean \
+                 ± sd over the seeds; predicting no effect (`tbiformer`) scores the baseline; \
+                 the correlation pools the x and y components.\n\n| arm | subset | samples | \
+                 effect error (mm) | no-effect baseline (mm) | relative | correlation |\n\
+                 | --- | --- | --- | --- | --- | --- | --- |\n"
+            ));
+            for (label, sub) in with_effect {
+                let e = sub.effect.as_ref().expect("filtered");
+                s.push_str(&format!(
+                    "| {label} | {} | {} | {} | {:.1} | {:+.1} % | {} |\n",
+                    sub.subset.name(),
+                    sub.samples,
+                    e.error_last_mm,
+                    e.zero_error_last_mm,
+                    100.0 * (e.error_last_mm.mean - e.zero_error_last_mm) / e.zero_error_last_mm,
+                    e.correlation_last.map_or("–".to_string(), |c| format!(
+                        "{:.2} ± {:.2}",
+                        c.mean, c.sd
+                    ))
+                ));
+            }
+        }
         if !self.paired.is_empty() {
             s.push_str(&format!(
                 "\n## Paired differences in JPE {last:.1}s against the baseline\n\nSeed-averaged \
@@ -754,7 +901,21 @@ mod tests {
                             speed_change_mps: 0.0,
                             near_vehicle: i < 5,
                             speed_change: false,
+                            vehicle_effect_m: Some(if i % 5 == 0 { 0.3 } else { 0.0 }),
+                            vehicle_caused: i % 5 == 0,
+                            vehicle_free: i % 5 != 0,
                         },
+                        effect: Some({
+                            let truth = if i % 5 == 0 { 0.3 } else { 0.0 };
+                            crate::reliance::EffectRecord {
+                                error: (e - truth).abs(),
+                                error_last: (e - truth).abs(),
+                                zero_error: truth,
+                                zero_error_last: truth,
+                                true_last: vec![[truth, 0.0, 0.0]],
+                                predicted_last: vec![[e, 0.0, 0.0]],
+                            }
+                        }),
                         errors: vec![[e, e, e]; 2],
                         constant_velocity: vec![[1.0; 3]; 2],
                         counterfactuals: vec![CounterfactualSample {
@@ -814,6 +975,26 @@ mod tests {
         assert_eq!(b.reliance[0].0, Counterfactual::Swapped);
         assert!((b.reliance[0].1.mean - 1.5).abs() < 1e-9);
         assert!(r.markdown().contains("-10.0 %"));
+        // The cause subsets: 4 vehicle-caused samples and 16 vehicle-free ones, each with
+        // its paired difference and counterfactual accuracy; the Table 2 pattern lists them.
+        let caused = r.arms[1]
+            .subsets
+            .iter()
+            .find(|x| x.subset == Subset::VehicleCaused)
+            .unwrap();
+        assert_eq!(caused.samples, 4);
+        let acc = caused.effect.as_ref().unwrap();
+        assert!((acc.zero_error_last_mm - 300.0).abs() < 1e-9, "{acc:?}");
+        assert!(acc.correlation_last.is_some());
+        let table = table2_markdown(std::slice::from_ref(&r));
+        for needle in [
+            "| 1,1 | vehicle-caused | 4 |",
+            "| 1,1 | vehicle-free | 16 |",
+            "-10.0 % [",
+        ] {
+            assert!(table.contains(needle), "{needle} not in\n{table}");
+        }
+        assert!(r.markdown().contains("## Counterfactual accuracy"));
         // Runs on other samples cannot be paired.
         let mut bad = recs.clone();
         bad[1][1] = records(19, 2, base);

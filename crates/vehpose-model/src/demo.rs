@@ -349,6 +349,60 @@ fn write_report(
                 swap.map_or("–".into(), |c| format!("{:.1}", c.change_mm)),
             )?;
         }
+        let changes = rf
+            .subsets
+            .iter()
+            .find(|x| x.subset == vehpose_data::subsets::Subset::SpeedChange)
+            .map_or(0, |x| x.samples);
+        if rf.subsets.iter().any(|x| x.effect.is_some()) {
+            writeln!(
+                s,
+                "\n### Where the vehicles cause the motion\n\nThe generator replays every scene \
+                 without its vehicles from each sample's last observed frame: a sample is \
+                 *vehicle-caused* when a pedestrian's pelvis at 1.0 s would then be ≥ {:.2} m \
+                 elsewhere, *vehicle-free* when every pelvis would be within {:.2} m \
+                 (`vehpose_data::subsets`). Shares of the test samples and of the speed-change \
+                 subset ({changes} samples):\n\n| subset | samples | share of all | share of \
+                 speed-change |\n| --- | --- | --- | --- |",
+                vehpose_data::subsets::VEHICLE_CAUSED_M,
+                vehpose_data::subsets::VEHICLE_FREE_M
+            )?;
+            let all = full.evaluation.samples.max(1) as f64;
+            for x in &rf.subsets {
+                writeln!(
+                    s,
+                    "| {} | {} | {:.1} % | {:.1} % |",
+                    x.subset.name(),
+                    x.samples,
+                    100.0 * x.samples as f64 / all,
+                    100.0 * x.speed_change as f64 / changes.max(1) as f64
+                )?;
+            }
+            writeln!(
+                s,
+                "\nCounterfactual accuracy — does full predict what its vehicles do? Its \
+                 predicted effect (forecast with minus without the vehicles) against the true \
+                 one, at 1.0 s; tbiformer predicts none:\n\n| subset | samples | full's \
+                 effect error (mm) | tbiformer's (no effect, mm) | relative | correlation |\n\
+                 | --- | --- | --- | --- | --- | --- |"
+            )?;
+            for x in &rf.subsets {
+                if let Some(e) = &x.effect {
+                    writeln!(
+                        s,
+                        "| {} | {} | {:.1} | {:.1} | {:+.1} % | {} |",
+                        x.subset.name(),
+                        e.samples,
+                        e.error_last_mm,
+                        e.zero_error_last_mm,
+                        100.0 * (e.error_last_mm - e.zero_error_last_mm)
+                            / e.zero_error_last_mm.max(1e-9),
+                        e.correlation_last
+                            .map_or("–".to_string(), |c| format!("{c:.2}"))
+                    )?;
+                }
+            }
+        }
         writeln!(
             s,
             "\n{}\n{}",

@@ -102,6 +102,139 @@ pub struct SampleRecord {
     pub constant_velocity: Vec<[f64; 3]>,
     /// Under each counterfactual of [`SampleRecords::counterfactuals`], in that order.
     pub counterfactuals: Vec<CounterfactualSample>,
+    /// The network's predicted vehicle effect against the true one (samples of sets that
+    /// know their effects, evaluated with the removed counterfactual).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub effect: Option<EffectRecord>,
+}
+
+/// Counterfactual accuracy of one sample (issue 30): the predicted effect is the pelvis
+/// forecast with the vehicles minus the forecast with them removed; the true effect is the
+/// true pelvis minus the pelvis of the generator's replay without them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EffectRecord {
+    /// Mean over persons and forecast frames of ‖predicted − true effect‖ (m).
+    pub error: f64,
+    /// The same at the last forecast frame (m).
+    pub error_last: f64,
+    /// Mean over persons and forecast frames of ‖true effect‖ (m): the error of a network
+    /// that predicts no effect (`tbiformer`).
+    pub zero_error: f64,
+    /// The same at the last forecast frame (m).
+    pub zero_error_last: f64,
+    /// Per person at the last forecast frame: the true and the predicted effect (m).
+    pub true_last: Vec<[f64; 3]>,
+    pub predicted_last: Vec<[f64; 3]>,
+}
+
+/// Counterfactual accuracy over a subset (mm): the mean error of the predicted vehicle
+/// effect, that of predicting none (`tbiformer`'s), and how the two go together.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EffectAccuracy {
+    pub samples: usize,
+    /// Mean ‖predicted − true effect‖ over persons and forecast frames (mm).
+    pub error_mm: f64,
+    /// The same at the last forecast frame (mm).
+    pub error_last_mm: f64,
+    /// Mean ‖true effect‖: the error of predicting no effect (mm).
+    pub zero_error_mm: f64,
+    pub zero_error_last_mm: f64,
+    /// Pearson correlation of the predicted and true effects' horizontal components (x and
+    /// y pooled) at the last forecast frame; `None` when either does not vary (a network that
+    /// predicts no effect).
+    pub correlation_last: Option<f64>,
+}
+
+impl EffectAccuracy {
+    /// Over `records`; `None` when there is none.
+    pub fn of<'a>(records: impl Iterator<Item = &'a EffectRecord>) -> Option<Self> {
+        let r: Vec<&EffectRecord> = records.collect();
+        if r.is_empty() {
+            return None;
+        }
+        let n = r.len() as f64;
+        let mean =
+            |f: &dyn Fn(&EffectRecord) -> f64| 1000.0 * r.iter().map(|e| f(e)).sum::<f64>() / n;
+        let (mut xs, mut ys) = (Vec::new(), Vec::new());
+        for e in &r {
+            for (t, p) in e.true_last.iter().zip(&e.predicted_last) {
+                for a in 0..2 {
+                    xs.push(p[a]);
+                    ys.push(t[a]);
+                }
+            }
+        }
+        Some(EffectAccuracy {
+            samples: r.len(),
+            error_mm: mean(&|e| e.error),
+            error_last_mm: mean(&|e| e.error_last),
+            zero_error_mm: mean(&|e| e.zero_error),
+            zero_error_last_mm: mean(&|e| e.zero_error_last),
+            correlation_last: pearson(&xs, &ys),
+        })
+    }
+}
+
+/// Pearson's correlation of `x` and `y`; `None` with fewer than 3 pairs or no variance.
+pub fn pearson(x: &[f64], y: &[f64]) -> Option<f64> {
+    let n = x.len() as f64;
+    if x.len() < 3 {
+        return None;
+    }
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+    for (a, b) in x.iter().zip(y) {
+        sxy += (a - mx) * (b - my);
+        sxx += (a - mx).powi(2);
+        syy += (b - my).powi(2);
+    }
+    (sxx > 1e-18 && syy > 1e-18).then(|| sxy / (sxx * syy).sqrt())
+}
+
+/// The counterfactual accuracy of one sample from the pelvis of the forecast `pred`, of the
+/// forecast without vehicles `removed` (`[P][t_out][15][3]` each) and the true `effect`
+/// (`[P][t_out][3]`).
+pub fn effect_record(
+    pred: &[f32],
+    removed: &[f32],
+    effect: &[f32],
+    persons: usize,
+    t_out: usize,
+) -> EffectRecord {
+    let (mut err, mut zero) = (0.0, 0.0);
+    let (mut err_last, mut zero_last) = (0.0, 0.0);
+    let (mut true_last, mut predicted_last) = (Vec::new(), Vec::new());
+    for p in 0..persons {
+        for h in 0..t_out {
+            let at = (p * t_out + h) * POSE_VALUES; // the root joint comes first
+            let predicted: [f64; 3] =
+                std::array::from_fn(|a| (pred[at + a] - removed[at + a]) as f64);
+            let truth: [f64; 3] = std::array::from_fn(|a| effect[(p * t_out + h) * 3 + a] as f64);
+            let e = (0..3)
+                .map(|a| (predicted[a] - truth[a]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let z = (0..3).map(|a| truth[a].powi(2)).sum::<f64>().sqrt();
+            err += e;
+            zero += z;
+            if h + 1 == t_out {
+                err_last += e;
+                zero_last += z;
+                true_last.push(truth);
+                predicted_last.push(predicted);
+            }
+        }
+    }
+    let n = (persons * t_out).max(1) as f64;
+    let np = persons.max(1) as f64;
+    EffectRecord {
+        error: err / n,
+        error_last: err_last / np,
+        zero_error: zero / n,
+        zero_error_last: zero_last / np,
+        true_last,
+        predicted_last,
+    }
 }
 
 /// Per-sample results of a reliance evaluation: what reports and paired comparisons are
@@ -288,6 +421,20 @@ pub fn evaluate_reliance_with_progress(
                     }
                 })
                 .collect();
+            let known = set
+                .vehicle_effect(index)?
+                .filter(|_| set.effect_frames() == t_out);
+            let removed = kinds.iter().position(|&k| k == Counterfactual::Removed);
+            let effect = match (&known, removed) {
+                (Some(e), Some(k)) => Some(effect_record(
+                    pred,
+                    &changed[k][s * p * per_track..(s + 1) * p * per_track],
+                    e,
+                    p,
+                    t_out,
+                )),
+                _ => None,
+            };
             samples.push(SampleRecord {
                 index,
                 scene: set.key(index)?.scene,
@@ -295,11 +442,13 @@ pub fn evaluate_reliance_with_progress(
                     observed,
                     truth,
                     &w.corners[s * pc..(s + 1) * pc],
+                    known.as_deref(),
                     p,
                     t_in,
                     t_out,
                     fps,
                 ),
+                effect,
                 errors: sample_errors(pred, truth, p, t_out, horizons),
                 constant_velocity: sample_errors(&cv, truth, p, t_out, horizons),
                 counterfactuals,
@@ -333,9 +482,15 @@ pub struct CounterfactualReport {
 pub struct SubsetReport {
     pub subset: Subset,
     pub samples: usize,
+    /// How many of them are also in the speed-change subset.
+    #[serde(default)]
+    pub speed_change: usize,
     pub model: MetricReport,
     pub constant_velocity: MetricReport,
     pub counterfactuals: Vec<CounterfactualReport>,
+    /// Counterfactual accuracy, where the samples know their vehicle effects.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub effect: Option<EffectAccuracy>,
 }
 
 /// The reliance report of one evaluation: per subset, the metrics and each counterfactual.
@@ -405,9 +560,11 @@ impl SampleRecords {
                 Some(SubsetReport {
                     subset,
                     samples: members.len(),
+                    speed_change: members.iter().filter(|r| r.flags.speed_change).count(),
                     model: rep(&|r| &r.errors),
                     constant_velocity: rep(&|r| &r.constant_velocity),
                     counterfactuals,
+                    effect: EffectAccuracy::of(members.iter().filter_map(|r| r.effect.as_ref())),
                 })
             })
             .collect();
@@ -486,6 +643,36 @@ impl RelianceReport {
                 s.subset.description()
             ));
         }
+        if self.subsets.iter().any(|s| s.effect.is_some()) {
+            out.push_str(
+                "\nCounterfactual accuracy (the network's predicted vehicle effect — its pelvis \
+                 forecast with the vehicles minus without — against the generator's true \
+                 effect; predicting none is `tbiformer`'s baseline):\n\n| subset | samples | \
+                 effect error (mm) | at the last horizon (mm) | no-effect baseline at the \
+                 last horizon (mm) | correlation at the last horizon |\n| --- | --- | --- | \
+                 --- | --- | --- |\n",
+            );
+            for s in &self.subsets {
+                if let Some(e) = &s.effect {
+                    out.push_str(&format!(
+                        "| {} | {} | {:.1} | {:.1} | {:.1} | {} |\n",
+                        s.subset.name(),
+                        e.samples,
+                        e.error_mm,
+                        e.error_last_mm,
+                        e.zero_error_last_mm,
+                        e.correlation_last
+                            .map_or("–".to_string(), |c| format!("{c:.2}"))
+                    ));
+                }
+            }
+        } else {
+            out.push_str(
+                "\nNo vehicle effects are known for these samples (only synthetic scenes carry \
+                 them), so there are no vehicle-caused and vehicle-free subsets and no \
+                 counterfactual accuracy.\n",
+            );
+        }
         match self.change_mm(Counterfactual::Swapped) {
             Some(c) if self.ignores_vehicles() => out.push_str(&format!(
                 "\n**This network ignores its vehicles**: its forecasts move by {c:.3} mm on \
@@ -518,6 +705,36 @@ mod tests {
         sorted.sort_unstable();
         assert_eq!(sorted, idx, "each sample's vehicles are given exactly once");
         assert_eq!(p, partners(&idx), "deterministic");
+    }
+
+    /// The predicted effect is the pelvis forecast with minus without the vehicles; against
+    /// the true effect its error, the no-effect baseline and the correlation follow.
+    #[test]
+    fn counterfactual_accuracy_of_a_network_that_predicts_half_the_effect() {
+        let (persons, t_out) = (1, 2);
+        let mut pred = vec![0.0f32; persons * t_out * POSE_VALUES];
+        let removed = pred.clone();
+        let effect = [0.2f32, 0.0, 0.0, 0.4, 0.0, 0.0];
+        // The root of each forecast frame: half the true effect along x.
+        pred[0] = 0.1;
+        pred[POSE_VALUES] = 0.2;
+        let r = effect_record(&pred, &removed, &effect, persons, t_out);
+        assert!(
+            (r.error - 0.15).abs() < 1e-6 && (r.error_last - 0.2).abs() < 1e-6,
+            "{r:?}"
+        );
+        assert!((r.zero_error - 0.3).abs() < 1e-6 && (r.zero_error_last - 0.4).abs() < 1e-6);
+        assert!((r.predicted_last[0][0] - 0.2).abs() < 1e-6);
+        let acc = EffectAccuracy::of([r.clone(), r].iter()).unwrap();
+        assert_eq!(acc.samples, 2);
+        assert!((acc.error_last_mm - 200.0).abs() < 1e-3);
+        // x and y pooled: (0.2, 0) against (0.4, 0) twice — perfectly correlated.
+        assert!((acc.correlation_last.unwrap() - 1.0).abs() < 1e-9);
+        assert_eq!(
+            pearson(&[0.0; 4], &[1.0, 2.0, 3.0, 4.0]),
+            None,
+            "no variance"
+        );
     }
 
     #[test]

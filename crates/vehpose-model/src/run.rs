@@ -759,6 +759,10 @@ fn train_epoch(
             windows.rotate_random(&mut rng);
         }
         windows.jitter_frame(tc.frame_jitter_deg, &mut rng);
+        if tc.vehicle_dropout > 0.0 && rand::Rng::random::<f64>(&mut rng) < tc.vehicle_dropout {
+            windows.vehicles = 0;
+            windows.corners.clear();
+        }
         Ok(Batch::prepare(
             &spec.model,
             &windows.raw(true),

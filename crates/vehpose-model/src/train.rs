@@ -48,6 +48,10 @@ pub struct TrainConfig {
     /// cannot lean on the synthetic street's exact geometry (issue 29); evaluation always
     /// uses the exact frame.
     pub frame_jitter_deg: f64,
+    /// Share of training batches that see no vehicles (K = 0), so that forecasting without
+    /// them — the removed counterfactual, which counterfactual accuracy asks — is something
+    /// the vehicle-conditioned network was trained on (issue 30; 0: the paper's training).
+    pub vehicle_dropout: f64,
 }
 
 /// The learning rate over a run.
@@ -114,6 +118,7 @@ impl Default for TrainConfig {
             lr_schedule: LrSchedule::Constant,
             loss: LossTarget::Displacements,
             frame_jitter_deg: 0.0,
+            vehicle_dropout: 0.0,
         }
     }
 }
@@ -140,6 +145,12 @@ impl TrainConfig {
             if v == Some(0) {
                 return bad(field, "must be at least 1".into());
             }
+        }
+        if !(0.0..1.0).contains(&self.vehicle_dropout) {
+            return bad(
+                "vehicle_dropout",
+                format!("must be a share in [0, 1), not {}", self.vehicle_dropout),
+            );
         }
         if !(0.0..=180.0).contains(&self.frame_jitter_deg) {
             return bad(
