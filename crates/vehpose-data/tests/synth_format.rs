@@ -166,3 +166,55 @@ fn events_and_vehicle_effects_round_trip() {
         set.read_scene(0).unwrap().interactions.events
     );
 }
+
+/// A manifest whose event count disagrees with the events table, or that promises vehicle
+/// effects its shard has no file for, is an error naming the scene and both sides.
+#[test]
+fn an_edited_manifest_of_interactions_is_refused_by_name() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = SynthConfig {
+        scenes: 1,
+        duration_s: 9.0,
+        fps: 10.0,
+        crosser_fraction: 0.7,
+        vehicles_per_lane_per_s: 0.4,
+        ..SynthConfig::default()
+    };
+    let dir = tmp.path().join("set");
+    generate_set(&cfg, &dir, WriteOptions::default()).unwrap();
+    let mpath = dir.join("manifest.json");
+    let original = std::fs::read_to_string(&mpath).unwrap();
+    let mut m: serde_json::Value = serde_json::from_str(&original).unwrap();
+    let events = m["scenes"][0]["events"].as_u64().expect("events counted");
+    m["scenes"][0]["events"] = serde_json::json!(events + 1);
+    std::fs::write(&mpath, serde_json::to_vec_pretty(&m).unwrap()).unwrap();
+    let err = SceneSet::open(&dir)
+        .unwrap()
+        .read_scene(0)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("synth-000000")
+            && err.contains(&format!("{} interaction events", events + 1))
+            && err.contains(&format!("holds {events}")),
+        "{err}"
+    );
+    let mut m: serde_json::Value = serde_json::from_str(&original).unwrap();
+    m["shards"][0]
+        .as_object_mut()
+        .unwrap()
+        .remove("vehicle_effects");
+    std::fs::write(&mpath, serde_json::to_vec_pretty(&m).unwrap()).unwrap();
+    let err = SceneSet::open_with(
+        &dir,
+        &vehpose_data::format::OpenOptions { verify_hash: false },
+    )
+    .unwrap()
+    .read_scene(0)
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("vehicle effects") && err.contains("shard 0"),
+        "{err}"
+    );
+}

@@ -172,6 +172,18 @@ pub(crate) fn read_interactions(
     let record = |path: &Path, row: usize, m: String| {
         Error::record(path, format!("row {row} of scene {:?}", scene.id), m)
     };
+    // What is wrong with row `r`'s scene and pedestrian, if anything (both tables).
+    let foreign = |sid: &StringArray, agent: &StringArray, r: usize| -> Option<String> {
+        if sid.is_null(r) || sid.value(r) != scene.id {
+            return Some("belongs to another scene".into());
+        }
+        (agent.is_null(r) || !peds.contains(agent.value(r))).then(|| {
+            format!(
+                "pedestrian {:?} is not a track of the scene",
+                agent.value(r)
+            )
+        })
+    };
     if let Some(path) = events {
         for batch in read_row_group(path, rg, &EVENT_SCHEMA)? {
             let sid = column::<StringArray>(&batch, "scene_id");
@@ -182,14 +194,8 @@ pub(crate) fn read_interactions(
             let end = column::<Int64Array>(&batch, "end_us");
             for r in 0..batch.num_rows() {
                 let bad = |m: String| Err(record(path, row, m));
-                if sid.is_null(r) || sid.value(r) != scene.id {
-                    return bad("belongs to another scene".into());
-                }
-                if agent.is_null(r) || !peds.contains(agent.value(r)) {
-                    return bad(format!(
-                        "pedestrian {:?} is not a track of the scene",
-                        agent.value(r)
-                    ));
+                if let Some(m) = foreign(sid, agent, r) {
+                    return bad(m);
                 }
                 let Some(k) = (!kind.is_null(r))
                     .then(|| EventKind::parse(kind.value(r)))
@@ -244,14 +250,8 @@ pub(crate) fn read_interactions(
             let cause_m = column::<Float64Array>(&batch, "cause_m");
             for r in 0..batch.num_rows() {
                 let bad = |m: String| Err(record(path, row, m));
-                if sid.is_null(r) || sid.value(r) != scene.id {
-                    return bad("belongs to another scene".into());
-                }
-                if agent.is_null(r) || !peds.contains(agent.value(r)) {
-                    return bad(format!(
-                        "pedestrian {:?} is not a track of the scene",
-                        agent.value(r)
-                    ));
+                if let Some(m) = foreign(sid, agent, r) {
+                    return bad(m);
                 }
                 let Ok(frame) = scene.timestamps_us.binary_search(&ts.value(r)) else {
                     return bad(format!(
