@@ -118,20 +118,25 @@ fn invalid_parameters_write_nothing() {
     .unwrap();
 }
 
+/// `scenes` short 10 Hz scenes of a busy street: events and vehicle effects in each.
+fn busy_street(scenes: usize) -> SynthConfig {
+    SynthConfig {
+        scenes,
+        duration_s: 9.0,
+        fps: 10.0,
+        crosser_fraction: 0.7,
+        vehicles_per_lane_per_s: 0.4,
+        ..SynthConfig::default()
+    }
+}
+
 /// The interaction events and vehicle effects of synthetic scenes survive the round trip
 /// through the format exactly, and a set resampled to another rate keeps the events (times)
 /// but not the effects (per frame of the old time base).
 #[test]
 fn events_and_vehicle_effects_round_trip() {
     let tmp = tempfile::tempdir().unwrap();
-    let cfg = SynthConfig {
-        scenes: 2,
-        duration_s: 9.0,
-        fps: 10.0,
-        crosser_fraction: 0.7,
-        vehicles_per_lane_per_s: 0.4,
-        ..SynthConfig::default()
-    };
+    let cfg = busy_street(2);
     let dir = tmp.path().join("set");
     generate_set(&cfg, &dir, WriteOptions::default()).unwrap();
     let set = SceneSet::open(&dir).unwrap();
@@ -172,14 +177,7 @@ fn events_and_vehicle_effects_round_trip() {
 #[test]
 fn an_edited_manifest_of_interactions_is_refused_by_name() {
     let tmp = tempfile::tempdir().unwrap();
-    let cfg = SynthConfig {
-        scenes: 1,
-        duration_s: 9.0,
-        fps: 10.0,
-        crosser_fraction: 0.7,
-        vehicles_per_lane_per_s: 0.4,
-        ..SynthConfig::default()
-    };
+    let cfg = busy_street(1);
     let dir = tmp.path().join("set");
     generate_set(&cfg, &dir, WriteOptions::default()).unwrap();
     let mpath = dir.join("manifest.json");

@@ -106,6 +106,11 @@ pub(crate) struct RawEffect {
     pub cause_m: f64,
 }
 
+/// `a − c`.
+fn sub3(a: &[f64; 3], c: &[f64; 3]) -> [f64; 3] {
+    std::array::from_fn(|i| a[i] - c[i])
+}
+
 /// The noise-free pelvis of `p` at output frames `f + 1 ..= f + horizon` (`at` gives their
 /// steps). A factual pedestrian (`past` = `None`) must be recorded at frame `f` and every one
 /// of them; a replay's (`past` = the factual pedestrian and the step the replay starts after)
@@ -399,11 +404,7 @@ impl World {
             else {
                 continue;
             };
-            let delta: Vec<[f64; 3]> = fact
-                .iter()
-                .zip(&cf)
-                .map(|(a, c)| [a[0] - c[0], a[1] - c[1], a[2] - c[2]])
-                .collect();
+            let delta: Vec<[f64; 3]> = fact.iter().zip(&cf).map(|(a, c)| sub3(a, c)).collect();
             if delta.iter().any(|d| d.iter().any(|x| x.abs() > 1e-9)) {
                 entries.push(RawEffect {
                     ped: *i,
@@ -443,7 +444,7 @@ impl World {
                     };
                     let fact = &truth.iter().find(|(j, _)| *j == i).expect("known").1;
                     let (a, c) = (fact.last().expect("horizon"), cf.last().expect("horizon"));
-                    let m = norm3(&[a[0] - c[0], a[1] - c[1], a[2] - c[2]]);
+                    let m = norm3(&sub3(a, c));
                     if m > entries[e].cause_m {
                         entries[e].cause = Some(order);
                         entries[e].cause_m = m;
